@@ -1,0 +1,1 @@
+"""Training, evaluation, plots and the ``ramp-env`` command line."""

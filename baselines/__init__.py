@@ -1,0 +1,1 @@
+"""Reference ramp-metering controllers."""

@@ -1,0 +1,455 @@
+"""The batched simulator core: Godunov (cell-transmission) discretisation of LWR.
+
+Per cell c (length L_c km, density rho_c veh/km): rho_c <- rho_c + dt/L_c (q_in,c - q_out,c),
+the paper's rho' = (Q_in - Q_out)/L. The flux across an interface is min(demand of the upstream
+cell, supply of the downstream cell), demand/supply being the running maxima of the tabulated
+Q(To) from the left/right: the Godunov flux for any (data-derived) flux function.
+
+* **Merges.** An on-ramp at interface i shares the downstream supply S with the mainline demand
+  D by Daganzo's (1995) priority rule: r = mid(R, S - D, p S), main = S - r when D + R > S; p is
+  the ramp's priority share (``SimConfig.ramp_priority``, default lanes_ramp / (lanes_ramp +
+  lanes_mainline)) or demand-proportional, p = R / (D + R) (``merge="proportional"``).
+* **Ramps.** Queue N(k+1) = N(k) + dt (d - r); the ramp offers R = min(d + N/dt, s_sat g/C), g the
+  green time in a cycle C; the signal is modelled by its cycle-average rate. Dark signals
+  (``metering=False``) and the queue override (N >= threshold: full-cycle green) give g = C.
+* **Origin.** Mainline demand waits in an origin queue when cell 0 cannot take it.
+* **Capacity drop.** When cell i-1 is congested (To > critical) and cell i is not (the head of a
+  queue), the supply of cell i is multiplied by (1 - eps): a queue discharges (1 - eps) of the
+  capacity downstream of it (Kontorinaki et al., 2017 review such first-order formulations).
+  A merge whose mainline + ramp demand exceeds the merge cell's supply is overloaded: the drop
+  then also applies to the merge cell's outflow, so the merge area itself breaks down (its
+  occupancy rises past critical, as a detector just downstream of a real merge sees) instead of
+  the merge cell sitting forever at exactly its capacity, as a plain Godunov merge would.
+* **Off-ramps.** A split beta at an interface: the upstream cell sends min(D, S/(1-beta)), beta of
+  it leaves the network.
+
+Summation convention: the TTS, TTD and detector averages of a cycle use the state at the start
+of each internal step (a left Riemann sum, k = 0 .. K-1 over the episode).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import get_num_threads, njit, prange
+
+from ramp_env.diagrams import GRID_PCT, GRID_STEP_PCT
+from ramp_env.kpis import EpisodeKPIs
+from ramp_env.network import Network
+from ramp_env.units import SECONDS_PER_HOUR, VEHICLE_LENGTH_KM
+
+MERGE_RULES = ("priority", "proportional")
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Simulation parameters (units in the names).
+
+    ``dt_s`` = 8 s (5 internal steps per 40 s cycle) is inside the CFL limit of the paper's
+    network at 0.5 km cells (10.2 s); episode TTS differs by < 0.1 % from dt_s = 1 s there.
+
+    ``override_fraction``: the queue override forces full-cycle green once a ramp queue reaches
+    this fraction of its storage (``None``: no override). ``ramp_priority``: Daganzo's priority
+    share of the ramp at a congested merge (``None``: lanes-proportional).
+    """
+
+    dt_s: float = 8.0
+    cycle_s: float = 40.0
+    green_min_s: float = 15.0
+    green_max_s: float = 29.0
+    capacity_drop: float = 0.1
+    merge: str = "priority"
+    ramp_priority: float | None = None
+    override_fraction: float | None = 0.8
+    metering: bool = True
+
+    def __post_init__(self) -> None:
+        _range("dt_s", self.dt_s, 0.1, 60.0)
+        _range("cycle_s", self.cycle_s, 10.0, 600.0)
+        n_sub = self.cycle_s / self.dt_s
+        if abs(n_sub - round(n_sub)) > 1e-9:
+            raise ValueError(f"dt_s must divide cycle_s into whole substeps, got {self.dt_s} for a {self.cycle_s} s cycle")
+        _range("green_min_s", self.green_min_s, 0.0, self.cycle_s)
+        _range("green_max_s", self.green_max_s, self.green_min_s, self.cycle_s)
+        if not (isinstance(self.capacity_drop, (int, float)) and 0.0 <= self.capacity_drop < 1.0):
+            raise ValueError(f"capacity_drop must be a fraction in [0, 1), got {self.capacity_drop!r}")
+        if self.merge not in MERGE_RULES:
+            raise ValueError(f"merge: unknown rule {self.merge!r}; valid: {list(MERGE_RULES)}")
+        if self.ramp_priority is not None:
+            _range("ramp_priority", self.ramp_priority, 0.0, 1.0)
+        if self.override_fraction is not None:
+            _range("override_fraction", self.override_fraction, 0.0, 10.0)
+
+    @property
+    def substeps(self) -> int:
+        return int(round(self.cycle_s / self.dt_s))
+
+    def check(self, network: Network) -> None:
+        """CFL: dt <= min cell length / fastest wave speed; raise ValueError naming the limit."""
+        limit = network.max_stable_dt_s()
+        if self.dt_s > limit:
+            raise ValueError(f"dt_s = {self.dt_s} s violates the CFL condition on this network: dt_s <= {limit:.2f} s "
+                             "(shortest cell length / fastest wave speed of its diagrams)")
+
+
+def _range(name: str, value, low: float, high: float) -> None:
+    if not (isinstance(value, (int, float, np.number)) and math.isfinite(value) and low <= value <= high):
+        raise ValueError(f"{name} must be in [{low}, {high}], got {value!r}")
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _scenario_cycle(s, state, inputs, static, params, outs, work):  # pragma: no cover - compiled by numba
+    """Advance scenario ``s`` by one signal cycle (see the module docstring); writes ``outs``."""
+    rho, queue, origin_queue, counters = state
+    demand, green, lanes = inputs
+    (length, table, table_row, crit_cell, vfree, ramp_at, split,
+     cell_seg, det_w, ramp_sat, ramp_p, override_veh, storage) = static
+    metering, cycle_s, n_sub, green_min, green_max, eps, inv_step, occ_per_rho = params
+    seg_occ, seg_flow, seg_speed, cell_occ, ramp_flow, green_applied, override, queue_max, above_s, tts, ttd = outs
+    n_cells = rho.shape[1]
+    n_ramps = queue.shape[1]
+    n_seg = seg_occ.shape[1]
+    n_intervals = table.shape[1]
+    dt_s = cycle_s / n_sub
+    dt_h = dt_s / 3600.0
+    inv_dt_h = 1.0 / dt_h
+    big = 1e30  # "no supply limit" at the network exit
+    rate, acc_r, occ_fac, len_fac, acc_rho, acc_q, dens = work
+    for r in range(n_ramps):
+        acc_r[r] = 0.0
+        g = cycle_s
+        ov = False
+        if metering:
+            g = min(max(green[s, r], green_min), green_max)
+            if queue[s, r] >= override_veh[r]:
+                ov = True
+                g = cycle_s
+        green_applied[s, r] = g
+        override[s, r] = ov
+        rate[r] = ramp_sat[r] * g / cycle_s
+        queue_max[s, r] = queue[s, r]
+        above_s[s, r] = 0.0
+        tts[s, 2 + r] = 0.0
+    for c in range(n_cells):
+        occ_fac[c] = occ_per_rho / lanes[s, c]
+        len_fac[c] = dt_h / length[c]
+        acc_rho[c] = 0.0
+        acc_q[c] = 0.0
+    tts_origin = 0.0
+    exited = 0.0
+    x_max = n_intervals - 1e-9
+    for _ in range(n_sub):
+        tts_origin += dt_h * origin_queue[s]
+        for r in range(n_ramps):
+            tts[s, 2 + r] += dt_h * queue[s, r]
+        # One pass over interfaces i = 0 (origin -> cell 0) .. n_cells (last cell -> exit). Cell i's
+        # demand/supply are read before it is updated; cell i-1 is updated once both its fluxes are known.
+        dem_prev = 0.0
+        cong_prev = False
+        overloaded = False  # was the merge into cell i-1 overloaded?
+        in_prev = 0.0
+        for i in range(n_cells + 1):
+            if i < n_cells:
+                rc = rho[s, i]
+                acc_rho[i] += rc
+                x = rc * occ_fac[i] * inv_step  # occupancy in grid steps
+                cong_i = x > crit_cell[i]
+                if x > x_max:
+                    x = x_max
+                j = int(x)
+                f = x - j
+                row = table_row[i]
+                ln = lanes[s, i]
+                dem_i = ln * (table[row, j, 0] + f * table[row, j, 1])
+                sup = ln * (table[row, j, 2] + f * table[row, j, 3])
+                if eps > 0.0 and i > 0 and (cong_prev or overloaded) and not cong_i:
+                    sup *= 1.0 - eps
+            else:
+                dem_i = 0.0
+                cong_i = False
+                sup = big
+            up = demand[s, 0] + origin_queue[s] * inv_dt_h if i == 0 else dem_prev
+            b = split[i]
+            cont = up * (1.0 - b) if b > 0.0 else up
+            r = ramp_at[i]
+            fr = 0.0
+            overloaded = False
+            if r >= 0:
+                rd = min(demand[s, 1 + r] + queue[s, r] * inv_dt_h, rate[r])
+                if cont + rd <= sup:
+                    fm = cont
+                    fr = rd
+                else:
+                    overloaded = True
+                    p = ramp_p[r]
+                    if p < 0.0:
+                        p = rd / (cont + rd)
+                    fr = max(min(rd, sup - cont), min(max(rd, sup - cont), p * sup))  # mid(rd, sup-cont, p sup)
+                    fm = sup - fr
+                queue[s, r] += dt_h * (demand[s, 1 + r] - fr)
+                if queue[s, r] < 0.0:
+                    queue[s, r] = 0.0
+                acc_r[r] += fr
+            else:
+                fm = min(cont, sup)
+            if i == 0:
+                origin_queue[s] += dt_h * (demand[s, 0] - fm)
+                if origin_queue[s] < 0.0:
+                    origin_queue[s] = 0.0
+            else:
+                out = fm
+                if b > 0.0:
+                    out = fm / (1.0 - b)
+                    exited += dt_h * (out - fm)
+                rho[s, i - 1] += len_fac[i - 1] * (in_prev - out)
+                acc_q[i - 1] += in_prev + out
+            if i == n_cells:
+                exited += dt_h * fm
+            in_prev = fm + fr
+            dem_prev = dem_i
+            cong_prev = cong_i
+        for r in range(n_ramps):
+            if queue[s, r] > queue_max[s, r]:
+                queue_max[s, r] = queue[s, r]
+            if queue[s, r] > storage[r]:
+                above_s[s, r] += dt_s
+    arrivals = demand[s, 0]
+    for r in range(n_ramps):
+        arrivals += demand[s, 1 + r]
+        ramp_flow[s, r] = acc_r[r] / n_sub
+    counters[s, 0] += cycle_s / 3600.0 * arrivals
+    counters[s, 1] += exited
+    tts_main = 0.0
+    ttd_s = 0.0
+    for g in range(n_seg):
+        dens[g] = 0.0
+        seg_occ[s, g] = 0.0
+        seg_flow[s, g] = 0.0
+    for c in range(n_cells):
+        tts_main += dt_h * length[c] * acc_rho[c]
+        ttd_s += 0.5 * dt_h * length[c] * acc_q[c]
+        mean_rho = acc_rho[c] / n_sub
+        cell_occ[s, c] = mean_rho * occ_fac[c]
+        g = cell_seg[c]
+        seg_occ[s, g] += det_w[c] * cell_occ[s, c]
+        seg_flow[s, g] += det_w[c] * 0.5 * acc_q[c] / n_sub
+        dens[g] += det_w[c] * mean_rho
+    tts[s, 0] = tts_main
+    tts[s, 1] = tts_origin
+    ttd[s] = ttd_s
+    for g in range(n_seg):
+        seg_speed[s, g] = seg_flow[s, g] / dens[g] if dens[g] > 1e-6 else vfree[g]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _work_buffers(n_cells, n_ramps, n_seg):  # pragma: no cover - compiled by numba
+    e = np.empty
+    return e(n_ramps), e(n_ramps), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_seg)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _cycle_serial(state, inputs, static, params, outs, n_chunks):  # pragma: no cover - compiled by numba
+    work = _work_buffers(state[0].shape[1], state[1].shape[1], outs[0].shape[1])
+    for s in range(state[0].shape[0]):
+        _scenario_cycle(s, state, inputs, static, params, outs, work)
+
+
+@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
+def _cycle_parallel(state, inputs, static, params, outs, n_chunks):  # pragma: no cover - compiled by numba
+    n = state[0].shape[0]
+    for ch in prange(n_chunks):
+        work = _work_buffers(state[0].shape[1], state[1].shape[1], outs[0].shape[1])
+        for s in range(ch * n // n_chunks, (ch + 1) * n // n_chunks):
+            _scenario_cycle(s, state, inputs, static, params, outs, work)
+
+
+#: Batches at least this large use the multi-threaded driver (same per-scenario code, same bits).
+PARALLEL_MIN_BATCH = 32
+
+
+@dataclass
+class CycleOutput:
+    """What one cycle produced, arrays over (scenario, ...); buffers reused from cycle to cycle.
+
+    Per segment (detector): ``occupancy_pct``, ``flow_vehph``, ``speed_kmh``. Per cell:
+    ``cell_occupancy_pct``. Per ramp: ``demand_vehph`` (arrivals), ``flow_vehph`` (into the
+    motorway), ``queue_veh`` (end of cycle), ``queue_max_veh``, ``above_storage_s``, ``green_s``
+    (applied), ``override``. ``tts_vehh``: columns [mainline, origin queue, ramp 1, ...] (veh h);
+    ``ttd_vehkm`` (veh km).
+    """
+
+    occupancy_pct: np.ndarray
+    flow_vehph: np.ndarray
+    speed_kmh: np.ndarray
+    cell_occupancy_pct: np.ndarray
+    demand_vehph: np.ndarray
+    ramp_flow_vehph: np.ndarray
+    queue_veh: np.ndarray
+    queue_max_veh: np.ndarray
+    above_storage_s: np.ndarray
+    green_s: np.ndarray
+    override: np.ndarray
+    origin_queue_veh: np.ndarray
+    tts_vehh: np.ndarray
+    ttd_vehkm: np.ndarray
+
+    @classmethod
+    def empty(cls, n: int, n_seg: int, n_cells: int, n_ramps: int) -> "CycleOutput":
+        z = np.zeros
+        return cls(z((n, n_seg)), z((n, n_seg)), z((n, n_seg)), z((n, n_cells)), z((n, n_ramps)), z((n, n_ramps)),
+                   z((n, n_ramps)), z((n, n_ramps)), z((n, n_ramps)), z((n, n_ramps)), z((n, n_ramps), dtype=bool),
+                   z(n), z((n, 2 + n_ramps)), z(n))
+
+
+class Simulator:
+    """``n`` independent scenarios of one network stepping together, one signal cycle per step.
+
+    State (arrays over scenarios): ``rho`` (n, cells) veh/km, ``queue`` (n, ramps) veh,
+    ``origin_queue`` (n,) veh, ``counters`` (n, 2) cumulative [entered, exited] veh, ``k`` (n,) cycle
+    index; ``kpis`` (:class:`ramp_env.kpis.EpisodeKPIs`) sums the episode KPIs. The demand day and
+    lane schedule of each scenario are set by :meth:`reset`.
+    """
+
+    def __init__(self, network: Network, scenario, config: SimConfig = SimConfig(), n: int = 1):
+        if not (isinstance(n, (int, np.integer)) and n >= 1):
+            raise ValueError(f"n must be an integer >= 1, got {n!r}")
+        config.check(network)
+        scenario.check(network)
+        self.network, self.scenario, self.config, self.n = network, scenario, config, int(n)
+        self.n_cycles = scenario.n_cycles(config.cycle_s)
+        nc, nr, ns = network.n_cells, len(network.onramps), len(network.segments)
+        diagrams = network.diagrams
+        seg_lanes = np.array([s.lanes for s in network.segments], float)
+        ramp_p = network.ramp_lanes / (network.ramp_lanes + seg_lanes[network.ramp_segment_index])
+        if config.ramp_priority is not None:
+            ramp_p[:] = config.ramp_priority
+        if config.merge == "proportional":
+            ramp_p[:] = -1.0
+        override = np.full(nr, np.inf) if config.override_fraction is None else config.override_fraction * network.storage_veh
+        dem = np.stack([d.demand_vehph_per_lane for d in diagrams])
+        sup = np.stack([d.supply_vehph_per_lane for d in diagrams])
+        # per diagram and grid interval: [D_i, D_(i+1) - D_i, S_i, S_(i+1) - S_i], one cache line a lookup
+        table = np.ascontiguousarray(np.stack([dem[:, :-1], np.diff(dem), sup[:, :-1], np.diff(sup)], axis=-1))
+        crit = np.array([d.critical_occupancy_pct for d in diagrams]) / GRID_STEP_PCT
+        self._static = (
+            network.cell_length_km_array.astype(float), table, network.cell_segment.astype(np.int64),
+            crit[network.cell_segment], np.array([d.free_speed_kmh for d in diagrams]),
+            network.ramp_interface, network.offramp_split, network.cell_segment.astype(np.int64), network.detector_weights,
+            np.array([r.saturation_flow_vehph for r in network.onramps], float), ramp_p, override, network.storage_veh,
+        )
+        self.rho = np.zeros((self.n, nc))
+        self.queue = np.zeros((self.n, nr))
+        self.origin_queue = np.zeros(self.n)
+        self.counters = np.zeros((self.n, 2))
+        self.k = np.zeros(self.n, dtype=np.int64)
+        self.initial_vehicles = np.zeros(self.n)
+        self.demand_days = np.zeros((self.n, self.n_cycles, 1 + nr))
+        base_lanes = scenario.lanes_schedule(network, config.cycle_s)
+        self.lanes_schedules = np.broadcast_to(base_lanes, (self.n, *base_lanes.shape)).copy()
+        self.out = CycleOutput.empty(self.n, ns, nc, nr)
+        self.kpis = EpisodeKPIs(self.n, nr)
+        self._rows = np.arange(self.n)
+        self._lanes_now = np.empty((self.n, nc))
+        self._demand_now = np.empty((self.n, 1 + nr))
+
+    # ------------------------------------------------------------------ episodes
+    def reset(self, rngs, indices=None, scenarios=None) -> None:
+        """Start new episodes in scenario slots ``indices`` (default all).
+
+        ``rngs``: one ``numpy.random.Generator`` (or None: the nominal day) per index;
+        ``scenarios``: optional per-index scenario overrides (same horizon and network).
+        """
+        idx = self._rows if indices is None else np.asarray(indices, dtype=np.int64)
+        if len(rngs) != len(idx):
+            raise ValueError(f"reset: {len(rngs)} generators for {len(idx)} scenarios")
+        cyc = self.config.cycle_s
+        scens = [self.scenario if scenarios is None or sc is None else sc for sc in (scenarios or [None] * len(idx))]
+        for j, i in enumerate(idx):
+            scen = scens[j]
+            if scen is not self.scenario:
+                scen.check(self.network)
+                if scen.n_cycles(cyc) != self.n_cycles:
+                    raise ValueError(f"scenario override must keep the horizon ({self.n_cycles} cycles), got {scen.n_cycles(cyc)}")
+            if scen is not self.scenario or scenarios is not None:
+                self.lanes_schedules[i] = scen.lanes_schedule(self.network, cyc)
+        if all(sc is self.scenario for sc in scens):
+            self.demand_days[idx] = self.scenario.demand_days(self.network, cyc, rngs)
+        else:
+            for j, i in enumerate(idx):
+                self.demand_days[i] = scens[j].demand_days(self.network, cyc, [rngs[j]])[0]
+        self.rho[idx] = self.free_flow_state(self.demand_days[idx, 0], self.lanes_schedules[idx, 0])
+        self.queue[idx] = 0.0
+        self.origin_queue[idx] = 0.0
+        self.counters[idx] = 0.0
+        self.k[idx] = 0
+        self.kpis.reset(idx)
+        self.initial_vehicles[idx] = self.vehicles()[idx]
+
+    def free_flow_state(self, demand_vehph: np.ndarray, lanes: np.ndarray) -> np.ndarray:
+        """Densities (veh/km) of the free-flow equilibrium carrying ``demand_vehph`` (n, [origin, ramps...]).
+
+        Each cell carries the demand entering upstream of it (capped at its capacity), at the
+        free-branch density of its diagram; ``lanes`` (n, cells) are the lanes in use.
+        """
+        net = self.network
+        rho = np.empty(lanes.shape)
+        q = demand_vehph[:, 0].copy()
+        for c in range(net.n_cells):
+            r = net.ramp_interface[c]
+            q = q * (1.0 - net.offramp_split[c]) + (demand_vehph[:, 1 + r] if r >= 0 else 0.0)
+            d = net.segments[net.cell_segment[c]].diagram
+            crit = int(round(d.critical_occupancy_pct / GRID_STEP_PCT))
+            q_lane = np.minimum(q / lanes[:, c], d.capacity_vehph_per_lane)
+            occ = np.interp(q_lane, d.demand_vehph_per_lane[: crit + 1], GRID_PCT[: crit + 1])
+            rho[:, c] = occ / 100.0 * lanes[:, c] / VEHICLE_LENGTH_KM
+        return rho
+
+    @property
+    def done(self) -> np.ndarray:
+        """True where the scenario reached the end of its horizon."""
+        return self.k >= self.n_cycles
+
+    def vehicles(self) -> np.ndarray:
+        """Vehicles now in the system (cells + ramp queues + origin queue), per scenario."""
+        return self.rho @ self.network.cell_length_km_array + self.queue.sum(axis=1) + self.origin_queue
+
+    def time_of_day_h(self) -> np.ndarray:
+        """Time of day (h) at the start of the next cycle."""
+        return self.scenario.start_h + self.k * self.config.cycle_s / SECONDS_PER_HOUR
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, green_s: np.ndarray) -> CycleOutput:
+        """Advance every scenario one cycle with green times ``green_s`` (n, ramps) in s.
+
+        Greens are clipped to [green_min_s, green_max_s]; ignored with ``metering=False``.
+        Scenarios at the end of their horizon must be reset first.
+        """
+        if np.any(self.done):
+            raise RuntimeError("step() on a scenario past its horizon: reset it first")
+        k = self.k
+        np.take(self.demand_days.reshape(self.n * self.n_cycles, -1), self._rows * self.n_cycles + k, axis=0, out=self._demand_now)
+        np.take(self.lanes_schedules.reshape(self.n * self.n_cycles, -1), self._rows * self.n_cycles + k, axis=0, out=self._lanes_now)
+        cfg, o = self.config, self.out
+        kernel = _cycle_parallel if self.n >= PARALLEL_MIN_BATCH else _cycle_serial
+        kernel(
+            (self.rho, self.queue, self.origin_queue, self.counters),
+            (self._demand_now, np.ascontiguousarray(green_s, dtype=float), self._lanes_now),
+            self._static,
+            (bool(cfg.metering), float(cfg.cycle_s), cfg.substeps, float(cfg.green_min_s), float(cfg.green_max_s),
+             float(cfg.capacity_drop), 1.0 / GRID_STEP_PCT, 100.0 * VEHICLE_LENGTH_KM),
+            (o.occupancy_pct, o.flow_vehph, o.speed_kmh, o.cell_occupancy_pct, o.ramp_flow_vehph, o.green_s,
+             o.override, o.queue_max_veh, o.above_storage_s, o.tts_vehh, o.ttd_vehkm),
+            min(self.n, 4 * get_num_threads()),
+        )
+        o.demand_vehph[:] = self._demand_now[:, 1:]
+        o.queue_veh[:] = self.queue
+        o.origin_queue_veh[:] = self.origin_queue
+        self.kpis.update(o)
+        self.k += 1
+        return o
+
+    def episode_kpis(self, i: int = 0) -> dict:
+        """Episode KPIs of scenario ``i`` so far (see :mod:`ramp_env.kpis`)."""
+        return self.kpis.summary(i, self.network.ramp_names, self.counters[i])

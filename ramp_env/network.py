@@ -1,0 +1,326 @@
+"""Motorway network: segments split into cells, on-ramps, off-ramps, detectors; TOML loading.
+
+TOML schema (all keys except the marked ones are optional)::
+
+    cell_length_km = 0.5      # target cell length (km); 0 = one cell per segment (the paper)
+    detector = "entry"        # what a segment's detector reports: "entry" (the cells whose
+                              # centre lies within detector_span_km of the segment's upstream
+                              # end, at least the first: just downstream of a merge) or
+                              # "mean" (length-weighted average of all its cells)
+    detector_span_km = 0.5
+
+    [[segments]]              # upstream to downstream; required
+    name = "S1"               # required, unique
+    length_km = 4.7           # required, > 0
+    lanes = 3                 # required, integer >= 1
+    diagram = "synthetic:S1"  # or {law = "may", ...}, {csv = "f.csv"}, {pems = "f.txt"}
+
+    [[onramps]]               # merge at the upstream end of `segment`
+    name = "R1"               # required, unique
+    segment = "S1"            # required, a segment name
+    lanes = 1
+    storage_veh = 200         # or storage_m (m of queue per lane * lanes / 5.5 m)
+    saturation_flow_vehph_per_lane = 1800
+
+    [[offramps]]              # diverge at the downstream end of `segment`
+    name = "X1"
+    segment = "S3"
+    split = 0.1               # fraction of the segment's outflow that leaves, [0, 1)
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from functools import cached_property
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from ramp_env.diagrams import Diagram, diagram_from_spec
+from ramp_env.units import M_PER_KM, VEHICLE_LENGTH_KM
+
+DETECTORS = ("entry", "mean")
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A motorway segment: ``length_km`` (km), ``lanes``, and its speed-occupancy diagram."""
+
+    name: str
+    length_km: float
+    lanes: int
+    diagram: Diagram
+
+    @property
+    def capacity_vehph(self) -> float:
+        """Free-flow capacity of the whole cross-section (veh/h)."""
+        return self.lanes * self.diagram.capacity_vehph_per_lane
+
+
+@dataclass(frozen=True)
+class OnRamp:
+    """A metered on-ramp merging at the upstream end of ``segment``.
+
+    ``storage_veh``: vehicles the ramp holds before the queue spills onto the urban network;
+    ``saturation_flow_vehph_per_lane``: discharge rate per lane during green (veh/h).
+    """
+
+    name: str
+    segment: str
+    lanes: int = 1
+    storage_veh: float = 200.0
+    saturation_flow_vehph_per_lane: float = 1800.0
+
+    @property
+    def saturation_flow_vehph(self) -> float:
+        return self.lanes * self.saturation_flow_vehph_per_lane
+
+    def queue_length_m(self, queue_veh):
+        """Queue length (m) of ``queue_veh`` vehicles spread over the ramp's lanes."""
+        return np.asarray(queue_veh) * VEHICLE_LENGTH_KM * M_PER_KM / self.lanes
+
+
+@dataclass(frozen=True)
+class OffRamp:
+    """An off-ramp at the downstream end of ``segment`` taking ``split`` of its outflow."""
+
+    name: str
+    segment: str
+    split: float
+
+
+@dataclass(frozen=True)
+class Network:
+    """Segments (upstream to downstream), ramps, cell discretisation and detector placement."""
+
+    segments: tuple[Segment, ...]
+    onramps: tuple[OnRamp, ...] = ()
+    offramps: tuple[OffRamp, ...] = ()
+    cell_length_km: float = 0.5
+    detector: str = "entry"
+    detector_span_km: float = 0.5
+    _cells: dict = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "segments", tuple(self.segments))
+        object.__setattr__(self, "onramps", tuple(self.onramps))
+        object.__setattr__(self, "offramps", tuple(self.offramps))
+        self._validate()
+
+    # ------------------------------------------------------------------ validation
+    def _validate(self) -> None:
+        if not self.segments:
+            raise ValueError("segments: a network needs at least one segment")
+        _unique("segments", [s.name for s in self.segments])
+        _unique("onramps", [r.name for r in self.onramps])
+        _unique("offramps", [r.name for r in self.offramps])
+        for i, s in enumerate(self.segments):
+            _finite_positive(f"segments[{i}].length_km", s.length_km)
+            if not (isinstance(s.lanes, (int, np.integer)) and s.lanes >= 1):
+                raise ValueError(f"segments[{i}].lanes must be an integer >= 1, got {s.lanes!r}")
+        names = self.segment_names
+        for i, r in enumerate(self.onramps):
+            _known(f"onramps[{i}].segment", r.segment, names)
+            if not (isinstance(r.lanes, (int, np.integer)) and 1 <= r.lanes <= 4):
+                raise ValueError(f"onramps[{i}].lanes must be an integer in [1, 4], got {r.lanes!r}")
+            _in_range(f"onramps[{i}].storage_veh", r.storage_veh, 1.0, 5000.0)
+            _in_range(f"onramps[{i}].saturation_flow_vehph_per_lane", r.saturation_flow_vehph_per_lane, 500.0, 2500.0)
+        if len({r.segment for r in self.onramps}) != len(self.onramps):
+            raise ValueError("onramps: at most one on-ramp may merge into each segment")
+        for i, r in enumerate(self.offramps):
+            _known(f"offramps[{i}].segment", r.segment, names)
+            if not (0.0 <= r.split < 1.0):
+                raise ValueError(f"offramps[{i}].split must be in [0, 1), got {r.split!r}")
+            if r.segment == names[-1]:
+                raise ValueError(f"offramps[{i}].segment: the last segment ends the network; use an earlier one")
+        if not (self.cell_length_km == 0 or (math.isfinite(self.cell_length_km) and self.cell_length_km > 0)):
+            raise ValueError(f"cell_length_km must be 0 (one cell per segment) or > 0, got {self.cell_length_km!r}")
+        _known("detector", self.detector, DETECTORS)
+        _finite_positive("detector_span_km", self.detector_span_km)
+
+    # ------------------------------------------------------------------ names and lookups
+    @property
+    def segment_names(self) -> tuple[str, ...]:
+        return tuple(s.name for s in self.segments)
+
+    @property
+    def ramp_names(self) -> tuple[str, ...]:
+        return tuple(r.name for r in self.onramps)
+
+    def segment_index(self, name: str) -> int:
+        _known("segment", name, self.segment_names)
+        return self.segment_names.index(name)
+
+    @property
+    def ramp_segment_index(self) -> np.ndarray:
+        """Index of the segment each on-ramp merges into (the controllers' measurement segment)."""
+        return np.array([self.segment_index(r.segment) for r in self.onramps], dtype=np.int64)
+
+    @property
+    def storage_veh(self) -> np.ndarray:
+        return np.array([r.storage_veh for r in self.onramps], dtype=float)
+
+    @property
+    def ramp_lanes(self) -> np.ndarray:
+        return np.array([r.lanes for r in self.onramps], dtype=float)
+
+    @property
+    def diagrams(self) -> tuple[Diagram, ...]:
+        return tuple(s.diagram for s in self.segments)
+
+    # ------------------------------------------------------------------ cells
+    @cached_property
+    def cells_per_segment(self) -> np.ndarray:
+        """round(L / cell_length_km) cells per segment (at least 1), or 1 when cell_length_km = 0."""
+        if self.cell_length_km == 0:
+            return np.ones(len(self.segments), dtype=np.int64)
+        return np.array([max(1, round(s.length_km / self.cell_length_km)) for s in self.segments], dtype=np.int64)
+
+    @cached_property
+    def cell_segment(self) -> np.ndarray:
+        """Segment index of each cell (upstream to downstream)."""
+        return np.repeat(np.arange(len(self.segments)), self.cells_per_segment)
+
+    @cached_property
+    def cell_length_km_array(self) -> np.ndarray:
+        lengths = np.array([s.length_km for s in self.segments])
+        return (lengths / self.cells_per_segment)[self.cell_segment]
+
+    @cached_property
+    def cell_lanes(self) -> np.ndarray:
+        return np.array([s.lanes for s in self.segments], dtype=float)[self.cell_segment]
+
+    @property
+    def n_cells(self) -> int:
+        return int(self.cells_per_segment.sum())
+
+    @cached_property
+    def first_cell(self) -> np.ndarray:
+        """Index of each segment's most upstream cell."""
+        return np.concatenate([[0], np.cumsum(self.cells_per_segment)[:-1]]).astype(np.int64)
+
+    @cached_property
+    def ramp_interface(self) -> np.ndarray:
+        """For each interface i (0 = origin -> cell 0, ..., n_cells = last cell -> exit): on-ramp index or -1."""
+        out = np.full(self.n_cells + 1, -1, dtype=np.int64)
+        for j, seg in enumerate(self.ramp_segment_index):
+            out[self.first_cell[seg]] = j
+        return out
+
+    @cached_property
+    def offramp_split(self) -> np.ndarray:
+        """For each interface, the fraction of the upstream cell's outflow that exits there."""
+        out = np.zeros(self.n_cells + 1)
+        for r in self.offramps:
+            seg = self.segment_index(r.segment)
+            out[self.first_cell[seg] + self.cells_per_segment[seg]] = r.split
+        return out
+
+    @cached_property
+    def detector_weights(self) -> np.ndarray:
+        """Weight of each cell in its segment's detector reading (sums to 1 per segment)."""
+        w = np.zeros(self.n_cells)
+        for g in range(len(self.segments)):
+            cells = np.flatnonzero(self.cell_segment == g)
+            lengths = self.cell_length_km_array[cells]
+            if self.detector == "entry":
+                mid = np.cumsum(lengths) - lengths / 2.0
+                lengths = np.where((mid < self.detector_span_km) | (np.arange(cells.size) == 0), lengths, 0.0)
+            w[cells] = lengths / lengths.sum()
+        return w
+
+    def max_stable_dt_s(self) -> float:
+        """Largest internal time step (s) meeting CFL: dt <= cell length / fastest wave speed."""
+        waves = np.array([d.max_wave_speed_kmh for d in self.diagrams])[self.cell_segment]
+        return float(np.min(self.cell_length_km_array / waves) * 3600.0)
+
+    # ------------------------------------------------------------------ construction
+    def with_cells(self, cell_length_km: float) -> "Network":
+        """The same network with another cell discretisation (0 = one cell per segment)."""
+        return Network(self.segments, self.onramps, self.offramps, cell_length_km, self.detector, self.detector_span_km)
+
+
+def _unique(field_name: str, names: Sequence[str]) -> None:
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"{field_name}: duplicate names {dup}")
+
+
+def _known(field_name: str, value: Any, valid: Sequence) -> None:
+    if value not in valid:
+        raise ValueError(f"{field_name}: unknown value {value!r}; valid: {list(valid)}")
+
+
+def _finite_positive(field_name: str, value: Any) -> None:
+    if not (isinstance(value, (int, float, np.number)) and math.isfinite(value) and value > 0):
+        raise ValueError(f"{field_name} must be a finite number > 0, got {value!r}")
+
+
+def _in_range(field_name: str, value: Any, low: float, high: float) -> None:
+    if not (isinstance(value, (int, float, np.number)) and low <= value <= high):
+        raise ValueError(f"{field_name} must be in [{low}, {high}], got {value!r}")
+
+
+_SEGMENT_KEYS = {"name", "length_km", "lanes", "diagram"}
+_ONRAMP_KEYS = {"name", "segment", "lanes", "storage_veh", "storage_m", "saturation_flow_vehph_per_lane"}
+_OFFRAMP_KEYS = {"name", "segment", "split"}
+_TOP_KEYS = {"cell_length_km", "detector", "detector_span_km", "segments", "onramps", "offramps"}
+
+
+def network_from_dict(data: Mapping[str, Any], base_dir: Path | None = None) -> Network:
+    """Build and validate a network from a parsed TOML document (see the module docstring)."""
+    _no_unknown_keys("network", data, _TOP_KEYS)
+    segs = []
+    for i, s in enumerate(data.get("segments", [])):
+        _no_unknown_keys(f"segments[{i}]", s, _SEGMENT_KEYS)
+        for key in ("name", "length_km", "lanes"):
+            if key not in s:
+                raise ValueError(f"segments[{i}].{key} is required")
+        diagram = diagram_from_spec(s.get("diagram", f"synthetic:{s['name']}"), base_dir, f"segments[{i}].diagram")
+        segs.append(Segment(s["name"], s["length_km"], s["lanes"], diagram))
+    ramps = []
+    for i, r in enumerate(data.get("onramps", [])):
+        _no_unknown_keys(f"onramps[{i}]", r, _ONRAMP_KEYS)
+        for key in ("name", "segment"):
+            if key not in r:
+                raise ValueError(f"onramps[{i}].{key} is required")
+        kw = {k: v for k, v in r.items() if k != "storage_m"}
+        if "storage_m" in r:
+            if "storage_veh" in r:
+                raise ValueError(f"onramps[{i}]: give storage_veh or storage_m, not both")
+            _finite_positive(f"onramps[{i}].storage_m", r["storage_m"])
+            kw["storage_veh"] = r["storage_m"] * r.get("lanes", 1) / (VEHICLE_LENGTH_KM * M_PER_KM)
+        ramps.append(OnRamp(**kw))
+    offs = []
+    for i, r in enumerate(data.get("offramps", [])):
+        _no_unknown_keys(f"offramps[{i}]", r, _OFFRAMP_KEYS)
+        if set(r) != _OFFRAMP_KEYS:
+            raise ValueError(f"offramps[{i}] needs {sorted(_OFFRAMP_KEYS)}")
+        offs.append(OffRamp(**r))
+    kw = {k: data[k] for k in ("cell_length_km", "detector", "detector_span_km") if k in data}
+    return Network(tuple(segs), tuple(ramps), tuple(offs), **kw)
+
+
+def _no_unknown_keys(where: str, table: Mapping, allowed: set[str]) -> None:
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {unknown}; valid: {sorted(allowed)}")
+
+
+def load_network(path: str | Path) -> Network:
+    """Load a network TOML file (relative data paths are taken from its folder)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"network file not found: {path}")
+    with open(path, "rb") as fh:
+        return network_from_dict(tomllib.load(fh), base_dir=path.parent)
+
+
+def paper_network(cell_length_km: float = 0.5) -> Network:
+    """The paper's 7-segment motorway with 3 on-ramps, on the shipped synthetic diagrams."""
+    text = resources.files("ramp_env.data").joinpath("paper_network.toml").read_text()
+    return network_from_dict(tomllib.loads(text)).with_cells(cell_length_km)

@@ -1,0 +1,251 @@
+"""Scenarios: time-varying demand (veh/h), seeded day-to-day variation, lane changes.
+
+Scenario TOML schema::
+
+    name = "nominal"
+    start_h = 6.0            # time of day at the start of the episode (h)
+    end_h = 10.0             # ... and at its end (h); the horizon is whole 40 s cycles
+    [demand]                 # piecewise-linear profiles, veh/h, at times_h (h of day)
+    times_h = [6.0, 7.0, ...]
+    origin = [...]           # mainline demand at the upstream end
+    R1 = [...]               # one list per on-ramp, by name
+    # or: csv = "demand.csv" with columns time_h, origin, R1, ... (relative to the TOML file)
+    [variation]              # day-to-day variation drawn from a numpy Generator
+    scale_sd = 0.05          # relative sd of the day's overall demand scale
+    shift_sd_min = 10.0      # sd of the day's peak timing shift (min)
+    noise_sd = 0.05          # relative sd of per-cycle noise, AR(1) in time
+    noise_corr = 0.8         # AR(1) correlation of the noise from one cycle to the next
+    [[lane_changes]]         # the paper's "sudden change"
+    segment = "S2"
+    lanes = 2
+    start_h = 6.0            # optional, default: whole horizon
+    end_h = 10.0
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from ramp_env.network import Network, _no_unknown_keys
+
+ORIGIN = "origin"
+BUILTIN_SCENARIOS = ("nominal", "lane-drop")
+
+
+@dataclass(frozen=True)
+class DemandProfile:
+    """Piecewise-linear demand profiles (veh/h) at ``times_h`` (h of day), held constant outside."""
+
+    times_h: tuple[float, ...]
+    flows_vehph: Mapping[str, tuple[float, ...]]
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.times_h, dtype=float)
+        if t.ndim != 1 or t.size < 1 or np.any(np.diff(t) <= 0) or not np.all(np.isfinite(t)):
+            raise ValueError("demand.times_h must be a non-empty strictly increasing list of hours")
+        if ORIGIN not in self.flows_vehph:
+            raise ValueError(f"demand: a profile named {ORIGIN!r} (mainline) is required")
+        for k, v in self.flows_vehph.items():
+            a = np.asarray(v, dtype=float)
+            if a.shape != t.shape:
+                raise ValueError(f"demand.{k}: {a.size} values for {t.size} times")
+            if not np.all(np.isfinite(a)) or np.any(a < 0) or np.any(a > 20000):
+                raise ValueError(f"demand.{k}: flows must be in [0, 20000] veh/h")
+
+    def at(self, times_h: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
+        """Demand (veh/h) of the streams ``names`` at ``times_h``: shape (len(times_h), len(names))."""
+        return np.stack([np.interp(times_h, self.times_h, self.flows_vehph[n]) for n in names], axis=-1)
+
+
+@dataclass(frozen=True)
+class DemandVariation:
+    """Day-to-day demand variation (see the module docstring for the meaning of each field)."""
+
+    scale_sd: float = 0.05
+    shift_sd_min: float = 10.0
+    noise_sd: float = 0.05
+    noise_corr: float = 0.8
+
+    def __post_init__(self) -> None:
+        for name, high in (("scale_sd", 0.5), ("shift_sd_min", 120.0), ("noise_sd", 0.5)):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and 0.0 <= v <= high):
+                raise ValueError(f"variation.{name} must be in [0, {high}], got {v!r}")
+        if not (isinstance(self.noise_corr, (int, float)) and 0.0 <= self.noise_corr < 1.0):
+            raise ValueError(f"variation.noise_corr must be in [0, 1), got {self.noise_corr!r}")
+
+
+@dataclass(frozen=True)
+class LaneChange:
+    """``segment`` runs with ``lanes`` lanes from ``start_h`` to ``end_h`` (None: horizon bounds).
+
+    Vehicles are kept: the density stays, rho_max and capacity scale with the lanes in use.
+    """
+
+    segment: str
+    lanes: int
+    start_h: float | None = None
+    end_h: float | None = None
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A demand scenario on a network: horizon, demand, variation, lane changes."""
+
+    name: str
+    start_h: float
+    end_h: float
+    demand: DemandProfile
+    variation: DemandVariation = field(default_factory=DemandVariation)
+    lane_changes: tuple[LaneChange, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not (0.0 <= self.start_h < self.end_h <= 48.0):
+            raise ValueError(f"scenario {self.name!r}: need 0 <= start_h < end_h <= 48, got {self.start_h}, {self.end_h}")
+        object.__setattr__(self, "lane_changes", tuple(self.lane_changes))
+
+    def n_cycles(self, cycle_s: float) -> int:
+        """Number of whole signal cycles in the horizon."""
+        return int(math.floor((self.end_h - self.start_h) * 3600.0 / cycle_s + 1e-9))
+
+    def cycle_start_h(self, cycle_s: float) -> np.ndarray:
+        """Time of day (h) at the start of each cycle."""
+        return self.start_h + np.arange(self.n_cycles(cycle_s)) * cycle_s / 3600.0
+
+    def check(self, network: Network) -> None:
+        """Raise ValueError if the scenario does not fit ``network``."""
+        missing = sorted(set(network.ramp_names) - set(self.demand.flows_vehph))
+        if missing:
+            raise ValueError(f"scenario {self.name!r}: no demand profile for on-ramp(s) {missing}")
+        extra = sorted(set(self.demand.flows_vehph) - set(network.ramp_names) - {ORIGIN})
+        if extra:
+            raise ValueError(f"scenario {self.name!r}: demand for unknown stream(s) {extra}; valid: {[ORIGIN, *network.ramp_names]}")
+        for i, lc in enumerate(self.lane_changes):
+            network.segment_index(lc.segment)
+            if not (isinstance(lc.lanes, int) and lc.lanes >= 1):
+                raise ValueError(f"lane_changes[{i}].lanes must be an integer >= 1, got {lc.lanes!r}")
+
+    def demand_days(self, network: Network, cycle_s: float, rngs) -> np.ndarray:
+        """Demand (veh/h) per cycle, shape (len(rngs), n_cycles, 1 + ramps), columns [origin, ramps...].
+
+        Each entry of ``rngs`` is a ``numpy.random.Generator`` (one drawn day: scale, peak shift,
+        AR(1) noise, in that order of draws) or None (the nominal profile).
+        """
+        names = (ORIGIN, *network.ramp_names)
+        t_mid = self.cycle_start_h(cycle_s) + cycle_s / 7200.0
+        n, shape = len(rngs), (t_mid.size, len(names))
+        v = self.variation
+        scale, shift_h, eps = np.ones(n), np.zeros(n), np.zeros((n, *shape))
+        for j, rng in enumerate(rngs):
+            if rng is not None:
+                scale[j] = max(0.0, 1.0 + v.scale_sd * rng.standard_normal())
+                shift_h[j] = v.shift_sd_min / 60.0 * rng.standard_normal()
+                eps[j] = rng.standard_normal(shape)
+        base = self.demand.at((t_mid[None, :] - shift_h[:, None]).ravel(), names).reshape(n, *shape)
+        noise = _ar1(eps.transpose(1, 0, 2), v.noise_corr).transpose(1, 0, 2)
+        return np.clip(base * scale[:, None, None] * (1.0 + v.noise_sd * noise), 0.0, None)
+
+    def lanes_schedule(self, network: Network, cycle_s: float) -> np.ndarray:
+        """Lanes in use per cycle and cell, shape (n_cycles, n_cells)."""
+        t0 = self.cycle_start_h(cycle_s)
+        lanes = np.tile(network.cell_lanes, (t0.size, 1))
+        for lc in self.lane_changes:
+            g = network.segment_index(lc.segment)
+            start = self.start_h if lc.start_h is None else lc.start_h
+            end = self.end_h if lc.end_h is None else lc.end_h
+            active = (t0 >= start - 1e-9) & (t0 < end - 1e-9)
+            lanes[np.ix_(active, network.cell_segment == g)] = lc.lanes
+        return lanes
+
+    def with_overrides(self, **changes: Any) -> "Scenario":
+        """A copy with fields replaced (``variation`` may be a dict of its fields)."""
+        unknown = sorted(set(changes) - set(Scenario.__dataclass_fields__))
+        if unknown:
+            raise ValueError(f"scenario override: unknown field(s) {unknown}; valid: {sorted(Scenario.__dataclass_fields__)}")
+        if isinstance(changes.get("variation"), Mapping):
+            changes["variation"] = replace(self.variation, **changes["variation"])
+        if "lane_changes" in changes:
+            changes["lane_changes"] = tuple(lc if isinstance(lc, LaneChange) else LaneChange(**lc) for lc in changes["lane_changes"])
+        return replace(self, **changes)
+
+
+def _ar1(eps: np.ndarray, c: float, block: int = 32) -> np.ndarray:
+    """Stationary unit-variance AR(1) along axis 0: x_0 = e_0, x_k = c x_(k-1) + sqrt(1 - c^2) e_k.
+
+    Vectorised by blocks: within a block x_k = c^k (x_start-term + sum_j c^-j a_j), a cumulative sum.
+    """
+    if c == 0.0:
+        return eps.copy()
+    a = eps * math.sqrt(1.0 - c * c)
+    a[0] = eps[0]
+    out = np.empty_like(eps)
+    pw = (c ** np.arange(block, dtype=float)).reshape(-1, *([1] * (eps.ndim - 1)))
+    carry = np.zeros(eps.shape[1:])
+    for start in range(0, eps.shape[0], block):
+        e = a[start : start + block]
+        m = e.shape[0]
+        out[start : start + m] = pw[:m] * (c * carry + np.cumsum(e / pw[:m], axis=0))
+        carry = out[start + m - 1]
+    return out
+
+
+def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None) -> Scenario:
+    """Build and validate a scenario from a parsed TOML document."""
+    _no_unknown_keys("scenario", data, {"name", "start_h", "end_h", "demand", "variation", "lane_changes"})
+    for key in ("name", "start_h", "end_h", "demand"):
+        if key not in data:
+            raise ValueError(f"scenario.{key} is required")
+    dem = dict(data["demand"])
+    if "csv" in dem:
+        dem = _demand_csv((base_dir or Path(".")) / dem["csv"])
+    if "times_h" not in dem:
+        raise ValueError("demand.times_h is required (or demand.csv)")
+    times = tuple(float(t) for t in dem.pop("times_h"))
+    profile = DemandProfile(times, {k: tuple(float(x) for x in v) for k, v in dem.items()})
+    var_keys = set(DemandVariation.__dataclass_fields__)
+    _no_unknown_keys("variation", data.get("variation", {}), var_keys)
+    variation = DemandVariation(**data.get("variation", {}))
+    lcs = []
+    for i, lc in enumerate(data.get("lane_changes", [])):
+        _no_unknown_keys(f"lane_changes[{i}]", lc, set(LaneChange.__dataclass_fields__))
+        lcs.append(LaneChange(**lc))
+    return Scenario(data["name"], float(data["start_h"]), float(data["end_h"]), profile, variation, tuple(lcs))
+
+
+def _demand_csv(path: Path) -> dict[str, list[float]]:
+    if not path.is_file():
+        raise ValueError(f"demand csv not found: {path}")
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    if not rows or "time_h" not in rows[0]:
+        raise ValueError(f"{path}: a demand CSV needs a header with time_h, origin and one column per ramp")
+    cols = {k: [float(r[k]) for r in rows] for k in rows[0]}
+    cols["times_h"] = cols.pop("time_h")
+    return cols
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """A built-in scenario by name or a scenario TOML file.
+
+    ``nominal``: the default morning peak (``data/scenario_nominal.toml``); ``lane-drop``: the same
+    with the paper's sudden change, S2 at 2 lanes instead of 3 over the whole horizon.
+    """
+    if str(name_or_path) in BUILTIN_SCENARIOS:
+        text = resources.files("ramp_env.data").joinpath("scenario_nominal.toml").read_text()
+        nominal = scenario_from_dict(tomllib.loads(text))
+        if name_or_path == "lane-drop":
+            return nominal.with_overrides(name="lane-drop", lane_changes=(LaneChange("S2", 2),))
+        return nominal
+    path = Path(name_or_path)
+    if not path.is_file():
+        raise ValueError(f"unknown scenario {str(name_or_path)!r}: valid names are {list(BUILTIN_SCENARIOS)}, or a TOML file path")
+    with open(path, "rb") as fh:
+        return scenario_from_dict(tomllib.load(fh), base_dir=path.parent)

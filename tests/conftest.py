@@ -1,0 +1,42 @@
+"""Shared helpers: small networks and scenarios for physics tests."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ramp_env.diagrams import Diagram, triangular
+from ramp_env.dynamics import SimConfig, Simulator
+from ramp_env.network import Network, OnRamp, Segment
+from ramp_env.scenarios import DemandProfile, DemandVariation, Scenario
+
+
+def road(segments, diagram: Diagram | None = None, cell_length_km: float = 0.1, onramps=()) -> Network:
+    """A network of (length_km, lanes) segments on one diagram, detectors averaging whole segments."""
+    d = diagram or triangular(100.0, 10.0, 100.0)
+    segs = tuple(Segment(f"S{i + 1}", L, n, d) for i, (L, n) in enumerate(segments))
+    return Network(segs, tuple(onramps), (), cell_length_km, detector="mean")
+
+
+def constant_scenario(hours: float, origin_vehph: float, ramps: dict[str, float] | None = None) -> Scenario:
+    flows = {"origin": (origin_vehph, origin_vehph), **{k: (v, v) for k, v in (ramps or {}).items()}}
+    return Scenario("constant", 0.0, hours, DemandProfile((0.0, hours), flows), DemandVariation(0, 0, 0, 0))
+
+
+def make_sim(network, scenario, **config) -> Simulator:
+    sim = Simulator(network, scenario, SimConfig(**config), n=1)
+    sim.reset([None])
+    return sim
+
+
+def run_cycles(sim: Simulator, n: int, green_s: float = 29.0) -> None:
+    for _ in range(n):
+        sim.step(np.full((sim.n, len(sim.network.onramps)), green_s))
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(12345)
+
+
+__all__ = ["road", "constant_scenario", "make_sim", "run_cycles", "OnRamp"]

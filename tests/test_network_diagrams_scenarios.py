@@ -1,0 +1,193 @@
+"""Diagrams (data pipeline, laws, loaders), network and scenario loading and validation."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ramp_env import diagrams as dg
+from ramp_env.dynamics import SimConfig, Simulator
+from ramp_env.network import load_network, network_from_dict, paper_network
+from ramp_env.scenarios import load_scenario, scenario_from_dict
+
+FIX = Path(__file__).parent / "fixtures"
+
+
+@pytest.mark.parametrize("segment", sorted(dg.SYNTHETIC_GROUND_TRUTH))
+def test_pipeline_recovers_synthetic_ground_truth(segment):
+    truth, fitted = dg.synthetic_truth(segment), dg.synthetic_diagram(segment)
+    assert fitted.capacity_vehph_per_lane == pytest.approx(truth.capacity_vehph_per_lane, rel=0.05)
+    assert fitted.critical_occupancy_pct == pytest.approx(truth.critical_occupancy_pct, rel=0.05)
+    assert np.all(np.diff(fitted.speed_kmh) <= 1e-9)
+
+
+def test_pipeline_on_fresh_samples_from_another_seed():
+    params = dg.SYNTHETIC_GROUND_TRUTH["S4"]
+    occ, spd = dg.synthetic_samples(np.random.default_rng(99), params, 2000)
+    fitted, truth = dg.from_samples(occ, spd), dg.synthetic_truth("S4")
+    assert fitted.capacity_vehph_per_lane == pytest.approx(truth.capacity_vehph_per_lane, rel=0.05)
+    assert fitted.critical_occupancy_pct == pytest.approx(truth.critical_occupancy_pct, rel=0.05)
+
+
+def test_shipped_dataset_is_what_the_generator_makes():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("gen", Path(__file__).parents[1] / "scripts" / "generate_synthetic_detectors.py")
+    gen = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gen)
+    rng = np.random.default_rng(gen.SEED)
+    data = dg.synthetic_dataset()
+    for name, params in dg.SYNTHETIC_GROUND_TRUTH.items():
+        occ, spd = dg.synthetic_samples(rng, params, gen.SAMPLES_PER_SEGMENT)
+        np.testing.assert_allclose(data[name][0], occ, atol=5e-4)
+        np.testing.assert_allclose(data[name][1], spd, atol=5e-3)
+
+
+def test_parametric_laws():
+    g = dg.greenshields(110.0)
+    assert g.capacity_vehph_per_lane == pytest.approx(110.0 * 181.818 / 4, rel=1e-3)  # ~5000 veh/h/lane
+    assert g.critical_occupancy_pct == pytest.approx(50.0)
+    m = dg.may(110.0, 12.0, 2.0)
+    assert m.critical_occupancy_pct == pytest.approx(12.0, abs=0.05)
+    t = dg.triangular(100.0, 10.0, 100.0)
+    assert t.capacity_vehph_per_lane == pytest.approx(100.0 * 18.1818, rel=1e-3)
+    assert t.max_wave_speed_kmh == pytest.approx(100.0, rel=1e-6)
+    for d in (g, m, t):
+        assert d.speed_kmh[-1] == 0.0 and d.supply_vehph_per_lane[-1] == 0.0
+
+
+def test_isotonic_regression_is_monotone_and_exact_on_monotone_data():
+    y = np.array([5.0, 6.0, 4.0, 4.0, 7.0, 1.0])
+    fit = dg.isotonic_nonincreasing(y, np.ones_like(y))
+    assert np.all(np.diff(fit) <= 0) and fit.sum() == pytest.approx(y.sum())
+    mono = np.array([9.0, 7.0, 7.0, 2.0])
+    np.testing.assert_array_equal(dg.isotonic_nonincreasing(mono, np.ones(4)), mono)
+
+
+def test_csv_loader_skips_bad_rows_and_names_missing_columns():
+    occ, spd = dg.load_csv(FIX / "detectors.csv", "occ", "spd")
+    np.testing.assert_array_equal(occ, [1.0, 2.0, 5.0])
+    np.testing.assert_array_equal(spd, [110.0, 109.0, 105.0])
+    with pytest.raises(ValueError, match="missing column"):
+        dg.load_csv(FIX / "detectors.csv")
+
+
+def test_pems_loader_converts_units_and_filters_station():
+    occ, spd = dg.load_pems_station_5min(FIX / "pems_station_5min.txt", station=400001)
+    np.testing.assert_allclose(occ, [5.2, 15.0])
+    np.testing.assert_allclose(spd, [64.5 * 1.609344, 30.0 * 1.609344])
+    assert dg.load_pems_station_5min(FIX / "pems_station_5min.txt")[0].size == 3
+
+
+def test_paper_network_layout():
+    net = paper_network()
+    assert [s.length_km for s in net.segments] == [4.7, 0.6, 1.4, 1.7, 3.7, 0.6, 0.9]
+    assert [s.lanes for s in net.segments] == [3, 3, 3, 3, 3, 3, 4]
+    assert net.ramp_segment_index.tolist() == [0, 3, 6]
+    assert net.cell_length_km_array.max() <= 0.6
+    assert paper_network(0).n_cells == 7
+    np.testing.assert_allclose(np.bincount(net.cell_segment, net.detector_weights), 1.0)
+    assert net.segments[0].diagram.critical_occupancy_pct == pytest.approx(12.0, rel=0.05)
+
+
+def _net_doc(**changes):
+    doc = {
+        "segments": [
+            {"name": "A", "length_km": 1.0, "lanes": 3, "diagram": {"law": "triangular"}},
+            {"name": "B", "length_km": 1.0, "lanes": 2, "diagram": {"law": "may", "v_free_kmh": 100.0}},
+        ],
+        "onramps": [{"name": "R", "segment": "B", "storage_m": 550.0}],
+    }
+    for path, value in changes.items():
+        table, _, key = path.partition(".")
+        if key:
+            doc[table][0][key] = value
+        else:
+            doc[table] = value
+    return doc
+
+
+def test_network_from_dict_and_storage_in_metres():
+    net = network_from_dict(_net_doc())
+    assert net.onramps[0].storage_veh == pytest.approx(100.0)
+    assert net.onramps[0].queue_length_m(10.0) == pytest.approx(55.0)
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"segments.length_km": -1.0}, r"segments\[0\].length_km"),
+        ({"segments.lanes": 0}, r"segments\[0\].lanes"),
+        ({"onramps.segment": "Z"}, r"onramps\[0\].segment: unknown value 'Z'; valid: \['A', 'B'\]"),
+        ({"onramps.storage_m": -5.0}, r"onramps\[0\].storage_m"),
+        ({"onramps.saturation_flow_vehph_per_lane": 9000.0}, r"saturation_flow_vehph_per_lane must be in"),
+        ({"segments.diagram": {"law": "greenberg"}}, r"unknown segments\[0\].diagram.law 'greenberg'; valid"),
+        ({"segments.colour": "red"}, r"segments\[0\]: unknown key\(s\) \['colour'\]"),
+        ({"detector": "middle"}, r"detector: unknown value 'middle'"),
+    ],
+)
+def test_invalid_network_names_the_field(change, message):
+    with pytest.raises(ValueError, match=message):
+        network_from_dict(_net_doc(**change))
+
+
+def test_cfl_violation_names_the_limit():
+    with pytest.raises(ValueError, match=r"dt_s = 20.0 s violates the CFL condition.*dt_s <= 10\.\d+ s"):
+        Simulator(paper_network(), load_scenario("nominal"), SimConfig(dt_s=20.0))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"capacity_drop": 1.0}, "capacity_drop must be a fraction in"),
+        ({"dt_s": 7.0}, "whole substeps"),
+        ({"green_max_s": 50.0}, "green_max_s must be in"),
+        ({"merge": "zipper"}, r"merge: unknown rule 'zipper'; valid: \['priority', 'proportional'\]"),
+    ],
+)
+def test_invalid_sim_config(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        SimConfig(**kwargs)
+
+
+def test_network_toml_roundtrip(tmp_path):
+    (tmp_path / "d.csv").write_text((FIX / "detectors.csv").read_text())
+    (tmp_path / "net.toml").write_text(
+        'cell_length_km = 0.5\n[[segments]]\nname = "A"\nlength_km = 2.0\nlanes = 2\n'
+        'diagram = { law = "triangular", v_free_kmh = 90.0 }\n'
+    )
+    net = load_network(tmp_path / "net.toml")
+    assert net.n_cells == 4 and net.segments[0].diagram.free_speed_kmh == 90.0
+    with pytest.raises(ValueError, match="network file not found"):
+        load_network(tmp_path / "missing.toml")
+
+
+def test_scenarios_load_and_validate(tmp_path):
+    with pytest.raises(ValueError, match=r"unknown scenario 'rush'.*\['nominal', 'lane-drop'\]"):
+        load_scenario("rush")
+    (tmp_path / "dem.csv").write_text("time_h,origin,R1,R2,R3\n6,1000,100,100,100\n8,3000,300,300,300\n")
+    (tmp_path / "s.toml").write_text('name = "x"\nstart_h = 6.0\nend_h = 8.0\n[demand]\ncsv = "dem.csv"\n')
+    scen = load_scenario(tmp_path / "s.toml")
+    net = paper_network()
+    scen.check(net)
+    day = scen.demand_days(net, 40.0, [None])[0]
+    assert day.shape == (180, 4) and day[0, 0] == pytest.approx(1000.0 + 2000.0 * 20 / 7200, rel=1e-9)
+    bad = scenario_from_dict({"name": "y", "start_h": 6.0, "end_h": 7.0, "demand": {"times_h": [6.0], "origin": [1.0]}})
+    with pytest.raises(ValueError, match=r"no demand profile for on-ramp\(s\) \['R1', 'R2', 'R3'\]"):
+        bad.check(net)
+    with pytest.raises(ValueError, match="scale_sd"):
+        scenario_from_dict({"name": "z", "start_h": 6, "end_h": 7, "demand": {"times_h": [6], "origin": [1]}, "variation": {"scale_sd": 2.0}})
+
+
+def test_demand_variation_is_seeded():
+    net, scen = paper_network(), load_scenario("nominal")
+    a = scen.demand_days(net, 40.0, [np.random.default_rng(5)])
+    b = scen.demand_days(net, 40.0, [np.random.default_rng(5)])
+    c = scen.demand_days(net, 40.0, [np.random.default_rng(6)])
+    np.testing.assert_array_equal(a, b)
+    assert not np.allclose(a, c)
+    both = scen.demand_days(net, 40.0, [np.random.default_rng(5), np.random.default_rng(6)])
+    np.testing.assert_array_equal(both[0], a[0])
+    np.testing.assert_array_equal(both[1], c[0])
