@@ -250,19 +250,21 @@ def _work_buffers(n_cells, n_ramps, n_seg):  # pragma: no cover - compiled by nu
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _cycle_serial(state, inputs, static, params, outs, n_chunks):  # pragma: no cover - compiled by numba
+def _cycle_serial(state, inputs, static, params, outs, active, n_chunks):  # pragma: no cover - compiled by numba
     work = _work_buffers(state[0].shape[1], state[1].shape[1], outs[0].shape[1])
     for s in range(state[0].shape[0]):
-        _scenario_cycle(s, state, inputs, static, params, outs, work)
+        if active[s]:
+            _scenario_cycle(s, state, inputs, static, params, outs, work)
 
 
 @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
-def _cycle_parallel(state, inputs, static, params, outs, n_chunks):  # pragma: no cover - compiled by numba
+def _cycle_parallel(state, inputs, static, params, outs, active, n_chunks):  # pragma: no cover - compiled by numba
     n = state[0].shape[0]
     for ch in prange(n_chunks):
         work = _work_buffers(state[0].shape[1], state[1].shape[1], outs[0].shape[1])
         for s in range(ch * n // n_chunks, (ch + 1) * n // n_chunks):
-            _scenario_cycle(s, state, inputs, static, params, outs, work)
+            if active[s]:
+                _scenario_cycle(s, state, inputs, static, params, outs, work)
 
 
 #: Batches at least this large use the multi-threaded driver (same per-scenario code, same bits).
@@ -351,6 +353,7 @@ class Simulator:
         self.out = CycleOutput.empty(self.n, ns, nc, nr)
         self.kpis = EpisodeKPIs(self.n, nr)
         self._rows = np.arange(self.n)
+        self._all_active = np.ones(self.n, dtype=np.bool_)
         self._lanes_now = np.empty((self.n, nc))
         self._demand_now = np.empty((self.n, 1 + nr))
 
@@ -420,15 +423,17 @@ class Simulator:
         return self.scenario.start_h + self.k * self.config.cycle_s / SECONDS_PER_HOUR
 
     # ------------------------------------------------------------------ stepping
-    def step(self, green_s: np.ndarray) -> CycleOutput:
-        """Advance every scenario one cycle with green times ``green_s`` (n, ramps) in s.
+    def step(self, green_s: np.ndarray, active: np.ndarray | None = None) -> CycleOutput:
+        """Advance the scenarios (all, or where ``active``) one cycle with greens ``green_s`` (n, ramps) in s.
 
         Greens are clipped to [green_min_s, green_max_s]; ignored with ``metering=False``.
-        Scenarios at the end of their horizon must be reset first.
+        Scenarios at the end of their horizon must be reset first. Rows of the output that
+        were not active keep their previous values.
         """
-        if np.any(self.done):
+        act = self._all_active if active is None else np.asarray(active, dtype=np.bool_)
+        if np.any(self.done & act):
             raise RuntimeError("step() on a scenario past its horizon: reset it first")
-        k = self.k
+        k = np.minimum(self.k, self.n_cycles - 1)
         np.take(self.demand_days.reshape(self.n * self.n_cycles, -1), self._rows * self.n_cycles + k, axis=0, out=self._demand_now)
         np.take(self.lanes_schedules.reshape(self.n * self.n_cycles, -1), self._rows * self.n_cycles + k, axis=0, out=self._lanes_now)
         cfg, o = self.config, self.out
@@ -441,13 +446,19 @@ class Simulator:
              float(cfg.capacity_drop), 1.0 / GRID_STEP_PCT, 100.0 * VEHICLE_LENGTH_KM),
             (o.occupancy_pct, o.flow_vehph, o.speed_kmh, o.cell_occupancy_pct, o.ramp_flow_vehph, o.green_s,
              o.override, o.queue_max_veh, o.above_storage_s, o.tts_vehh, o.ttd_vehkm),
+            act,
             min(self.n, 4 * get_num_threads()),
         )
-        o.demand_vehph[:] = self._demand_now[:, 1:]
-        o.queue_veh[:] = self.queue
-        o.origin_queue_veh[:] = self.origin_queue
-        self.kpis.update(o)
-        self.k += 1
+        if active is None:
+            o.demand_vehph[:] = self._demand_now[:, 1:]
+            o.queue_veh[:] = self.queue
+            o.origin_queue_veh[:] = self.origin_queue
+        else:
+            o.demand_vehph[act] = self._demand_now[act, 1:]
+            o.queue_veh[act] = self.queue[act]
+            o.origin_queue_veh[act] = self.origin_queue[act]
+        self.kpis.update(o, None if active is None else act)
+        self.k += act
         return o
 
     def episode_kpis(self, i: int = 0) -> dict:

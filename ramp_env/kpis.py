@@ -46,16 +46,17 @@ class EpisodeKPIs:
                   self.queue_max_veh, self.queue_sum_veh, self.above_storage_s, self.cycles):
             a[idx] = 0
 
-    def update(self, out) -> None:
-        """Add one cycle's :class:`ramp_env.dynamics.CycleOutput`."""
-        self.tts_mainline_vehh += out.tts_vehh[:, 0]
-        self.tts_origin_vehh += out.tts_vehh[:, 1]
-        self.tts_ramps_vehh += out.tts_vehh[:, 2:]
-        self.ttd_vehkm += out.ttd_vehkm
-        np.maximum(self.queue_max_veh, out.queue_max_veh, out=self.queue_max_veh)
-        self.queue_sum_veh += out.queue_veh
-        self.above_storage_s += out.above_storage_s
-        self.cycles += 1
+    def update(self, out, active: np.ndarray | None = None) -> None:
+        """Add one cycle's :class:`ramp_env.dynamics.CycleOutput` (only the ``active`` rows, if given)."""
+        rows = slice(None) if active is None else active
+        self.tts_mainline_vehh[rows] += out.tts_vehh[rows, 0]
+        self.tts_origin_vehh[rows] += out.tts_vehh[rows, 1]
+        self.tts_ramps_vehh[rows] += out.tts_vehh[rows, 2:]
+        self.ttd_vehkm[rows] += out.ttd_vehkm[rows]
+        self.queue_max_veh[rows] = np.maximum(self.queue_max_veh[rows], out.queue_max_veh[rows])
+        self.queue_sum_veh[rows] += out.queue_veh[rows]
+        self.above_storage_s[rows] += out.above_storage_s[rows]
+        self.cycles[rows] += 1
 
     @property
     def tts_vehh(self) -> np.ndarray:

@@ -1,0 +1,113 @@
+"""The single Gymnasium environment, ``ramp_env/RampMetering-v0`` and ``ramp_env/RampMeteringLaneDrop-v0``."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from ramp_env.task import EnvConfig, MeteringTask
+
+RENDER_MODES = ["rgb_array", "ansi"]
+
+
+class RampMeteringEnv(gym.Env):
+    """Coordinated ramp metering of the motorway of Join, Abouaissa & Fliess (2021).
+
+    ## Description
+    A 16.6 km, 7-segment motorway (3 lanes, 4 on S7) with on-ramps R1, R2, R3 merging at the
+    upstream ends of S1, S4 and S7, simulated by a Godunov discretisation of LWR with data-derived
+    (synthetic) speed-occupancy diagrams, capacity drop and ramp queues (:mod:`ramp_env.dynamics`).
+    One step is one 40 s signal cycle; the agent sets the green time of each ramp signal.
+
+    ## Action space
+    ``Box(-1, 1, (3,), float32)`` (``action="normalized"``), mapped linearly onto green times
+    [15, 29] s per 40 s cycle; ``action="seconds"``: ``Box(15, 29, (3,))``; ``action="discrete"``:
+    ``MultiDiscrete([15, 15, 15])``, green = 15 s + action. Box actions outside the bounds are
+    clipped to them. NaN or infinite values, a wrong shape or a non-numeric action raise
+    ``ValueError`` and leave the state unchanged. The env's queue override replaces the green by
+    the full cycle (40 s) when a ramp queue reaches 80 % of its storage; with ``metering=False``
+    signals are dark and actions are ignored.
+
+    ## Observation space
+    ``Box(0, 1, (14,), float32)``: occupancy/100 of S1..S7 (detectors at each segment's entry),
+    queue/storage of R1..R3, applied green/40 s of R1..R3, elapsed fraction of the horizon; every
+    entry clipped to [0, 1]. ``observation="rich"`` appends speed/150 km/h and flow/(2500 veh/h x
+    lanes) of S1..S7 and demand/saturation flow of R1..R3 (31 entries).
+    :meth:`MeteringTask.observation_layout` names each entry.
+
+    ## Reward
+    ``-reward_scale * TTS`` of the cycle (veh h: mainline + ramp queues + origin queue;
+    ``reward_scale`` = 0.1 per veh h), minus ``storage_penalty`` (default 0) times the cycle's
+    storage cost, the veh h of queue above storage (also ``info["cost"]``, for constrained RL).
+
+    ## Starting state
+    Free-flow equilibrium of the first cycle's demand, empty queues, at 06:00. The demand day is
+    drawn from ``self.np_random`` (overall scale, peak shift, AR(1) noise), so ``reset(seed=s)``
+    reproduces an episode bit for bit.
+
+    ## Episode end
+    At the scenario's horizon (10:00, 360 cycles). The time of day is in the observation and the
+    objective is the TTS of the horizon, so the end is a true terminal state: ``terminated=True``
+    (no bootstrapping). ``truncated`` is only set by an outer TimeLimit (``max_episode_steps`` is
+    the horizon, so it coincides with termination).
+
+    ## Info
+    A new dict every call: ``time_h``; per segment ``occupancy_pct``, ``speed_kmh``, ``flow_vehph``
+    (detector readings, noisy with ``sensor_noise``); per ramp ``ramp_demand_vehph``,
+    ``ramp_flow_vehph``, ``queue_veh``, ``queue_m``, ``green_s`` (applied), ``override``;
+    ``origin_queue_veh``; counters ``vehicles`` (now in cells and queues), ``entered`` and ``exited``
+    (since reset); after a step ``tts`` (veh h of the cycle) and ``cost``. The last step adds
+    ``episode``: ``r``, ``l`` and the KPIs of :mod:`ramp_env.kpis` (an SB3 ``Monitor`` or Gymnasium
+    ``RecordEpisodeStatistics`` wrapper replaces it with its own ``r``/``l``/``t``).
+
+    ## Arguments
+    ``gym.make("ramp_env/RampMetering-v0", **options)`` or ``RampMeteringEnv(config_dict)``: the
+    options of :class:`ramp_env.task.EnvConfig`; unknown names raise ``ValueError``. ``reset``
+    options: ``demand_seed``, ``nominal_day``, ``scenario`` (field overrides for one episode).
+
+    ## Version history
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": RENDER_MODES, "render_fps": 10}
+
+    def __init__(self, config: dict[str, Any] | None = None, render_mode: str | None = None, **kwargs: Any):
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode: unknown value {render_mode!r}; valid: {RENDER_MODES} or None")
+        self.config = EnvConfig.from_kwargs(config, **kwargs)
+        self.render_mode = render_mode
+        self.task = MeteringTask(self.config, 1, record=render_mode == "rgb_array")
+        self.action_space = self.task.action_space
+        self.observation_space = self.task.observation_space
+        self._slot = np.zeros(1, dtype=np.int64)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        self.task.reset(self._slot, [self.np_random], options)
+        return self.task.observations()[0], _row(self.task.info_arrays(), 0)
+
+    def step(self, action):
+        greens = self.task.greens(action)  # validates before anything changes
+        reward, cost = self.task.step(greens, [self.np_random])
+        terminated = bool(self.task.terminated[0])
+        info = _row(self.task.info_arrays(self.task.cycle_tts(), cost), 0)
+        if terminated:
+            info["episode"] = self.task.episode_info(0)
+        return self.task.observations()[0], float(reward[0]), terminated, False, info
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'ansi'")
+            return None
+        return self.task.render_frame(0, self.render_mode)
+
+
+def _row(arrays: dict[str, np.ndarray], i: int) -> dict[str, Any]:
+    """Slot ``i`` of batched info arrays: vectors stay arrays, scalars become Python numbers."""
+    out: dict[str, Any] = {}
+    for k, v in arrays.items():
+        x = v[i]
+        out[k] = x.item() if np.ndim(x) == 0 else x
+    return out

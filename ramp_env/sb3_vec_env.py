@@ -1,0 +1,125 @@
+"""A stable-baselines3 ``VecEnv`` over the batched simulator (SB3 does not take Gymnasium vector envs).
+
+Requires the ``rl`` extra (stable-baselines3).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
+
+from ramp_env.env import RENDER_MODES
+from ramp_env.task import EnvConfig, MeteringTask, sub_env_seeds
+
+
+class RampMeteringVecEnv(VecEnv):
+    """``num_envs`` ramp-metering episodes in one kernel, with SB3's same-step autoreset.
+
+    When an episode ends, ``step_wait`` resets that sub-env at once and returns its new first
+    observation; the info holds ``terminal_observation``, ``TimeLimit.truncated`` (True only for a
+    ``max_episode_steps`` cut, never at the horizon, which is a true terminal) and ``episode``.
+    ``seed(s)`` seeds sub-env i with ``sub_env_seeds(s, num_envs)[i]``, as the native vector env
+    does; options set by ``set_options`` are honoured at the next reset. ``step_infos=False``
+    keeps only ``tts`` and ``cost`` in the per-step infos (faster with many envs).
+    """
+
+    def __init__(self, num_envs: int = 1, config: dict[str, Any] | None = None, render_mode: str | None = None,
+                 max_episode_steps: int | None = None, step_infos: bool = True, **kwargs: Any):
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode: unknown value {render_mode!r}; valid: {RENDER_MODES} or None")
+        self.render_mode = render_mode  # SB3's base constructor reads it through get_attr
+        self.config = EnvConfig.from_kwargs(config, **kwargs)
+        self.task = MeteringTask(self.config, num_envs, record=render_mode == "rgb_array")
+        self.max_episode_steps = self.task.sim.n_cycles if max_episode_steps is None else int(max_episode_steps)
+        self.step_infos = step_infos
+        self._rngs = [np.random.default_rng() for _ in range(num_envs)]
+        self._actions: np.ndarray | None = None
+        super().__init__(num_envs, self.task.observation_space, self.task.action_space)
+
+    # ------------------------------------------------------------------ episodes
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        if seed is None:
+            seed = int(np.random.SeedSequence().generate_state(1)[0])
+        self._seeds = sub_env_seeds(seed, self.num_envs)
+        return self._seeds
+
+    def reset(self) -> np.ndarray:
+        for i, s in enumerate(self._seeds):
+            if s is not None:
+                self._rngs[i] = np.random.default_rng(s)
+        options = self._options[0] if all(o == self._options[0] for o in self._options) else None
+        if options is None:
+            for i in range(self.num_envs):
+                self.task.reset(np.array([i]), [self._rngs[i]], self._options[i])
+        else:
+            self.task.reset(np.arange(self.num_envs), self._rngs, options)
+        self.reset_infos = [self._info_row(self.task.info_arrays(), i) for i in range(self.num_envs)]
+        self._reset_seeds()
+        self._reset_options()
+        return self.task.observations()
+
+    # ------------------------------------------------------------------ stepping
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self):
+        greens = self.task.greens(self._actions)
+        reward, cost = self.task.step(greens, self._rngs)
+        terminated = self.task.terminated.copy()
+        truncated = (self.task.lengths >= self.max_episode_steps) & ~terminated
+        done = terminated | truncated
+        obs = self.task.observations()
+        arrays = self.task.info_arrays(self.task.cycle_tts(), cost) if self.step_infos else {"tts": self.task.cycle_tts(), "cost": cost}
+        infos = [self._info_row(arrays, i) for i in range(self.num_envs)]
+        ended = np.flatnonzero(done)
+        if ended.size:
+            for i in ended:
+                infos[i]["terminal_observation"] = obs[i]
+                infos[i]["TimeLimit.truncated"] = bool(truncated[i])
+                infos[i]["episode"] = self.task.episode_info(int(i))
+            self.task.reset(ended, [self._rngs[i] for i in ended])
+            obs = self.task.observations()
+            fresh = self.task.info_arrays()
+            for i in ended:
+                self.reset_infos[i] = self._info_row(fresh, int(i))
+        return obs, reward.astype(np.float32), done, infos
+
+    @staticmethod
+    def _info_row(arrays: dict[str, np.ndarray], i: int) -> dict[str, Any]:
+        return {k: v[i] for k, v in arrays.items()}
+
+    # ------------------------------------------------------------------ SB3 plumbing
+    def close(self) -> None:
+        pass
+
+    def render(self, mode: str | None = None):
+        mode = mode or self.render_mode
+        if mode is None:
+            return None
+        return self.task.render_frame(0, mode)
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        if self.render_mode != "rgb_array":
+            return [None] * self.num_envs
+        return [self.task.render_frame(i, "rgb_array") for i in range(self.num_envs)]
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        return [getattr(self, attr_name)] * len(self._indices(indices))
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
+        return [getattr(self, method_name)(*method_args, **method_kwargs) for _ in self._indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices: VecEnvIndices = None) -> list[bool]:
+        return [False] * len(self._indices(indices))
+
+    def _indices(self, indices: VecEnvIndices) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        if isinstance(indices, int):
+            return [indices]
+        return list(indices)

@@ -1,0 +1,336 @@
+"""The metering task shared by every env face: options, spaces, actions, observations, reward, info.
+
+:class:`MeteringTask` wraps one batched :class:`ramp_env.dynamics.Simulator`; the single env
+(n = 1), the native Gymnasium vector env and the SB3 VecEnv (n = num_envs) are thin faces over it,
+so they produce the same numbers for the same seeds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+from gymnasium import spaces
+
+from ramp_env.dynamics import SimConfig, Simulator
+from ramp_env.network import Network, load_network, paper_network
+from ramp_env.rendering import space_time_image, text_summary
+from ramp_env.scenarios import Scenario, load_scenario
+from ramp_env.units import occupancy_pct
+
+OBSERVATIONS = ("default", "rich")
+ACTIONS = ("normalized", "seconds", "discrete")
+#: Scales of the rich observation's extra features.
+SPEED_SCALE_KMH = 150.0
+FLOW_SCALE_VEHPH_PER_LANE = 2500.0
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Keyword options of every env face (``gym.make(id, **options)``).
+
+    scenario: ``"nominal"``, ``"lane-drop"``, a scenario TOML path, or a :class:`Scenario`.
+    network: a network TOML path or :class:`Network` (default: the paper's motorway).
+    capacity_drop: fraction in [0, 1) by which a queue's discharge falls (default 0.1).
+    sensor_noise: relative standard deviation of detector noise on occupancy, speed, flow (0 = none).
+    observation: ``"default"`` or ``"rich"`` (adds speeds, flows, ramp demands).
+    action: ``"normalized"`` (Box(-1, 1) mapped onto [15, 29] s), ``"seconds"`` (Box(15, 29)) or
+    ``"discrete"`` (MultiDiscrete, 1 s steps from 15 s).
+    metering: False = signals dark (no-metering reference; actions are validated, then ignored).
+    reward_scale: reward = -reward_scale * TTS of the cycle (veh h) - storage_penalty * cost.
+    storage_penalty: weight of the storage cost (veh h of queue above storage in the cycle).
+    demand_variation: False = the nominal demand day on every reset.
+    cell_length_km, dt_s, override_fraction: simulator discretisation and queue override.
+    """
+
+    scenario: str | Path | Scenario = "nominal"
+    network: str | Path | Network | None = None
+    capacity_drop: float = 0.1
+    sensor_noise: float = 0.0
+    observation: str = "default"
+    action: str = "normalized"
+    metering: bool = True
+    reward_scale: float = 0.1
+    storage_penalty: float = 0.0
+    demand_variation: bool = True
+    cell_length_km: float = 0.5
+    dt_s: float = 8.0
+    override_fraction: float | None = 0.8
+
+    @classmethod
+    def from_kwargs(cls, config: Mapping[str, Any] | None = None, **kwargs: Any) -> "EnvConfig":
+        """Merge an RLlib-style ``config`` dict with keywords; unknown names raise ValueError."""
+        merged = {**dict(config or {}), **kwargs}
+        valid = [f.name for f in fields(cls)]
+        unknown = sorted(set(merged) - set(valid))
+        if unknown:
+            raise ValueError(f"unknown option(s) {unknown}; valid: {valid}")
+        return cls(**merged)
+
+    def __post_init__(self) -> None:
+        if self.observation not in OBSERVATIONS:
+            raise ValueError(f"observation: unknown value {self.observation!r}; valid: {list(OBSERVATIONS)}")
+        if self.action not in ACTIONS:
+            raise ValueError(f"action: unknown value {self.action!r}; valid: {list(ACTIONS)}")
+        for name, high in (("sensor_noise", 1.0), ("reward_scale", 1e6), ("storage_penalty", 1e6)):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and 0.0 <= v <= high):
+                raise ValueError(f"{name} must be a number in [0, {high:g}], got {v!r}")
+        if not isinstance(self.metering, bool) or not isinstance(self.demand_variation, bool):
+            raise ValueError("metering and demand_variation must be True or False")
+
+    def build(self, n: int) -> Simulator:
+        """The batched simulator these options describe, for ``n`` scenarios."""
+        if isinstance(self.network, Network):
+            net = self.network.with_cells(self.cell_length_km)
+        elif self.network is None:
+            net = paper_network(self.cell_length_km)
+        else:
+            net = load_network(self.network).with_cells(self.cell_length_km)
+        scen = self.scenario if isinstance(self.scenario, Scenario) else load_scenario(self.scenario)
+        sim_cfg = SimConfig(dt_s=self.dt_s, capacity_drop=self.capacity_drop, override_fraction=self.override_fraction,
+                            metering=self.metering)
+        return Simulator(net, scen, sim_cfg, n=n)
+
+
+RESET_OPTIONS = ("demand_seed", "nominal_day", "scenario")
+
+
+def sub_env_seeds(seed: int | list[int] | None, n: int) -> list[int | None]:
+    """Integer seeds of ``n`` sub-envs: ``SeedSequence(seed).generate_state(n)`` for an int, the list
+    itself for a list, None (fresh OS entropy) for None. ``RampMeteringEnv.reset(seed=seeds[i])``
+    reproduces sub-env i of a vector env reset with ``seed``.
+    """
+    if seed is None:
+        return [None] * n
+    if isinstance(seed, (list, tuple, np.ndarray)):
+        if len(seed) != n:
+            raise ValueError(f"seed: {len(seed)} seeds for {n} sub-envs")
+        return [None if s is None else int(s) for s in seed]
+    return [int(x) for x in np.random.SeedSequence(int(seed)).generate_state(n)]
+
+
+class MeteringTask:
+    """Actions -> greens -> one simulator cycle -> observations, rewards, infos, for ``n`` scenarios."""
+
+    def __init__(self, config: EnvConfig, n: int, record: bool = False):
+        self.config = config
+        self.sim = config.build(n)
+        self.n = n
+        net, cfg = self.sim.network, self.sim.config
+        self.n_seg, self.n_ramps = len(net.segments), len(net.onramps)
+        self.green_min, self.green_max = cfg.green_min_s, cfg.green_max_s
+        self.action_space = self._make_action_space()
+        rich = config.observation == "rich"
+        self.obs_dim = self.n_seg + 2 * self.n_ramps + 1 + (2 * self.n_seg + self.n_ramps if rich else 0)
+        self.observation_space = spaces.Box(0.0, 1.0, (self.obs_dim,), np.float32)
+        self._storage = net.storage_veh
+        self._seg_cap = np.array([s.lanes for s in net.segments], float) * FLOW_SCALE_VEHPH_PER_LANE
+        self._ramp_sat = np.array([r.saturation_flow_vehph for r in net.onramps])
+        self._queue_m_per_veh = np.array([r.queue_length_m(1.0) for r in net.onramps])
+        self.last_green = np.full((n, self.n_ramps), cfg.cycle_s if not cfg.metering else self.green_max)
+        # measured (possibly noisy) detector values of the last cycle
+        self.occupancy = np.zeros((n, self.n_seg))
+        self.speed = np.zeros((n, self.n_seg))
+        self.flow = np.zeros((n, self.n_seg))
+        self.returns = np.zeros(n)
+        self.lengths = np.zeros(n, dtype=np.int64)
+        # per-cycle history for rendering (only when asked: 38 MB at n = 1024)
+        self.record = record
+        if record:
+            self.history_occupancy = np.zeros((n, self.sim.n_cycles, net.n_cells), np.float32)
+            self.history_queue = np.zeros((n, self.sim.n_cycles, self.n_ramps), np.float32)
+
+    def _make_action_space(self) -> spaces.Space:
+        kind = self.config.action
+        if kind == "normalized":
+            return spaces.Box(-1.0, 1.0, (self.n_ramps,), np.float32)
+        if kind == "seconds":
+            return spaces.Box(self.green_min, self.green_max, (self.n_ramps,), np.float32)
+        return spaces.MultiDiscrete(np.full(self.n_ramps, int(self.green_max - self.green_min) + 1))
+
+    # ------------------------------------------------------------------ actions
+    def greens(self, actions: Any) -> np.ndarray:
+        """Green times (s), shape (n, ramps), from a batch of actions; ValueError on bad input.
+
+        Box actions outside the bounds are clipped to them; NaN/inf, a wrong shape or a
+        non-numeric action raise before anything changes.
+        """
+        a = np.asarray(actions)
+        if a.dtype.kind not in "biuf":
+            raise ValueError(f"action must be numeric, got {actions!r}")
+        a = a.astype(float)
+        expected = (self.n, self.n_ramps)
+        if a.shape != expected and not (self.n == 1 and a.shape == (self.n_ramps,)):
+            raise ValueError(f"action has shape {a.shape}; expected {(self.n_ramps,) if self.n == 1 else expected}")
+        a = a.reshape(expected)
+        if not np.all(np.isfinite(a)):
+            raise ValueError("action contains NaN or infinite values")
+        kind = self.config.action
+        if kind == "normalized":
+            a = np.clip(a, -1.0, 1.0)
+            return self.green_min + (a + 1.0) * 0.5 * (self.green_max - self.green_min)
+        if kind == "seconds":
+            return np.clip(a, self.green_min, self.green_max)
+        if np.any(a != np.round(a)):
+            raise ValueError("a MultiDiscrete action must hold integers")
+        return self.green_min + np.clip(a, 0, self.green_max - self.green_min)
+
+    def action_from_green(self, green_s: np.ndarray) -> np.ndarray:
+        """The env action that asks for ``green_s`` (s): used by controllers' ``predict``."""
+        g = np.clip(np.asarray(green_s, dtype=float), self.green_min, self.green_max)
+        kind = self.config.action
+        if kind == "normalized":
+            return (2.0 * (g - self.green_min) / (self.green_max - self.green_min) - 1.0).astype(np.float32)
+        if kind == "seconds":
+            return g.astype(np.float32)
+        return np.round(g - self.green_min).astype(np.int64)
+
+    # ------------------------------------------------------------------ episodes
+    def reset(self, idx: np.ndarray, rngs: list[np.random.Generator], options: Mapping[str, Any] | None = None) -> None:
+        """New episodes in slots ``idx``; ``rngs[j]`` draws slot ``idx[j]``'s demand day and noise.
+
+        options: ``demand_seed`` (int: draw the day from this seed instead), ``nominal_day``
+        (bool), ``scenario`` (a dict of :class:`Scenario` fields to override for this episode).
+        """
+        options = dict(options or {})
+        unknown = sorted(set(options) - set(RESET_OPTIONS))
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; valid: {list(RESET_OPTIONS)}")
+        day_rngs: list[np.random.Generator | None] = list(rngs)
+        if not self.config.demand_variation or options.get("nominal_day"):
+            day_rngs = [None] * len(idx)
+        elif options.get("demand_seed") is not None:
+            day_rngs = [np.random.default_rng(int(options["demand_seed"])) for _ in idx]
+        scenarios = None
+        if options.get("scenario"):
+            scen = self.sim.scenario.with_overrides(**dict(options["scenario"]))
+            scenarios = [scen] * len(idx)
+        self.sim.reset(day_rngs, idx, scenarios)
+        self.last_green[idx] = self.sim.config.cycle_s if not self.sim.config.metering else self.green_max
+        self.returns[idx] = 0.0
+        self.lengths[idx] = 0
+        self._measure_initial(idx)
+
+    def _measure_initial(self, idx: np.ndarray) -> None:
+        """Detector values before the first cycle: the initial state read through the detectors."""
+        net = self.sim.network
+        lanes = self.sim.lanes_schedules[idx, 0]
+        occ_cells = occupancy_pct(self.sim.rho[idx], lanes)
+        for g, seg in enumerate(net.segments):
+            cells = net.cell_segment == g
+            occ = occ_cells[:, cells] @ net.detector_weights[cells]
+            self.occupancy[idx, g] = occ
+            self.speed[idx, g] = seg.diagram.speed(occ)
+            self.flow[idx, g] = seg.lanes * seg.diagram.flow(occ)
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, greens: np.ndarray, rngs: list[np.random.Generator],
+             active: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """One cycle for all slots (or the ``active`` ones); returns (reward (n,), cost (n,)), 0 where
+        inactive. ``rngs[i]`` draws slot i's sensor noise."""
+        k = self.sim.k.copy()
+        out = self.sim.step(greens, active)
+        rows = slice(None) if active is None else active
+        if self.record:
+            idx = np.arange(self.n)[rows]
+            self.history_occupancy[idx, k[idx]] = out.cell_occupancy_pct[idx]
+            self.history_queue[idx, k[idx]] = out.queue_veh[idx] / self._storage
+        self.last_green[rows] = out.green_s[rows]
+        self.occupancy[rows] = out.occupancy_pct[rows]
+        self.speed[rows] = out.speed_kmh[rows]
+        self.flow[rows] = out.flow_vehph[rows]
+        sigma = self.config.sensor_noise
+        if sigma > 0.0:
+            for i in np.arange(self.n)[rows]:
+                z = 1.0 + sigma * rngs[i].standard_normal((3, self.n_seg))
+                self.occupancy[i] = np.clip(self.occupancy[i] * z[0], 0.0, 100.0)
+                self.speed[i] = np.clip(self.speed[i] * z[1], 0.0, None)
+                self.flow[i] = np.clip(self.flow[i] * z[2], 0.0, None)
+        cost = np.maximum(out.queue_veh - self._storage, 0.0).sum(axis=1) * self.sim.config.cycle_s / 3600.0
+        reward = -self.config.reward_scale * out.tts_vehh.sum(axis=1) - self.config.storage_penalty * cost
+        if active is not None:
+            cost = np.where(active, cost, 0.0)
+            reward = np.where(active, reward, 0.0)
+        self.returns += reward
+        self.lengths[rows] += 1
+        return reward, cost
+
+    def cycle_tts(self, active: np.ndarray | None = None) -> np.ndarray:
+        """TTS (veh h) of the last cycle per slot (0 where not ``active``)."""
+        tts = self.sim.out.tts_vehh.sum(axis=1)
+        return tts if active is None else np.where(active, tts, 0.0)
+
+    def episode_info(self, i: int) -> dict:
+        """The ``episode`` entry of the last step's info: SB3/Gymnasium's ``r`` (return) and ``l``
+        (length) plus the KPIs of :mod:`ramp_env.kpis`."""
+        return {"r": float(self.returns[i]), "l": int(self.lengths[i]), **self.sim.episode_kpis(i)}
+
+    def render_frame(self, i: int, mode: str):
+        """Rendering of slot ``i``: an RGB space-time image, or the text summary."""
+        if mode == "ansi":
+            net = self.sim.network
+            return text_summary(float(self.sim.time_of_day_h()[i]), net.segment_names, self.occupancy[i], self.speed[i],
+                                net.ramp_names, self.sim.queue[i], self._storage, self.last_green[i])
+        k = int(self.sim.k[i])
+        return space_time_image(self.history_occupancy[i, :k], self.history_queue[i, :k], self.sim.n_cycles)
+
+    @property
+    def terminated(self) -> np.ndarray:
+        """True where the episode reached the end of the scenario's horizon."""
+        return self.sim.done
+
+    def observations(self) -> np.ndarray:
+        """Observations, shape (n, obs_dim), float32 in [0, 1]; layout in :meth:`observation_layout`."""
+        sim, cyc = self.sim, self.sim.config.cycle_s
+        parts = [
+            self.occupancy / 100.0,
+            sim.queue / self._storage,
+            self.last_green / cyc,
+            (sim.k / sim.n_cycles)[:, None],
+        ]
+        if self.config.observation == "rich":
+            parts += [self.speed / SPEED_SCALE_KMH, self.flow / self._seg_cap,
+                      sim.demand_days[np.arange(self.n), np.minimum(sim.k, sim.n_cycles - 1), 1:] / self._ramp_sat]
+        obs = np.concatenate(parts, axis=1)
+        np.clip(obs, 0.0, 1.0, out=obs)
+        return obs.astype(np.float32)
+
+    def observation_layout(self) -> list[str]:
+        """Name of each observation entry."""
+        net = self.sim.network
+        names = [f"occupancy/100 {s}" for s in net.segment_names]
+        names += [f"queue/storage {r}" for r in net.ramp_names] + [f"green/cycle {r}" for r in net.ramp_names]
+        names += ["elapsed fraction of the horizon"]
+        if self.config.observation == "rich":
+            names += [f"speed/{SPEED_SCALE_KMH:g} {s}" for s in net.segment_names]
+            names += [f"flow/({FLOW_SCALE_VEHPH_PER_LANE:g} lanes) {s}" for s in net.segment_names]
+            names += [f"demand/saturation {r}" for r in net.ramp_names]
+        return names
+
+    def info_arrays(self, tts: np.ndarray | None = None, cost: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """The cycle's measurements and counters as new arrays over slots (see the env docstring)."""
+        sim, out = self.sim, self.sim.out
+        info = {
+            "time_h": sim.time_of_day_h(),
+            "occupancy_pct": self.occupancy.copy(),
+            "speed_kmh": self.speed.copy(),
+            "flow_vehph": self.flow.copy(),
+            "ramp_demand_vehph": out.demand_vehph.copy(),
+            "ramp_flow_vehph": out.ramp_flow_vehph.copy(),
+            "queue_veh": sim.queue.copy(),
+            "queue_m": sim.queue * self._queue_m_per_veh,
+            "green_s": self.last_green.copy(),
+            "override": out.override.copy(),
+            "origin_queue_veh": sim.origin_queue.copy(),
+            "vehicles": sim.vehicles(),
+            "entered": sim.counters[:, 0].copy(),
+            "exited": sim.counters[:, 1].copy(),
+        }
+        if tts is not None:
+            info["tts"] = tts
+            info["cost"] = cost
+        return info
