@@ -100,14 +100,18 @@ def _range(name: str, value, low: float, high: float) -> None:
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _scenario_cycle(s, state, inputs, static, params, outs, work):  # pragma: no cover - compiled by numba
-    """Advance scenario ``s`` by one signal cycle (see the module docstring); writes ``outs``."""
-    rho, queue, origin_queue, counters = state
-    demand, green, lanes = inputs
+def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragma: no cover - compiled by numba
+    """Advance scenario ``s`` by one signal cycle (see the module docstring); writes ``outs``, adds to ``kpi``."""
+    rho, queue, origin_queue, counters, k = state
+    demand_days, green, lanes_sched = inputs
+    demand = demand_days[s, k[s]]  # [origin, ramps...] veh/h this cycle
+    lanes = lanes_sched[s, k[s]]
     (length, table, table_row, crit_cell, vfree, ramp_at, split,
      cell_seg, det_w, ramp_sat, ramp_p, override_veh, storage) = static
     metering, cycle_s, n_sub, green_min, green_max, eps, inv_step, occ_per_rho = params
-    seg_occ, seg_flow, seg_speed, cell_occ, ramp_flow, green_applied, override, queue_max, above_s, tts, ttd = outs
+    (seg_occ, seg_flow, seg_speed, cell_occ, ramp_flow, green_applied, override, queue_max, above_s, tts, ttd,
+     demand_out, queue_out, origin_out, excess) = outs
+    kpi_main, kpi_origin, kpi_ramps, kpi_ttd, kpi_qmax, kpi_qsum, kpi_above, kpi_cycles = kpi
     n_cells = rho.shape[1]
     n_ramps = queue.shape[1]
     n_seg = seg_occ.shape[1]
@@ -133,12 +137,13 @@ def _scenario_cycle(s, state, inputs, static, params, outs, work):  # pragma: no
         above_s[s, r] = 0.0
         tts[s, 2 + r] = 0.0
     for c in range(n_cells):
-        occ_fac[c] = occ_per_rho / lanes[s, c]
+        occ_fac[c] = occ_per_rho / lanes[c]
         len_fac[c] = dt_h / length[c]
         acc_rho[c] = 0.0
         acc_q[c] = 0.0
     tts_origin = 0.0
     exited = 0.0
+    excess_s = 0.0
     x_max = n_intervals - 1e-9
     for _ in range(n_sub):
         tts_origin += dt_h * origin_queue[s]
@@ -161,7 +166,7 @@ def _scenario_cycle(s, state, inputs, static, params, outs, work):  # pragma: no
                 j = int(x)
                 f = x - j
                 row = table_row[i]
-                ln = lanes[s, i]
+                ln = lanes[i]
                 dem_i = ln * (table[row, j, 0] + f * table[row, j, 1])
                 sup = ln * (table[row, j, 2] + f * table[row, j, 3])
                 if eps > 0.0 and i > 0 and (cong_prev or overloaded) and not cong_i:
@@ -170,14 +175,14 @@ def _scenario_cycle(s, state, inputs, static, params, outs, work):  # pragma: no
                 dem_i = 0.0
                 cong_i = False
                 sup = big
-            up = demand[s, 0] + origin_queue[s] * inv_dt_h if i == 0 else dem_prev
+            up = demand[0] + origin_queue[s] * inv_dt_h if i == 0 else dem_prev
             b = split[i]
             cont = up * (1.0 - b) if b > 0.0 else up
             r = ramp_at[i]
             fr = 0.0
             overloaded = False
             if r >= 0:
-                rd = min(demand[s, 1 + r] + queue[s, r] * inv_dt_h, rate[r])
+                rd = min(demand[1 + r] + queue[s, r] * inv_dt_h, rate[r])
                 if cont + rd <= sup:
                     fm = cont
                     fr = rd
@@ -188,14 +193,14 @@ def _scenario_cycle(s, state, inputs, static, params, outs, work):  # pragma: no
                         p = rd / (cont + rd)
                     fr = max(min(rd, sup - cont), min(max(rd, sup - cont), p * sup))  # mid(rd, sup-cont, p sup)
                     fm = sup - fr
-                queue[s, r] += dt_h * (demand[s, 1 + r] - fr)
+                queue[s, r] += dt_h * (demand[1 + r] - fr)
                 if queue[s, r] < 0.0:
                     queue[s, r] = 0.0
                 acc_r[r] += fr
             else:
                 fm = min(cont, sup)
             if i == 0:
-                origin_queue[s] += dt_h * (demand[s, 0] - fm)
+                origin_queue[s] += dt_h * (demand[0] - fm)
                 if origin_queue[s] < 0.0:
                     origin_queue[s] = 0.0
             else:
@@ -215,10 +220,19 @@ def _scenario_cycle(s, state, inputs, static, params, outs, work):  # pragma: no
                 queue_max[s, r] = queue[s, r]
             if queue[s, r] > storage[r]:
                 above_s[s, r] += dt_s
-    arrivals = demand[s, 0]
+                excess_s += dt_h * (queue[s, r] - storage[r])
+    arrivals = demand[0]
+    origin_out[s] = origin_queue[s]
+    excess[s] = excess_s
     for r in range(n_ramps):
-        arrivals += demand[s, 1 + r]
+        arrivals += demand[1 + r]
         ramp_flow[s, r] = acc_r[r] / n_sub
+        demand_out[s, r] = demand[1 + r]
+        queue_out[s, r] = queue[s, r]
+        kpi_ramps[s, r] += tts[s, 2 + r]
+        kpi_qmax[s, r] = max(kpi_qmax[s, r], queue_max[s, r])
+        kpi_qsum[s, r] += queue[s, r]
+        kpi_above[s, r] += above_s[s, r]
     counters[s, 0] += cycle_s / 3600.0 * arrivals
     counters[s, 1] += exited
     tts_main = 0.0
@@ -239,6 +253,11 @@ def _scenario_cycle(s, state, inputs, static, params, outs, work):  # pragma: no
     tts[s, 0] = tts_main
     tts[s, 1] = tts_origin
     ttd[s] = ttd_s
+    kpi_main[s] += tts_main
+    kpi_origin[s] += tts_origin
+    kpi_ttd[s] += ttd_s
+    kpi_cycles[s] += 1
+    k[s] += 1
     for g in range(n_seg):
         seg_speed[s, g] = seg_flow[s, g] / dens[g] if dens[g] > 1e-6 else vfree[g]
 
@@ -250,21 +269,21 @@ def _work_buffers(n_cells, n_ramps, n_seg):  # pragma: no cover - compiled by nu
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _cycle_serial(state, inputs, static, params, outs, active, n_chunks):  # pragma: no cover - compiled by numba
+def _cycle_serial(state, inputs, static, params, outs, kpi, active, n_chunks):  # pragma: no cover - compiled by numba
     work = _work_buffers(state[0].shape[1], state[1].shape[1], outs[0].shape[1])
     for s in range(state[0].shape[0]):
         if active[s]:
-            _scenario_cycle(s, state, inputs, static, params, outs, work)
+            _scenario_cycle(s, state, inputs, static, params, outs, kpi, work)
 
 
 @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
-def _cycle_parallel(state, inputs, static, params, outs, active, n_chunks):  # pragma: no cover - compiled by numba
+def _cycle_parallel(state, inputs, static, params, outs, kpi, active, n_chunks):  # pragma: no cover - compiled by numba
     n = state[0].shape[0]
     for ch in prange(n_chunks):
         work = _work_buffers(state[0].shape[1], state[1].shape[1], outs[0].shape[1])
         for s in range(ch * n // n_chunks, (ch + 1) * n // n_chunks):
             if active[s]:
-                _scenario_cycle(s, state, inputs, static, params, outs, work)
+                _scenario_cycle(s, state, inputs, static, params, outs, kpi, work)
 
 
 #: Batches at least this large use the multi-threaded driver (same per-scenario code, same bits).
@@ -296,13 +315,14 @@ class CycleOutput:
     origin_queue_veh: np.ndarray
     tts_vehh: np.ndarray
     ttd_vehkm: np.ndarray
+    excess_vehh: np.ndarray
 
     @classmethod
     def empty(cls, n: int, n_seg: int, n_cells: int, n_ramps: int) -> "CycleOutput":
         z = np.zeros
         return cls(z((n, n_seg)), z((n, n_seg)), z((n, n_seg)), z((n, n_cells)), z((n, n_ramps)), z((n, n_ramps)),
                    z((n, n_ramps)), z((n, n_ramps)), z((n, n_ramps)), z((n, n_ramps)), z((n, n_ramps), dtype=bool),
-                   z(n), z((n, 2 + n_ramps)), z(n))
+                   z(n), z((n, 2 + n_ramps)), z(n), z(n))
 
 
 class Simulator:
@@ -354,8 +374,18 @@ class Simulator:
         self.kpis = EpisodeKPIs(self.n, nr)
         self._rows = np.arange(self.n)
         self._all_active = np.ones(self.n, dtype=np.bool_)
-        self._lanes_now = np.empty((self.n, nc))
-        self._demand_now = np.empty((self.n, 1 + nr))
+        # argument tuples of the kernel, built once (the arrays are updated in place)
+        o, kp = self.out, self.kpis
+        self._state = (self.rho, self.queue, self.origin_queue, self.counters, self.k)
+        self._params = (bool(config.metering), float(config.cycle_s), config.substeps, float(config.green_min_s),
+                        float(config.green_max_s), float(config.capacity_drop), 1.0 / GRID_STEP_PCT,
+                        100.0 * VEHICLE_LENGTH_KM)
+        self._outs = (o.occupancy_pct, o.flow_vehph, o.speed_kmh, o.cell_occupancy_pct, o.ramp_flow_vehph, o.green_s,
+                      o.override, o.queue_max_veh, o.above_storage_s, o.tts_vehh, o.ttd_vehkm, o.demand_vehph,
+                      o.queue_veh, o.origin_queue_veh, o.excess_vehh)
+        self._kpi = (kp.tts_mainline_vehh, kp.tts_origin_vehh, kp.tts_ramps_vehh, kp.ttd_vehkm, kp.queue_max_veh,
+                     kp.queue_sum_veh, kp.above_storage_s, kp.cycles)
+        self._n_chunks = min(self.n, 4 * get_num_threads())
 
     # ------------------------------------------------------------------ episodes
     def reset(self, rngs, indices=None, scenarios=None) -> None:
@@ -431,35 +461,13 @@ class Simulator:
         were not active keep their previous values.
         """
         act = self._all_active if active is None else np.asarray(active, dtype=np.bool_)
-        if np.any(self.done & act):
+        if self.k.max() >= self.n_cycles and np.any(self.done & act):
             raise RuntimeError("step() on a scenario past its horizon: reset it first")
-        k = np.minimum(self.k, self.n_cycles - 1)
-        np.take(self.demand_days.reshape(self.n * self.n_cycles, -1), self._rows * self.n_cycles + k, axis=0, out=self._demand_now)
-        np.take(self.lanes_schedules.reshape(self.n * self.n_cycles, -1), self._rows * self.n_cycles + k, axis=0, out=self._lanes_now)
-        cfg, o = self.config, self.out
+        green = green_s if green_s.dtype == np.float64 and green_s.flags.c_contiguous else np.ascontiguousarray(green_s, float)
         kernel = _cycle_parallel if self.n >= PARALLEL_MIN_BATCH else _cycle_serial
-        kernel(
-            (self.rho, self.queue, self.origin_queue, self.counters),
-            (self._demand_now, np.ascontiguousarray(green_s, dtype=float), self._lanes_now),
-            self._static,
-            (bool(cfg.metering), float(cfg.cycle_s), cfg.substeps, float(cfg.green_min_s), float(cfg.green_max_s),
-             float(cfg.capacity_drop), 1.0 / GRID_STEP_PCT, 100.0 * VEHICLE_LENGTH_KM),
-            (o.occupancy_pct, o.flow_vehph, o.speed_kmh, o.cell_occupancy_pct, o.ramp_flow_vehph, o.green_s,
-             o.override, o.queue_max_veh, o.above_storage_s, o.tts_vehh, o.ttd_vehkm),
-            act,
-            min(self.n, 4 * get_num_threads()),
-        )
-        if active is None:
-            o.demand_vehph[:] = self._demand_now[:, 1:]
-            o.queue_veh[:] = self.queue
-            o.origin_queue_veh[:] = self.origin_queue
-        else:
-            o.demand_vehph[act] = self._demand_now[act, 1:]
-            o.queue_veh[act] = self.queue[act]
-            o.origin_queue_veh[act] = self.origin_queue[act]
-        self.kpis.update(o, None if active is None else act)
-        self.k += act
-        return o
+        kernel(self._state, (self.demand_days, green, self.lanes_schedules), self._static, self._params,
+               self._outs, self._kpi, act, self._n_chunks)
+        return self.out
 
     def episode_kpis(self, i: int = 0) -> dict:
         """Episode KPIs of scenario ``i`` so far (see :mod:`ramp_env.kpis`)."""

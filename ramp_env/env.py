@@ -86,13 +86,13 @@ class RampMeteringEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         self.task.reset(self._slot, [self.np_random], options)
-        return self.task.observations()[0], _row(self.task.info_arrays(), 0)
+        return self.task.observations()[0], self.task.info_row(0)
 
     def step(self, action):
         greens = self.task.greens(action)  # validates before anything changes
         reward, cost = self.task.step(greens, [self.np_random])
         terminated = bool(self.task.terminated[0])
-        info = _row(self.task.info_arrays(self.task.cycle_tts(), cost), 0)
+        info = self.task.info_row(0, float(self.task.sim.out.tts_vehh[0].sum()), float(cost[0]))
         if terminated:
             info["episode"] = self.task.episode_info(0)
         return self.task.observations()[0], float(reward[0]), terminated, False, info
@@ -103,11 +103,3 @@ class RampMeteringEnv(gym.Env):
             return None
         return self.task.render_frame(0, self.render_mode)
 
-
-def _row(arrays: dict[str, np.ndarray], i: int) -> dict[str, Any]:
-    """Slot ``i`` of batched info arrays: vectors stay arrays, scalars become Python numbers."""
-    out: dict[str, Any] = {}
-    for k, v in arrays.items():
-        x = v[i]
-        out[k] = x.item() if np.ndim(x) == 0 else x
-    return out

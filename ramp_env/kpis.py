@@ -18,7 +18,10 @@ import numpy as np
 
 @dataclass
 class EpisodeKPIs:
-    """Running KPI sums for ``n`` scenarios with ``n_ramps`` ramps (arrays over scenarios)."""
+    """Running KPI sums for ``n`` scenarios with ``n_ramps`` ramps (arrays over scenarios).
+
+    The simulator kernel adds to these arrays at the end of every cycle, in place.
+    """
 
     n: int
     n_ramps: int
@@ -45,18 +48,6 @@ class EpisodeKPIs:
         for a in (self.tts_mainline_vehh, self.tts_origin_vehh, self.tts_ramps_vehh, self.ttd_vehkm,
                   self.queue_max_veh, self.queue_sum_veh, self.above_storage_s, self.cycles):
             a[idx] = 0
-
-    def update(self, out, active: np.ndarray | None = None) -> None:
-        """Add one cycle's :class:`ramp_env.dynamics.CycleOutput` (only the ``active`` rows, if given)."""
-        rows = slice(None) if active is None else active
-        self.tts_mainline_vehh[rows] += out.tts_vehh[rows, 0]
-        self.tts_origin_vehh[rows] += out.tts_vehh[rows, 1]
-        self.tts_ramps_vehh[rows] += out.tts_vehh[rows, 2:]
-        self.ttd_vehkm[rows] += out.ttd_vehkm[rows]
-        self.queue_max_veh[rows] = np.maximum(self.queue_max_veh[rows], out.queue_max_veh[rows])
-        self.queue_sum_veh[rows] += out.queue_veh[rows]
-        self.above_storage_s[rows] += out.above_storage_s[rows]
-        self.cycles[rows] += 1
 
     @property
     def tts_vehh(self) -> np.ndarray:

@@ -131,11 +131,14 @@ class MeteringTask:
         self._seg_cap = np.array([s.lanes for s in net.segments], float) * FLOW_SCALE_VEHPH_PER_LANE
         self._ramp_sat = np.array([r.saturation_flow_vehph for r in net.onramps])
         self._queue_m_per_veh = np.array([r.queue_length_m(1.0) for r in net.onramps])
-        self.last_green = np.full((n, self.n_ramps), cfg.cycle_s if not cfg.metering else self.green_max)
-        # measured (possibly noisy) detector values of the last cycle
-        self.occupancy = np.zeros((n, self.n_seg))
-        self.speed = np.zeros((n, self.n_seg))
-        self.flow = np.zeros((n, self.n_seg))
+        out = self.sim.out
+        self.last_green = out.green_s  # the applied greens of the last cycle (aliases the simulator output)
+        # measured detector values of the last cycle: the simulator's own, or noisy copies
+        noisy = config.sensor_noise > 0.0
+        self.occupancy = out.occupancy_pct.copy() if noisy else out.occupancy_pct
+        self.speed = out.speed_kmh.copy() if noisy else out.speed_kmh
+        self.flow = out.flow_vehph.copy() if noisy else out.flow_vehph
+        self._obs = np.zeros((n, self.obs_dim))
         self.returns = np.zeros(n)
         self.lengths = np.zeros(n, dtype=np.int64)
         # per-cycle history for rendering (only when asked: 38 MB at n = 1024)
@@ -239,18 +242,14 @@ class MeteringTask:
             idx = np.arange(self.n)[rows]
             self.history_occupancy[idx, k[idx]] = out.cell_occupancy_pct[idx]
             self.history_queue[idx, k[idx]] = out.queue_veh[idx] / self._storage
-        self.last_green[rows] = out.green_s[rows]
-        self.occupancy[rows] = out.occupancy_pct[rows]
-        self.speed[rows] = out.speed_kmh[rows]
-        self.flow[rows] = out.flow_vehph[rows]
         sigma = self.config.sensor_noise
         if sigma > 0.0:
             for i in np.arange(self.n)[rows]:
                 z = 1.0 + sigma * rngs[i].standard_normal((3, self.n_seg))
-                self.occupancy[i] = np.clip(self.occupancy[i] * z[0], 0.0, 100.0)
-                self.speed[i] = np.clip(self.speed[i] * z[1], 0.0, None)
-                self.flow[i] = np.clip(self.flow[i] * z[2], 0.0, None)
-        cost = np.maximum(out.queue_veh - self._storage, 0.0).sum(axis=1) * self.sim.config.cycle_s / 3600.0
+                self.occupancy[i] = np.clip(out.occupancy_pct[i] * z[0], 0.0, 100.0)
+                self.speed[i] = np.clip(out.speed_kmh[i] * z[1], 0.0, None)
+                self.flow[i] = np.clip(out.flow_vehph[i] * z[2], 0.0, None)
+        cost = out.excess_vehh.copy()
         reward = -self.config.reward_scale * out.tts_vehh.sum(axis=1) - self.config.storage_penalty * cost
         if active is not None:
             cost = np.where(active, cost, 0.0)
@@ -284,18 +283,18 @@ class MeteringTask:
         return self.sim.done
 
     def observations(self) -> np.ndarray:
-        """Observations, shape (n, obs_dim), float32 in [0, 1]; layout in :meth:`observation_layout`."""
-        sim, cyc = self.sim, self.sim.config.cycle_s
-        parts = [
-            self.occupancy / 100.0,
-            sim.queue / self._storage,
-            self.last_green / cyc,
-            (sim.k / sim.n_cycles)[:, None],
-        ]
+        """Observations, shape (n, obs_dim), a new float32 array in [0, 1]; layout in :meth:`observation_layout`."""
+        sim, obs, ns, nr = self.sim, self._obs, self.n_seg, self.n_ramps
+        np.multiply(self.occupancy, 0.01, out=obs[:, :ns])
+        np.divide(sim.queue, self._storage, out=obs[:, ns : ns + nr])
+        np.multiply(self.last_green, 1.0 / sim.config.cycle_s, out=obs[:, ns + nr : ns + 2 * nr])
+        np.multiply(sim.k, 1.0 / sim.n_cycles, out=obs[:, ns + 2 * nr])
         if self.config.observation == "rich":
-            parts += [self.speed / SPEED_SCALE_KMH, self.flow / self._seg_cap,
-                      sim.demand_days[np.arange(self.n), np.minimum(sim.k, sim.n_cycles - 1), 1:] / self._ramp_sat]
-        obs = np.concatenate(parts, axis=1)
+            j = ns + 2 * nr + 1
+            np.multiply(self.speed, 1.0 / SPEED_SCALE_KMH, out=obs[:, j : j + ns])
+            np.divide(self.flow, self._seg_cap, out=obs[:, j + ns : j + 2 * ns])
+            k = np.minimum(sim.k, sim.n_cycles - 1)
+            np.divide(sim.demand_days[np.arange(self.n), k, 1:], self._ramp_sat, out=obs[:, j + 2 * ns :])
         np.clip(obs, 0.0, 1.0, out=obs)
         return obs.astype(np.float32)
 
@@ -311,25 +310,36 @@ class MeteringTask:
             names += [f"demand/saturation {r}" for r in net.ramp_names]
         return names
 
+    def _info_fields(self) -> tuple[tuple[str, np.ndarray], ...]:
+        sim, out = self.sim, self.sim.out
+        return (
+            ("time_h", sim.time_of_day_h()),
+            ("occupancy_pct", self.occupancy),
+            ("speed_kmh", self.speed),
+            ("flow_vehph", self.flow),
+            ("ramp_demand_vehph", out.demand_vehph),
+            ("ramp_flow_vehph", out.ramp_flow_vehph),
+            ("queue_veh", sim.queue),
+            ("queue_m", sim.queue * self._queue_m_per_veh),
+            ("green_s", self.last_green),
+            ("override", out.override),
+            ("origin_queue_veh", sim.origin_queue),
+            ("vehicles", sim.vehicles()),
+            ("entered", sim.counters[:, 0]),
+            ("exited", sim.counters[:, 1]),
+        )
+
     def info_arrays(self, tts: np.ndarray | None = None, cost: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """The cycle's measurements and counters as new arrays over slots (see the env docstring)."""
-        sim, out = self.sim, self.sim.out
-        info = {
-            "time_h": sim.time_of_day_h(),
-            "occupancy_pct": self.occupancy.copy(),
-            "speed_kmh": self.speed.copy(),
-            "flow_vehph": self.flow.copy(),
-            "ramp_demand_vehph": out.demand_vehph.copy(),
-            "ramp_flow_vehph": out.ramp_flow_vehph.copy(),
-            "queue_veh": sim.queue.copy(),
-            "queue_m": sim.queue * self._queue_m_per_veh,
-            "green_s": self.last_green.copy(),
-            "override": out.override.copy(),
-            "origin_queue_veh": sim.origin_queue.copy(),
-            "vehicles": sim.vehicles(),
-            "entered": sim.counters[:, 0].copy(),
-            "exited": sim.counters[:, 1].copy(),
-        }
+        info = {k: np.array(v) for k, v in self._info_fields()}
+        if tts is not None:
+            info["tts"] = tts
+            info["cost"] = cost
+        return info
+
+    def info_row(self, i: int, tts: float | None = None, cost: float | None = None) -> dict[str, Any]:
+        """Slot ``i``'s info: a new dict, vectors as new arrays, scalars as Python numbers."""
+        info = {k: (v[i].copy() if v.ndim > 1 else v[i].item()) for k, v in self._info_fields()}
         if tts is not None:
             info["tts"] = tts
             info["cost"] = cost
