@@ -1,1 +1,46 @@
-"""Reference ramp-metering controllers."""
+"""Reference ramp-metering controllers, by name.
+
+``no-metering``, ``fixed-time``, ``alinea-critical``, ``alinea``, ``pi-alinea``, ``ip``: see
+:func:`make_controller`. Every controller maps field measurements to green seconds per ramp and
+offers SB3's ``predict``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+from baselines.alinea import AdaptiveSetpoint, Alinea, AlineaParams, PiAlinea, PiAlineaParams
+from baselines.base import Controller, ControllerContext, Measurements, QueueManagement
+from baselines.fixed import FixedTime, FixedTimeParams, NoMetering
+from baselines.ip import IntelligentProportional, IpParams
+
+CONTROLLERS: dict[str, Callable[..., Controller]] = {
+    "no-metering": NoMetering,
+    "fixed-time": FixedTime,
+    "alinea-critical": lambda ctx, **kw: Alinea(ctx, adaptive=None, **kw),
+    "alinea": Alinea,
+    "pi-alinea": PiAlinea,
+    "ip": IntelligentProportional,
+}
+
+
+def make_controller(name: str, ctx: ControllerContext, **kwargs: Any) -> Controller:
+    """The controller called ``name`` for the env described by ``ctx`` (keywords: its params,
+    ``queue_management``)."""
+    if name not in CONTROLLERS:
+        raise ValueError(f"unknown controller {name!r}; valid: {list(CONTROLLERS)}")
+    return CONTROLLERS[name](ctx, **kwargs)
+
+
+def env_options(name: str) -> dict[str, Any]:
+    """Env options the controller ``name`` needs (rich observation; dark signals for no metering)."""
+    if name not in CONTROLLERS:
+        raise ValueError(f"unknown controller {name!r}; valid: {list(CONTROLLERS)}")
+    return dict(NoMetering.env_options if name == "no-metering" else Controller.env_options)
+
+
+__all__ = [
+    "AdaptiveSetpoint", "Alinea", "AlineaParams", "CONTROLLERS", "Controller", "ControllerContext", "FixedTime",
+    "FixedTimeParams", "IntelligentProportional", "IpParams", "Measurements", "NoMetering", "PiAlinea",
+    "PiAlineaParams", "QueueManagement", "env_options", "make_controller",
+]

@@ -99,6 +99,17 @@ class EnvConfig:
 RESET_OPTIONS = ("demand_seed", "nominal_day", "scenario")
 
 
+def green_to_action(green_s, kind: str, green_min_s: float, green_max_s: float) -> np.ndarray:
+    """The env action (of action kind ``kind``) that asks for ``green_s`` (s): the inverse of
+    :meth:`MeteringTask.greens`, for controllers that think in seconds."""
+    g = np.clip(np.asarray(green_s, dtype=float), green_min_s, green_max_s)
+    if kind == "normalized":
+        return (2.0 * (g - green_min_s) / (green_max_s - green_min_s) - 1.0).astype(np.float32)
+    if kind == "seconds":
+        return g.astype(np.float32)
+    return np.round(g - green_min_s).astype(np.int64)
+
+
 def sub_env_seeds(seed: int | list[int] | None, n: int) -> list[int | None]:
     """Integer seeds of ``n`` sub-envs: ``SeedSequence(seed).generate_state(n)`` for an int, the list
     itself for a list, None (fresh OS entropy) for None. ``RampMeteringEnv.reset(seed=seeds[i])``
@@ -181,16 +192,6 @@ class MeteringTask:
         if np.any(a != np.round(a)):
             raise ValueError("a MultiDiscrete action must hold integers")
         return self.green_min + np.clip(a, 0, self.green_max - self.green_min)
-
-    def action_from_green(self, green_s: np.ndarray) -> np.ndarray:
-        """The env action that asks for ``green_s`` (s): used by controllers' ``predict``."""
-        g = np.clip(np.asarray(green_s, dtype=float), self.green_min, self.green_max)
-        kind = self.config.action
-        if kind == "normalized":
-            return (2.0 * (g - self.green_min) / (self.green_max - self.green_min) - 1.0).astype(np.float32)
-        if kind == "seconds":
-            return g.astype(np.float32)
-        return np.round(g - self.green_min).astype(np.int64)
 
     # ------------------------------------------------------------------ episodes
     def reset(self, idx: np.ndarray, rngs: list[np.random.Generator], options: Mapping[str, Any] | None = None) -> None:

@@ -1,0 +1,120 @@
+"""ALINEA (Papageorgiou et al. 1991) as the paper writes it, with the critical or the adaptive
+setpoint, and PI-ALINEA (Wang, Kosmatopoulos, Papageorgiou & Papamichail 2014).
+
+All act per ramp on the occupancy To of the ramp's measurement segment (To_1, To_4, To_7) and
+feed back the *applied* green of the last cycle (saturated and overridden): the anti-windup.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from baselines.base import Controller, ControllerContext, Measurements, QueueManagement
+
+
+@dataclass(frozen=True)
+class AdaptiveSetpoint:
+    """The paper's setpoint rule (after Abouaissa et al.): per cycle,
+    To*(k+1) = To*(k) + delta_plus if V > V_free - threshold_kmh, else To*(k) - delta_minus.
+
+    Starts at the critical occupancy of the measurement segment's diagram and is kept within
+    [low_fraction, high_fraction] x that critical occupancy.
+    """
+
+    delta_plus_pct: float = 0.15
+    delta_minus_pct: float = 0.3
+    threshold_kmh: float = 10.0
+    low_fraction: float = 0.5
+    high_fraction: float = 1.5
+
+    def update(self, setpoint: np.ndarray, speed_kmh: np.ndarray, ctx: ControllerContext) -> np.ndarray:
+        fluid = speed_kmh > ctx.free_speed_kmh - self.threshold_kmh
+        new = np.where(fluid, setpoint + self.delta_plus_pct, setpoint - self.delta_minus_pct)
+        return np.clip(new, self.low_fraction * ctx.critical_occupancy_pct, self.high_fraction * ctx.critical_occupancy_pct)
+
+
+class SetpointController(Controller):
+    """A controller tracking To* per ramp: critical occupancy, or the adaptive rule."""
+
+    def __init__(self, ctx: ControllerContext, adaptive: AdaptiveSetpoint | None, queue_management: QueueManagement | None):
+        super().__init__(ctx, queue_management)
+        self.adaptive = adaptive
+
+    def _allocate(self, n: int) -> None:
+        self.setpoint = np.zeros((n, self.ctx.n_ramps))
+
+    def _reset_rows(self, rows: np.ndarray) -> None:
+        self.setpoint[rows] = self.ctx.critical_occupancy_pct
+
+    def _next_setpoint(self, m: Measurements) -> tuple[np.ndarray, np.ndarray]:
+        """(setpoint used now, and the one for the next cycle); the state moves to the latter."""
+        now = self.setpoint.copy()
+        if self.adaptive is not None:
+            self.setpoint = self.adaptive.update(self.setpoint, m.speed_kmh, self.ctx)
+        return now, self.setpoint
+
+
+@dataclass(frozen=True)
+class AlineaParams:
+    """``k_i_s_per_pct``: integral gain K_I (s of green per % of occupancy error per cycle); the
+    paper sets K_I = 1."""
+
+    k_i_s_per_pct: float = 1.0
+
+
+class Alinea(SetpointController):
+    """GD(k) = sat[15, 29](GD(k-1) + K_I (To*(k) - To(k))), GD(k-1) the applied green.
+
+    ``adaptive=None`` gives ``alinea-critical`` (To* = critical occupancy of the diagram).
+    """
+
+    def __init__(self, ctx: ControllerContext, params: AlineaParams = AlineaParams(),
+                 adaptive: AdaptiveSetpoint | None = AdaptiveSetpoint(), queue_management: QueueManagement | None = None):
+        super().__init__(ctx, adaptive, queue_management)
+        self.params = params
+        self.name = "alinea" if adaptive is not None else "alinea-critical"
+
+    def _greens(self, m: Measurements) -> np.ndarray:
+        setpoint, _ = self._next_setpoint(m)
+        previous = np.clip(m.green_s, self.ctx.green_min_s, self.ctx.green_max_s)
+        return previous + self.params.k_i_s_per_pct * (setpoint - m.occupancy_pct)
+
+
+@dataclass(frozen=True)
+class PiAlineaParams:
+    """Gains in s of green per % per cycle: Wang et al.'s K_P = 60 and K_I = 70 veh/h per %,
+    converted with a 1800 veh/h saturation flow and a 40 s cycle (1 veh/h = 40/1800 s of green)."""
+
+    k_p_s_per_pct: float = 60.0 * 40.0 / 1800.0
+    k_i_s_per_pct: float = 70.0 * 40.0 / 1800.0
+
+
+class PiAlinea(SetpointController):
+    """GD(k) = GD(k-1) - K_P (To(k) - To(k-1)) + K_I (To* - To(k)); critical setpoint by default."""
+
+    name = "pi-alinea"
+
+    def __init__(self, ctx: ControllerContext, params: PiAlineaParams = PiAlineaParams(),
+                 adaptive: AdaptiveSetpoint | None = None, queue_management: QueueManagement | None = None):
+        super().__init__(ctx, adaptive, queue_management)
+        self.params = params
+
+    def _allocate(self, n: int) -> None:
+        super()._allocate(n)
+        self.previous_occupancy = np.zeros((n, self.ctx.n_ramps))
+        self.started = np.zeros(n, dtype=bool)
+
+    def _reset_rows(self, rows: np.ndarray) -> None:
+        super()._reset_rows(rows)
+        self.started[rows] = False
+
+    def _greens(self, m: Measurements) -> np.ndarray:
+        setpoint, _ = self._next_setpoint(m)
+        prev_occ = np.where(self.started[:, None], self.previous_occupancy, m.occupancy_pct)
+        self.previous_occupancy = m.occupancy_pct.copy()
+        self.started[:] = True
+        previous = np.clip(m.green_s, self.ctx.green_min_s, self.ctx.green_max_s)
+        p = self.params
+        return previous - p.k_p_s_per_pct * (m.occupancy_pct - prev_occ) + p.k_i_s_per_pct * (setpoint - m.occupancy_pct)

@@ -1,0 +1,201 @@
+"""What every controller shares: the field measurements it may use, its static context, queue
+management, and SB3's ``predict`` interface.
+
+A controller sees what a field controller measures for each ramp: the occupancy and speed of its
+measurement segment (the segment the ramp merges into: To_1, To_4, To_7 in the paper), its own
+queue and arrival demand, and the green applied in the last cycle (saturated and overridden:
+feeding it back is the anti-windup). It reads them from the env's ``info`` (:meth:`Measurements.
+from_info`) or from the ``rich`` observation (:meth:`Measurements.from_observation`); it never
+touches the simulator.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from ramp_env.task import SPEED_SCALE_KMH, MeteringTask, green_to_action
+
+
+@dataclass(frozen=True)
+class ControllerContext:
+    """Static facts a traffic engineer configures a controller with (arrays over ramps).
+
+    ``segment``: index of each ramp's measurement segment; ``critical_occupancy_pct`` and
+    ``free_speed_kmh``: read off that segment's diagram; ``storage_veh``, ``saturation_vehph``: the
+    ramp's; ``cycle_s``, ``green_min_s``, ``green_max_s``: the signal's; ``action``, ``n_segments``:
+    the env's action kind and segment count (to decode observations and encode actions).
+    """
+
+    segment: np.ndarray
+    critical_occupancy_pct: np.ndarray
+    free_speed_kmh: np.ndarray
+    storage_veh: np.ndarray
+    saturation_vehph: np.ndarray
+    cycle_s: float
+    green_min_s: float
+    green_max_s: float
+    action: str
+    n_segments: int
+
+    @property
+    def n_ramps(self) -> int:
+        return int(self.segment.size)
+
+    @classmethod
+    def from_task(cls, task: MeteringTask) -> "ControllerContext":
+        net, cfg = task.sim.network, task.sim.config
+        seg = net.ramp_segment_index
+        diagrams = [net.segments[g].diagram for g in seg]
+        return cls(
+            segment=seg,
+            critical_occupancy_pct=np.array([d.critical_occupancy_pct for d in diagrams]),
+            free_speed_kmh=np.array([d.free_speed_kmh for d in diagrams]),
+            storage_veh=net.storage_veh,
+            saturation_vehph=np.array([r.saturation_flow_vehph for r in net.onramps]),
+            cycle_s=cfg.cycle_s,
+            green_min_s=cfg.green_min_s,
+            green_max_s=cfg.green_max_s,
+            action=task.config.action,
+            n_segments=len(net.segments),
+        )
+
+    @classmethod
+    def from_env(cls, env: Any) -> "ControllerContext":
+        """From any env face (single, native vector, SB3 VecEnv, or a wrapper of one)."""
+        base = getattr(env, "unwrapped", env)
+        return cls.from_task(base.task)
+
+    def action_from_green(self, green_s: np.ndarray) -> np.ndarray:
+        """Env actions asking for ``green_s`` (s)."""
+        return green_to_action(green_s, self.action, self.green_min_s, self.green_max_s)
+
+
+@dataclass
+class Measurements:
+    """One cycle's field measurements per ramp, arrays (n, ramps).
+
+    occupancy_pct and speed_kmh of the measurement segment, queue_veh, demand_vehph (arrivals),
+    green_s (applied in the cycle just measured).
+    """
+
+    occupancy_pct: np.ndarray
+    speed_kmh: np.ndarray
+    queue_veh: np.ndarray
+    demand_vehph: np.ndarray
+    green_s: np.ndarray
+
+    @classmethod
+    def from_info(cls, info: Mapping[str, Any], ctx: ControllerContext) -> "Measurements":
+        """From an env info: a single env's dict, or a vector env's dict of arrays."""
+        def two_d(key: str) -> np.ndarray:
+            return np.atleast_2d(np.asarray(info[key], dtype=float))
+
+        return cls(two_d("occupancy_pct")[:, ctx.segment], two_d("speed_kmh")[:, ctx.segment], two_d("queue_veh"),
+                   two_d("ramp_demand_vehph"), two_d("green_s"))
+
+    @classmethod
+    def from_observation(cls, obs: np.ndarray, ctx: ControllerContext) -> "Measurements":
+        """From the env's ``rich`` observation (see ``MeteringTask.observation_layout``).
+
+        Values clipped to [0, 1] in the observation stay clipped (occupancy 100 %, queue at
+        storage, demand at saturation flow).
+        """
+        o = np.atleast_2d(np.asarray(obs, dtype=float))
+        ns, nr = ctx.n_segments, ctx.n_ramps
+        rich_dim = 3 * ns + 3 * nr + 1
+        if o.shape[1] != rich_dim:
+            raise ValueError(f"controllers read the 'rich' observation ({rich_dim} entries), got {o.shape[1]}: "
+                             "make the env with observation='rich', or use Measurements.from_info")
+        j = ns + 2 * nr + 1
+        return cls(
+            occupancy_pct=100.0 * o[:, ctx.segment],
+            speed_kmh=SPEED_SCALE_KMH * o[:, j + ctx.segment],
+            queue_veh=o[:, ns : ns + nr] * ctx.storage_veh,
+            demand_vehph=o[:, j + 2 * ns :] * ctx.saturation_vehph,
+            green_s=o[:, ns + nr : ns + 2 * nr] * ctx.cycle_s,
+        )
+
+
+@dataclass(frozen=True)
+class QueueManagement:
+    """Smaragdis & Papageorgiou (2003) queue control: r >= d - (w_max - w) / T, as a green time.
+
+    ``max_queue_fraction``: w_max as a fraction of storage. The bound keeps the queue at or below
+    w_max by the end of the next cycle; the env's own queue override stays in force beside it.
+    """
+
+    max_queue_fraction: float = 0.9
+
+    def min_green_s(self, m: Measurements, ctx: ControllerContext) -> np.ndarray:
+        w_max = self.max_queue_fraction * ctx.storage_veh
+        r_min = m.demand_vehph - (w_max - m.queue_veh) * 3600.0 / ctx.cycle_s
+        return r_min / ctx.saturation_vehph * ctx.cycle_s
+
+
+class Controller:
+    """Base class: per-ramp, per-sub-env state; ``greens`` from measurements; SB3's ``predict``.
+
+    Subclasses implement :meth:`_reset_rows` and :meth:`_greens`. ``env_options`` are the env
+    options the controller needs (the ``rich`` observation; dark signals for no metering).
+    """
+
+    name = "controller"
+    env_options: dict[str, Any] = {"observation": "rich"}
+
+    def __init__(self, ctx: ControllerContext, queue_management: QueueManagement | None = None):
+        self.ctx = ctx
+        self.queue_management = queue_management
+        self.n = 0
+
+    def reset(self, n: int = 1, mask: np.ndarray | None = None) -> None:
+        """Fresh controller state for ``n`` sub-envs, or only where ``mask`` is True."""
+        if mask is None or self.n != n:
+            self.n = n
+            self._allocate(n)
+            mask = np.ones(n, dtype=bool)
+        if np.any(mask):
+            self._reset_rows(np.asarray(mask, dtype=bool))
+
+    def greens(self, m: Measurements) -> np.ndarray:
+        """Green times (s) per sub-env and ramp for the next cycle, in [green_min_s, green_max_s]."""
+        if self.n != m.occupancy_pct.shape[0]:
+            self.reset(m.occupancy_pct.shape[0])
+        g = self._greens(m)
+        if self.queue_management is not None:
+            g = np.maximum(g, self.queue_management.min_green_s(m, self.ctx))
+        return np.clip(g, self.ctx.green_min_s, self.ctx.green_max_s)
+
+    def act(self, info: Mapping[str, Any]) -> np.ndarray:
+        """Env actions from an env info (field measurements)."""
+        return self._as_action(self.greens(Measurements.from_info(info, self.ctx)), info)
+
+    def predict(self, observation: np.ndarray, state: Any = None, episode_start: np.ndarray | None = None,
+                deterministic: bool = True) -> tuple[np.ndarray, None]:
+        """SB3's signature: env actions for a (batch of) rich observation(s)."""
+        obs = np.asarray(observation)
+        batch = obs.ndim == 2
+        n = obs.shape[0] if batch else 1
+        if episode_start is not None:
+            self.reset(n, np.atleast_1d(np.asarray(episode_start, dtype=bool)))
+        elif self.n != n:
+            self.reset(n)
+        actions = self.ctx.action_from_green(self.greens(Measurements.from_observation(obs, self.ctx)))
+        return (actions if batch else actions[0]), None
+
+    def _as_action(self, greens: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
+        actions = self.ctx.action_from_green(greens)
+        single = np.ndim(info["queue_veh"]) == 1
+        return actions[0] if single else actions
+
+    # subclass hooks ---------------------------------------------------------
+    def _allocate(self, n: int) -> None:
+        """Allocate state arrays for ``n`` sub-envs."""
+
+    def _reset_rows(self, rows: np.ndarray) -> None:
+        """Reset the state of the sub-envs where ``rows`` is True."""
+
+    def _greens(self, m: Measurements) -> np.ndarray:
+        raise NotImplementedError
