@@ -23,10 +23,14 @@ class RampMeteringVecEnv(VecEnv):
     ``seed(s)`` seeds sub-env i with ``sub_env_seeds(s, num_envs)[i]``, as the native vector env
     does; options set by ``set_options`` are honoured at the next reset. ``step_infos=False``
     keeps only ``tts`` and ``cost`` in the per-step infos (faster with many envs).
+    ``demand_seeds``: if given, every new episode (reset or autoreset, sub-env by sub-env) draws its
+    demand day from ``default_rng`` of the next seed of this sequence, restarting at each
+    ``reset()``: training and evaluation then use documented, disjoint day sets.
     """
 
     def __init__(self, num_envs: int = 1, config: dict[str, Any] | None = None, render_mode: str | None = None,
-                 max_episode_steps: int | None = None, step_infos: bool = True, **kwargs: Any):
+                 max_episode_steps: int | None = None, step_infos: bool = True,
+                 demand_seeds: Sequence[int] | None = None, **kwargs: Any):
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ValueError(f"render_mode: unknown value {render_mode!r}; valid: {RENDER_MODES} or None")
         self.render_mode = render_mode  # SB3's base constructor reads it through get_attr
@@ -34,6 +38,8 @@ class RampMeteringVecEnv(VecEnv):
         self.task = MeteringTask(self.config, num_envs, record=render_mode == "rgb_array")
         self.max_episode_steps = self.task.sim.n_cycles if max_episode_steps is None else int(max_episode_steps)
         self.step_infos = step_infos
+        self.demand_seeds = demand_seeds
+        self._next_day = 0
         self._rngs = [np.random.default_rng() for _ in range(num_envs)]
         self._actions: np.ndarray | None = None
         super().__init__(num_envs, self.task.observation_space, self.task.action_space)
@@ -45,16 +51,28 @@ class RampMeteringVecEnv(VecEnv):
         self._seeds = sub_env_seeds(seed, self.num_envs)
         return self._seeds
 
+    def _day_options(self, n: int) -> list[dict[str, Any]]:
+        """Per new episode, the ``demand_seed`` option from ``demand_seeds`` (or nothing)."""
+        if self.demand_seeds is None:
+            return [{} for _ in range(n)]
+        out = []
+        for _ in range(n):
+            out.append({"demand_seed": int(self.demand_seeds[self._next_day % len(self.demand_seeds)])})
+            self._next_day += 1
+        return out
+
     def reset(self) -> np.ndarray:
         for i, s in enumerate(self._seeds):
             if s is not None:
                 self._rngs[i] = np.random.default_rng(s)
-        options = self._options[0] if all(o == self._options[0] for o in self._options) else None
-        if options is None:
-            for i in range(self.num_envs):
-                self.task.reset(np.array([i]), [self._rngs[i]], self._options[i])
+        self._next_day = 0
+        days = self._day_options(self.num_envs)
+        options = [{**days[i], **self._options[i]} for i in range(self.num_envs)]
+        if self.demand_seeds is None and all(o == options[0] for o in options):
+            self.task.reset(np.arange(self.num_envs), self._rngs, options[0])
         else:
-            self.task.reset(np.arange(self.num_envs), self._rngs, options)
+            for i in range(self.num_envs):
+                self.task.reset(np.array([i]), [self._rngs[i]], options[i])
         self.reset_infos = [self._info_row(self.task.info_arrays(), i) for i in range(self.num_envs)]
         self._reset_seeds()
         self._reset_options()
@@ -79,7 +97,11 @@ class RampMeteringVecEnv(VecEnv):
                 infos[i]["terminal_observation"] = obs[i]
                 infos[i]["TimeLimit.truncated"] = bool(truncated[i])
                 infos[i]["episode"] = self.task.episode_info(int(i))
-            self.task.reset(ended, [self._rngs[i] for i in ended])
+            if self.demand_seeds is None:
+                self.task.reset(ended, [self._rngs[i] for i in ended])
+            else:
+                for i, day in zip(ended, self._day_options(ended.size)):
+                    self.task.reset(np.array([i]), [self._rngs[i]], day)
             obs = self.task.observations()
             fresh = self.task.info_arrays()
             for i in ended:
@@ -115,7 +137,10 @@ class RampMeteringVecEnv(VecEnv):
         return [getattr(self, method_name)(*method_args, **method_kwargs) for _ in self._indices(indices)]
 
     def env_is_wrapped(self, wrapper_class, indices: VecEnvIndices = None) -> list[bool]:
-        return [False] * len(self._indices(indices))
+        # episode returns and lengths are reported in info["episode"] as a Monitor would
+        from stable_baselines3.common.monitor import Monitor
+
+        return [wrapper_class is Monitor] * len(self._indices(indices))
 
     def _indices(self, indices: VecEnvIndices) -> list[int]:
         if indices is None:

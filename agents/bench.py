@@ -1,0 +1,107 @@
+"""Throughput measurements (the ``benchmarks/`` scripts and ``ramp-env bench`` use these)."""
+
+from __future__ import annotations
+
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import ramp_env  # noqa: F401  (registers the ids)
+from ramp_env.dynamics import SimConfig, Simulator
+from ramp_env.network import paper_network
+from ramp_env.scenarios import load_scenario
+
+ID = "ramp_env/RampMetering-v0"
+
+
+def simulator_cycles_per_s(n: int, seconds: float) -> float:
+    """Scenario-cycles per second of the bare simulator, ``n`` scenarios per batch, resets included."""
+    sim = Simulator(paper_network(), load_scenario("nominal"), SimConfig(), n=n)
+    rngs = [np.random.default_rng(i) for i in range(n)]
+    green = np.full((n, 3), 20.0)
+    sim.reset(rngs)
+    sim.step(green)  # compile / warm up
+    steps, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        if sim.done[0]:
+            sim.reset(rngs)
+        sim.step(green)
+        steps += 1
+    return steps * n / (time.perf_counter() - t0)
+
+
+def single_steps_per_s(env_id: str, seconds: float) -> float:
+    """Steps per second of ``gym.make(env_id)`` with random actions, resets included."""
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    actions = [env.action_space.sample() for _ in range(256)]
+    steps, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        _, _, term, trunc, _ = env.step(actions[steps % 256])
+        steps += 1
+        if term or trunc:
+            env.reset()
+    return steps / (time.perf_counter() - t0)
+
+
+def vector_steps_per_s(make, n: int, seconds: float) -> float:
+    """Env-steps per second of the vector env ``make(n)`` with random actions (autoresets included)."""
+    venv = make(n)
+    venv.reset(seed=0)
+    actions = [venv.action_space.sample() for _ in range(16)]
+    venv.step(actions[0])
+    steps, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        venv.step(actions[steps % 16])
+        steps += 1
+    venv.close()
+    return steps * n / (time.perf_counter() - t0)
+
+
+def ppo_timesteps_per_s(make_venv, n_envs: int, total: int, **ppo_kwargs) -> float:
+    """PPO (MlpPolicy, CPU) training timesteps per second on ``make_venv(n_envs)``."""
+    from stable_baselines3 import PPO
+
+    model = PPO("MlpPolicy", make_venv(n_envs), seed=0, device="cpu", verbose=0, **ppo_kwargs)
+    model.learn(total_timesteps=model.n_steps * n_envs)  # warm-up: compile, allocate
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=total, reset_num_timesteps=True)
+    return total / (time.perf_counter() - t0)
+
+
+def simulator_report(seconds: float) -> dict:
+    out = {f"batch_{n}_scenario_cycles_per_s": round(simulator_cycles_per_s(n, seconds)) for n in (1, 64, 1024)}
+    out["targets"] = {"batch_1_scenario_cycles_per_s": 20000, "batch_1024_scenario_cycles_per_s": 1000000}
+    return out
+
+
+def env_report(seconds: float, ppo_steps: int = 0) -> dict:
+    """Single env vs CartPole, vector envs, and (``ppo_steps`` > 0) PPO training throughput."""
+    cart = single_steps_per_s("CartPole-v1", seconds)
+    ours = single_steps_per_s(ID, seconds)
+    out: dict = {"single": {"cartpole_steps_per_s": round(cart), "ramp_env_steps_per_s": round(ours),
+                            "ratio_to_cartpole": round(ours / cart, 3), "target_ratio": 0.3}}
+    native = lambda n: gym.make_vec(ID, num_envs=n, vectorization_mode="vector_entry_point")  # noqa: E731
+    vec = {f"native_N{n}_env_steps_per_s": round(vector_steps_per_s(native, n, seconds)) for n in (1, 64, 1024)}
+    vec["cartpole_native_N1024_env_steps_per_s"] = round(vector_steps_per_s(
+        lambda n: gym.make_vec("CartPole-v1", num_envs=n, vectorization_mode="vector_entry_point"), 1024, seconds))
+    vec["sync_vector_env_N64_env_steps_per_s"] = round(vector_steps_per_s(
+        lambda n: gym.make_vec(ID, num_envs=n, vectorization_mode="sync"), 64, seconds))
+    vec["target_native_N1024"] = 1_000_000
+    out["vector"] = vec
+    if ppo_steps > 0:
+        from stable_baselines3.common.env_util import make_vec_env
+
+        from ramp_env.sb3_vec_env import RampMeteringVecEnv
+
+        dummy = lambda n: make_vec_env(ID, n_envs=n, seed=0)  # noqa: E731
+        batched = lambda n: RampMeteringVecEnv(n, step_infos=False)  # noqa: E731
+        large = {"n_steps": 64, "batch_size": 4096, "n_epochs": 4}
+        out["ppo_timesteps_per_s"] = {
+            "default_8envs_ramp_vecenv": round(ppo_timesteps_per_s(batched, 8, ppo_steps)),
+            "default_8envs_dummyvecenv": round(ppo_timesteps_per_s(dummy, 8, ppo_steps)),
+            "large_batch_256envs_ramp_vecenv": round(ppo_timesteps_per_s(batched, 256, 4 * ppo_steps, **large)),
+            "large_batch_256envs_dummyvecenv": round(ppo_timesteps_per_s(dummy, 256, 4 * ppo_steps, **large)),
+        }
+    return out

@@ -1,0 +1,232 @@
+"""The benchmark harness: policies x scenarios x seeds -> run records -> summary tables.
+
+Policies are controller names (:data:`baselines.CONTROLLERS`), ``ppo`` (the model shipped for
+the scenario), or a path to a saved PPO model. Every policy runs on the native vector env, one
+batch of all seeds per (policy, scenario); seed s is the demand day ``env.reset(seed=s)`` gives.
+
+Record keys (one run): ``policy``, ``scenario``, ``seed``, ``tts`` (veh h), ``ttd`` (veh km),
+``mean_speed`` (km/h), ``tts_mainline``, ``tts_ramps``, ``tts_origin`` (veh h), ``max_queue``
+(veh, largest over ramps), ``max_queue_<ramp>`` (veh), ``time_above_storage`` (h, summed over
+ramps), ``throughput`` (veh). KPIs are those of :mod:`ramp_env.kpis`.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+
+from baselines import CONTROLLERS, ControllerContext, env_options, make_controller
+from ramp_env.vector_env import RampMeteringVectorEnv
+
+#: Metrics summarised in tables, with their units.
+METRICS = {"tts": "veh h", "ttd": "veh km", "mean_speed": "km/h", "max_queue": "veh", "time_above_storage": "h"}
+REFERENCE = "alinea"
+MODELS_DIR = Path(__file__).resolve().parent / "models"
+
+
+class ControllerActor:
+    """A classical controller acting from the env's info (field measurements)."""
+
+    def __init__(self, name: str, venv: RampMeteringVectorEnv):
+        self.controller = make_controller(name, ControllerContext.from_env(venv))
+        self.controller.reset(venv.num_envs)
+
+    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        return self.controller.act(info)
+
+    @property
+    def setpoint(self) -> np.ndarray | None:
+        """The controller's current setpoints (%), if it has any."""
+        sp = getattr(self.controller, "setpoint", None)
+        return None if sp is None else sp.copy()
+
+
+class PpoActor:
+    """A trained PPO model acting on the (normalised) observation, deterministically."""
+
+    setpoint = None
+
+    def __init__(self, model, normalize: Callable[[np.ndarray], np.ndarray]):
+        self.model, self.normalize = model, normalize
+
+    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        return self.model.predict(self.normalize(obs), deterministic=True)[0]
+
+
+@dataclass
+class Policy:
+    """A named policy: the env options it needs, and how to build its actor for a vector env."""
+
+    name: str
+    env_options: dict[str, Any]
+    build: Callable[[RampMeteringVectorEnv], Any]
+
+
+def resolve_policy(name: str, scenario: str) -> Policy:
+    """A controller by name, ``ppo`` (shipped model of ``scenario``) or a PPO model path."""
+    if name in CONTROLLERS:
+        return Policy(name, env_options(name), lambda venv: ControllerActor(name, venv))
+    if name == "ppo":
+        path = MODELS_DIR / _scenario_key(scenario)
+        if not (path / "model.zip").is_file():
+            raise ValueError(f"no shipped PPO model for scenario {scenario!r} (looked in {path}); "
+                             f"shipped: {sorted(p.name for p in MODELS_DIR.glob('*') if p.is_dir())}")
+        return _ppo_policy(path, "ppo")
+    path = Path(name)
+    if path.is_file() and path.suffix == ".zip":
+        path = path.parent
+    if path.is_dir() and (path / "model.zip").is_file():
+        return _ppo_policy(path, str(name))
+    raise ValueError(f"unknown policy {name!r}: valid are {list(CONTROLLERS) + ['ppo']} or a PPO model folder/zip")
+
+
+def _scenario_key(scenario: str) -> str:
+    return Path(str(scenario)).stem if str(scenario).endswith(".toml") else str(scenario)
+
+
+def _ppo_policy(path: Path, name: str) -> Policy:
+    from agents.training import load_trained
+
+    model, normalize, options = load_trained(path)
+    return Policy(name, options, lambda venv: PpoActor(model, normalize))
+
+
+TRACE_KEYS = ("time_h", "occupancy_pct", "flow_vehph", "speed_kmh", "green_s", "queue_m", "queue_veh",
+              "ramp_demand_vehph", "ramp_flow_vehph", "override", "tts")
+
+
+def run_policy(policy: Policy, scenario: str, seeds: Sequence[int], trace: bool = False,
+               env_overrides: dict[str, Any] | None = None) -> tuple[list[dict], dict[str, np.ndarray] | None]:
+    """Run ``policy`` on ``scenario`` for every seed in one vector env; returns (records, traces).
+
+    ``trace``: also return per-cycle series, arrays (cycles, seeds, ...) of :data:`TRACE_KEYS`, the
+    cell occupancies and, for controllers with one, the setpoints (for the paper's figures).
+    """
+    options = {**policy.env_options, **(env_overrides or {}), "scenario": scenario}
+    venv = RampMeteringVectorEnv(len(seeds), **options)
+    obs, info = venv.reset(seed=[int(s) for s in seeds])
+    actor = policy.build(venv)
+    series: dict[str, list] = {}
+    while True:
+        setpoint = actor.setpoint  # the setpoints used for this cycle
+        obs, _, terminated, truncated, info = venv.step(actor.act(obs, info))
+        if trace:
+            for key in TRACE_KEYS:
+                series.setdefault(key, []).append(np.array(info[key]))
+            series.setdefault("cell_occupancy_pct", []).append(venv.task.sim.out.cell_occupancy_pct.copy())
+            if setpoint is not None:
+                series.setdefault("setpoint_pct", []).append(setpoint)
+        if np.any(terminated | truncated):
+            assert np.all(terminated | truncated), "all runs share the scenario's horizon"
+            break
+    records = [_record(policy.name, scenario, int(s), info["episode"], i, venv) for i, s in enumerate(seeds)]
+    return records, ({k: np.stack(v) for k, v in series.items()} if trace else None)
+
+
+def _record(policy: str, scenario: str, seed: int, ep: dict, i: int, venv: RampMeteringVectorEnv) -> dict:
+    ramps = venv.task.sim.network.ramp_names
+    rec = {
+        "policy": policy, "scenario": scenario, "seed": seed,
+        "tts": float(ep["tts_vehh"][i]), "ttd": float(ep["ttd_vehkm"][i]), "mean_speed": float(ep["mean_speed_kmh"][i]),
+        "tts_mainline": float(ep["tts_mainline_vehh"][i]), "tts_ramps": float(ep["tts_ramps_vehh"][i]),
+        "tts_origin": float(ep["tts_origin_vehh"][i]),
+        "max_queue": max(float(ep["max_queue_veh"][r][i]) for r in ramps),
+        "time_above_storage": sum(float(ep["time_above_storage_h"][r][i]) for r in ramps),
+        "throughput": float(ep["throughput_veh"][i]),
+    }
+    rec.update({f"max_queue_{r}": float(ep["max_queue_veh"][r][i]) for r in ramps})
+    return rec
+
+
+def evaluate(policies: Iterable[str], scenarios: Iterable[str], seeds: Sequence[int],
+             progress: Callable[[str], None] | None = None) -> list[dict]:
+    """Every policy on every scenario and seed; one record per run."""
+    records: list[dict] = []
+    for scenario in scenarios:
+        for name in policies:
+            if progress:
+                progress(f"{name} on {scenario}")
+            records += run_policy(resolve_policy(name, scenario), scenario, seeds)[0]
+    return records
+
+
+# ------------------------------------------------------------------ statistics
+def t_quantile_975(df: int) -> float:
+    """Two-sided 95 % Student t quantile (Cornish-Fisher expansion; exact table below df 3)."""
+    if df < 1:
+        return float("nan")
+    if df <= 2:
+        return (12.706, 4.303)[df - 1]
+    z = 1.959964
+    return z + (z**3 + z) / (4 * df) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * df**2) + \
+        (3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / (384 * df**3)
+
+
+def mean_ci(values: Sequence[float]) -> tuple[float, float]:
+    """Mean and half-width of its 95 % confidence interval (t distribution)."""
+    x = np.asarray(values, dtype=float)
+    if x.size < 2:
+        return float(x.mean()) if x.size else float("nan"), float("nan")
+    return float(x.mean()), float(t_quantile_975(x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
+
+
+def summarize(records: Sequence[dict], reference: str = REFERENCE) -> list[dict]:
+    """Per (scenario, policy): n, mean and 95 % CI of :data:`METRICS`, and the paired TTS difference
+    to ``reference`` on the same seeds (absolute and % of the reference's mean)."""
+    rows = []
+    keys = sorted({(r["scenario"], r["policy"]) for r in records}, key=lambda k: (k[0], _order(k[1])))
+    for scenario, policy in keys:
+        runs = sorted((r for r in records if r["scenario"] == scenario and r["policy"] == policy), key=lambda r: r["seed"])
+        row: dict[str, Any] = {"scenario": scenario, "policy": policy, "n": len(runs)}
+        for m in METRICS:
+            row[m], row[f"{m}_ci95"] = mean_ci([r[m] for r in runs])
+        ref = {r["seed"]: r["tts"] for r in records if r["scenario"] == scenario and r["policy"] == reference}
+        paired = [r["tts"] - ref[r["seed"]] for r in runs if r["seed"] in ref]
+        if paired and policy != reference:
+            d, ci = mean_ci(paired)
+            ref_mean = float(np.mean([ref[r["seed"]] for r in runs if r["seed"] in ref]))
+            row.update({"tts_diff_vs_ref": d, "tts_diff_vs_ref_ci95": ci, "tts_diff_vs_ref_pct": 100.0 * d / ref_mean})
+        rows.append(row)
+    return rows
+
+
+def _order(policy: str) -> tuple[int, str]:
+    names = list(CONTROLLERS) + ["ppo"]
+    return (names.index(policy), "") if policy in names else (len(names), policy)
+
+
+# ------------------------------------------------------------------ outputs
+def markdown_table(summary: Sequence[dict], reference: str = REFERENCE) -> str:
+    """The summary as a Markdown table (mean +/- 95 % CI; paired TTS difference to ``reference``)."""
+    head = ("| scenario | policy | n | TTS (veh h) | TTD (veh km) | mean speed (km/h) | max queue (veh) | "
+            f"time above storage (h) | ΔTTS vs {reference} (veh h) | ΔTTS % |")
+    lines = [head, "|" + "---|" * 10]
+    for r in summary:
+        diff = (f"{r['tts_diff_vs_ref']:+.0f} ± {r['tts_diff_vs_ref_ci95']:.0f}" if "tts_diff_vs_ref" in r else "—")
+        pct = f"{r['tts_diff_vs_ref_pct']:+.1f}" if "tts_diff_vs_ref" in r else "—"
+        lines.append(
+            f"| {r['scenario']} | {r['policy']} | {r['n']} | {r['tts']:.0f} ± {r['tts_ci95']:.0f} | "
+            f"{r['ttd']:.0f} ± {r['ttd_ci95']:.0f} | {r['mean_speed']:.1f} ± {r['mean_speed_ci95']:.1f} | "
+            f"{r['max_queue']:.0f} ± {r['max_queue_ci95']:.0f} | {r['time_above_storage']:.2f} | {diff} | {pct} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def write_results(records: Sequence[dict], summary: Sequence[dict], out_dir: Path) -> dict[str, Path]:
+    """Write ``runs.json`` (records and summary), ``runs.csv`` and ``summary.md`` into ``out_dir``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = {"json": out_dir / "runs.json", "csv": out_dir / "runs.csv", "markdown": out_dir / "summary.md"}
+    paths["json"].write_text(json.dumps({"records": list(records), "summary": list(summary)}, indent=1))
+    fields = list(dict.fromkeys(k for r in records for k in r))
+    with open(paths["csv"], "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=fields)
+        w.writeheader()
+        w.writerows(records)
+    paths["markdown"].write_text(markdown_table(summary))
+    return paths

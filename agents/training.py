@@ -1,0 +1,106 @@
+"""PPO training (stable-baselines3) on the batched SB3 VecEnv, and loading of trained models.
+
+A trained model folder holds ``model.zip`` (the PPO policy), ``vecnormalize.pkl`` (observation
+statistics) and ``meta.json`` (scenario, env options, preset, timesteps, seed, wall time), plus
+``checkpoints/``, ``eval/evaluations.npz`` (validation learning curve) and TensorBoard logs under
+``tb/`` when tensorboard is installed.
+
+Seeds: training episodes draw their demand days from ``agents.seeds.TRAIN`` (one new day per
+episode), the evaluation callback uses the first days of ``agents.seeds.VALIDATION``; test
+seeds (``agents.seeds.TEST``) are never seen in training.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from agents import seeds as seed_ranges
+
+PRESETS: dict[str, dict[str, Any]] = {
+    # SB3's PPO defaults (n_steps 2048, batch 64, 10 epochs, lr 3e-4, gamma 0.99) on 8 envs
+    "default": {"n_envs": 8, "ppo": {}},
+    # the batched env's preset: many envs, large batches, few epochs, a longer horizon
+    "fast": {"n_envs": 64, "ppo": {"n_steps": 90, "batch_size": 1440, "n_epochs": 5, "gamma": 0.995,
+                                   "gae_lambda": 0.95, "learning_rate": 3e-4, "ent_coef": 0.0}},
+}
+#: Env options of training (and thus of evaluating the trained model).
+TRAIN_ENV_OPTIONS: dict[str, Any] = {"observation": "default", "action": "normalized"}
+
+
+def train(scenario: str = "nominal", timesteps: int = 2_000_000, preset: str = "fast", out_dir: str | Path = "runs/ppo",
+          seed: int = 0, eval_episodes: int = 10, eval_every_steps: int = 100_000, progress_bar: bool = True,
+          env_options: dict[str, Any] | None = None, ppo_overrides: dict[str, Any] | None = None, verbose: int = 0) -> Path:
+    """Train PPO on ``scenario``; returns the output folder (see the module docstring).
+
+    ``env_options`` and ``ppo_overrides`` replace entries of :data:`TRAIN_ENV_OPTIONS` and of the preset.
+    """
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from ramp_env.sb3_vec_env import RampMeteringVecEnv
+
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r}; valid: {list(PRESETS)}")
+    if timesteps < 1:
+        raise ValueError(f"timesteps must be >= 1, got {timesteps}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    cfg = PRESETS[preset]
+    n_envs, ppo_kwargs = cfg["n_envs"], {**cfg["ppo"], **(ppo_overrides or {})}
+    options = {**TRAIN_ENV_OPTIONS, **(env_options or {}), "scenario": scenario}
+    gamma = ppo_kwargs.get("gamma", 0.99)
+    start = seed_ranges.TRAIN.start + seed * 10_000_000
+    venv = RampMeteringVecEnv(n_envs, step_infos=False, demand_seeds=range(start, start + 10_000_000), **options)
+    venv.seed(seed)
+    venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=gamma)
+    eval_days = list(seed_ranges.VALIDATION[:eval_episodes])
+    eval_env = VecNormalize(RampMeteringVecEnv(len(eval_days), step_infos=False, demand_seeds=eval_days, **options),
+                            training=False, norm_reward=False)
+    eval_freq = max(1, eval_every_steps // n_envs)
+    callbacks = [
+        CheckpointCallback(save_freq=max(1, 5 * eval_every_steps // n_envs), save_path=str(out / "checkpoints"),
+                           name_prefix="ppo", save_vecnormalize=True),
+        EvalCallback(eval_env, n_eval_episodes=len(eval_days), eval_freq=eval_freq, log_path=str(out / "eval"),
+                     best_model_save_path=None, deterministic=True, verbose=verbose),
+    ]
+    tb = str(out / "tb") if importlib.util.find_spec("tensorboard") else None
+    model = PPO("MlpPolicy", venv, seed=seed, device="cpu", tensorboard_log=tb, verbose=verbose, **ppo_kwargs)
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=timesteps, callback=callbacks, progress_bar=progress_bar and _has_progress_bar())
+    wall = time.perf_counter() - t0
+    model.save(out / "model.zip")
+    venv.save(str(out / "vecnormalize.pkl"))
+    meta = {"scenario": scenario, "env_options": options, "preset": preset, "timesteps": int(model.num_timesteps),
+            "seed": seed, "n_envs": n_envs, "ppo": ppo_kwargs, "wall_time_s": round(wall, 1),
+            "train_seeds": f"{start}..", "validation_seeds": eval_days}
+    (out / "meta.json").write_text(json.dumps(meta, indent=2))
+    return out
+
+
+def _has_progress_bar() -> bool:
+    return importlib.util.find_spec("tqdm") is not None and importlib.util.find_spec("rich") is not None
+
+
+def load_trained(path: str | Path) -> tuple[Any, Callable[[np.ndarray], np.ndarray], dict[str, Any]]:
+    """(PPO model, observation normaliser, env options) of a trained model folder."""
+    import pickle
+
+    from stable_baselines3 import PPO
+
+    path = Path(path)
+    for name in ("model.zip", "vecnormalize.pkl", "meta.json"):
+        if not (path / name).is_file():
+            raise ValueError(f"{path} is not a trained model folder: {name} is missing")
+    model = PPO.load(path / "model.zip", device="cpu")
+    with open(path / "vecnormalize.pkl", "rb") as fh:
+        vecnorm = pickle.load(fh)  # the VecNormalize statistics (SB3 pickles them without the venv)
+    options = dict(json.loads((path / "meta.json").read_text())["env_options"])
+    options.pop("scenario", None)
+    return model, vecnorm.normalize_obs, options

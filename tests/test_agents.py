@@ -1,0 +1,134 @@
+"""Training, evaluation harness, plots and the ramp-env CLI, end to end on small cases."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from agents import cli
+from agents.evaluation import evaluate, markdown_table, mean_ci, resolve_policy, summarize, t_quantile_975, write_results
+from agents.seeds import TEST, TRAIN, VALIDATION, parse_seeds
+from agents.training import load_trained, train
+
+
+@pytest.fixture(scope="module")
+def tiny_model(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ppo")
+    return train("nominal", 2048, "fast", out, seed=0, eval_every_steps=1024, eval_episodes=2, progress_bar=False)
+
+
+def test_seed_ranges_are_disjoint_and_parse():
+    assert set(TEST).isdisjoint(VALIDATION) and max(VALIDATION) < TRAIN.start
+    assert parse_seeds("0-3,7") == [0, 1, 2, 3, 7]
+    with pytest.raises(ValueError, match="bad seed list"):
+        parse_seeds("a-b")
+
+
+def test_tiny_training_run_writes_a_loadable_model(tiny_model):
+    meta = json.loads((tiny_model / "meta.json").read_text())
+    assert meta["timesteps"] >= 2048 and meta["scenario"] == "nominal"
+    assert (tiny_model / "eval" / "evaluations.npz").is_file()
+    model, normalize, options = load_trained(tiny_model)
+    obs = np.random.default_rng(0).uniform(0, 1, (5, 14)).astype(np.float32)
+    a1 = model.predict(normalize(obs), deterministic=True)[0]
+    model2, normalize2, _ = load_trained(tiny_model)
+    a2 = model2.predict(normalize2(obs), deterministic=True)[0]
+    np.testing.assert_array_equal(a1, a2)
+    assert options == {"observation": "default", "action": "normalized"}
+
+
+def test_harness_on_two_seeds_and_the_same_numbers_everywhere(tmp_path, tiny_model):
+    records = evaluate(["no-metering", "alinea", str(tiny_model)], ["nominal"], [0, 1])
+    assert len(records) == 6 and {r["seed"] for r in records} == {0, 1}
+    summary = summarize(records)
+    alinea = [r for r in records if r["policy"] == "alinea"]
+    nm = [r for r in records if r["policy"] == "no-metering"]
+    row = next(s for s in summary if s["policy"] == "no-metering")
+    assert row["tts"] == pytest.approx(np.mean([r["tts"] for r in nm]))
+    assert row["tts_diff_vs_ref"] == pytest.approx(np.mean([a["tts"] - b["tts"] for a, b in zip(nm, alinea)]))
+    paths = write_results(records, summary, tmp_path)
+    data = json.loads(paths["json"].read_text())
+    assert data["records"] == records
+    assert f"{row['tts']:.0f} ± {row['tts_ci95']:.0f}" in paths["markdown"].read_text()
+    assert paths["csv"].read_text().count("\n") == 7
+    # a single env run gives the same KPIs as the harness's vector env
+    from ramp_env.env import RampMeteringEnv
+
+    env = RampMeteringEnv(metering=False, observation="rich")
+    env.reset(seed=1)
+    while True:
+        *_, term, _, info = env.step(np.zeros(3, np.float32))
+        if term:
+            break
+    assert info["episode"]["tts_vehh"] == pytest.approx(nm[1]["tts"], rel=1e-12)
+
+
+def test_statistics():
+    assert t_quantile_975(10) == pytest.approx(2.228, abs=2e-3)
+    assert t_quantile_975(30) == pytest.approx(2.042, abs=2e-3)
+    m, ci = mean_ci([1.0, 2.0, 3.0])
+    assert m == 2.0 and ci == pytest.approx(4.303 * 1.0 / np.sqrt(3), rel=1e-3)
+
+
+def test_bad_policy_names_and_paths():
+    with pytest.raises(ValueError, match=r"unknown policy 'dqn': valid are \['no-metering'"):
+        resolve_policy("dqn", "nominal")
+    with pytest.raises(ValueError, match="unknown policy"):
+        resolve_policy("/no/such/model.zip", "nominal")
+
+
+def test_cli_evaluate_json(capsys):
+    assert cli.main(["evaluate", "--policy", "alinea,ip", "--scenario", "lane-drop", "--seeds", "0-1", "--json"]) == 0
+    records = json.loads(capsys.readouterr().out)
+    assert len(records) == 4
+    for r in records:
+        assert {"policy", "scenario", "seed", "tts", "ttd", "mean_speed"} <= set(r)
+
+
+def test_cli_compare_plot_and_simulate(tmp_path, tiny_model, capsys):
+    out = tmp_path / "res"
+    assert cli.main(["compare", "--seeds", "0-1", "--policies", f"no-metering,alinea,ip,{tiny_model}",
+                     "--scenarios", "nominal", "--out", str(out), "--no-progress"]) == 0
+    for name in ("runs.json", "runs.csv", "summary.md", "comparison.png", "traces.npz"):
+        assert (out / name).is_file(), name
+    assert (out / "figures" / "nominal_alinea_segments.png").is_file()
+    assert (out / "figures" / "nominal_ip_setpoint.png").is_file()
+    assert "| nominal | alinea |" in capsys.readouterr().out
+    assert cli.main(["plot", str(out)]) == 0
+    assert cli.main(["plot", str(tiny_model.parent)]) == 0
+    assert (tiny_model.parent / "learning_curves.png").is_file()
+    capsys.readouterr()
+    assert cli.main(["simulate", "--scenario", "nominal"]) == 0
+    assert json.loads(capsys.readouterr().out)["tts_vehh"] > 0
+
+
+def test_cli_train_and_bench(tmp_path, capsys):
+    assert cli.main(["train", "--timesteps", "512", "--out", str(tmp_path / "m"), "--eval-every", "256", "--no-progress"]) == 0
+    assert (tmp_path / "m" / "model.zip").is_file()
+    capsys.readouterr()
+    assert cli.main(["bench", "--seconds", "0.05"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["simulator"]["batch_1_scenario_cycles_per_s"] > 0 and "native_N1024_env_steps_per_s" in report["env"]["vector"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["evaluate", "--policy", "dqn"], "unknown policy 'dqn'"),
+        (["evaluate", "--policy", "alinea", "--scenario", "rush"], "unknown scenario 'rush'"),
+        (["evaluate", "--policy", "alinea", "--seeds", "x"], "bad seed list"),
+        (["plot", "/no/such/folder"], "no runs.json"),
+    ],
+)
+def test_cli_bad_input_is_one_clear_line_and_nonzero(argv, message, capsys):
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0] and err[0].startswith("ramp-env: error:")
+
+
+def test_summary_markdown_lists_every_policy():
+    records = evaluate(["no-metering", "alinea"], ["nominal"], [3])
+    table = markdown_table(summarize(records))
+    assert "| nominal | no-metering | 1 |" in table and "| nominal | alinea | 1 |" in table
