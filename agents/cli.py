@@ -110,8 +110,9 @@ def cmd_train(args: argparse.Namespace) -> int:
     from agents.training import train
 
     _check_scenario(args.scenario)
-    out = train(args.scenario, args.timesteps, args.preset, args.out, seed=args.seed,
-                eval_every_steps=args.eval_every, progress_bar=not args.no_progress)
+    env_options = {"action": args.action, "observation": args.observation, "congestion_penalty": args.congestion_penalty}
+    out = train(args.scenario, args.timesteps, args.preset, args.out, seed=args.seed, eval_every_steps=args.eval_every,
+                progress_bar=not args.no_progress, env_options=env_options)
     print(json.dumps(json.loads((out / "meta.json").read_text()), indent=2))
     return 0
 
@@ -194,6 +195,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="runs/ppo", help="output folder (model.zip, vecnormalize.pkl, meta.json, logs)")
     p.add_argument("--seed", type=int, default=0, help="training seed (policy init and training demand days)")
     p.add_argument("--eval-every", type=int, default=100_000, help="validation every this many timesteps")
+    p.add_argument("--action", default="normalized", choices=("normalized", "seconds", "discrete"),
+                   help="env action space: Box(-1, 1) onto [15, 29] s, Box(15, 29) s, or MultiDiscrete 1 s steps")
+    p.add_argument("--observation", default="default", choices=("default", "rich"), help="env observation variant")
+    p.add_argument("--congestion-penalty", type=float, default=0.0,
+                   help="reward shaping: penalty per %% point of detector occupancy above critical, per cycle")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train)
 

@@ -40,7 +40,9 @@ class RampMeteringEnv(gym.Env):
     ## Reward
     ``-reward_scale * TTS`` of the cycle (veh h: mainline + ramp queues + origin queue;
     ``reward_scale`` = 0.1 per veh h), minus ``storage_penalty`` (default 0) times the cycle's
-    storage cost, the veh h of queue above storage (also ``info["cost"]``, for constrained RL).
+    storage cost, the veh h of queue above storage (also ``info["cost"]``, for constrained RL),
+    minus ``congestion_penalty`` (default 0, a shaping term for training) times the summed
+    occupancy above critical (% points) of the segments' detectors.
 
     ## Starting state
     Free-flow equilibrium of the first cycle's demand, empty queues, at 06:00. The demand day is

@@ -40,8 +40,11 @@ class EnvConfig:
     action: ``"normalized"`` (Box(-1, 1) mapped onto [15, 29] s), ``"seconds"`` (Box(15, 29)) or
     ``"discrete"`` (MultiDiscrete, 1 s steps from 15 s).
     metering: False = signals dark (no-metering reference; actions are validated, then ignored).
-    reward_scale: reward = -reward_scale * TTS of the cycle (veh h) - storage_penalty * cost.
+    reward_scale: reward = -reward_scale * TTS of the cycle (veh h) - storage_penalty * cost
+    - congestion_penalty * congestion.
     storage_penalty: weight of the storage cost (veh h of queue above storage in the cycle).
+    congestion_penalty: weight of a shaping term, the sum over segments of the detector occupancy
+    above the segment's critical occupancy (% points); 0 (default) leaves the reward the TTS.
     demand_variation: False = the nominal demand day on every reset.
     cell_length_km, dt_s, override_fraction: simulator discretisation and queue override.
     """
@@ -55,6 +58,7 @@ class EnvConfig:
     metering: bool = True
     reward_scale: float = 0.1
     storage_penalty: float = 0.0
+    congestion_penalty: float = 0.0
     demand_variation: bool = True
     cell_length_km: float = 0.5
     dt_s: float = 8.0
@@ -75,7 +79,7 @@ class EnvConfig:
             raise ValueError(f"observation: unknown value {self.observation!r}; valid: {list(OBSERVATIONS)}")
         if self.action not in ACTIONS:
             raise ValueError(f"action: unknown value {self.action!r}; valid: {list(ACTIONS)}")
-        for name, high in (("sensor_noise", 1.0), ("reward_scale", 1e6), ("storage_penalty", 1e6)):
+        for name, high in (("sensor_noise", 1.0), ("reward_scale", 1e6), ("storage_penalty", 1e6), ("congestion_penalty", 1e6)):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and 0.0 <= v <= high):
                 raise ValueError(f"{name} must be a number in [0, {high:g}], got {v!r}")
@@ -142,6 +146,7 @@ class MeteringTask:
         self._seg_cap = np.array([s.lanes for s in net.segments], float) * FLOW_SCALE_VEHPH_PER_LANE
         self._ramp_sat = np.array([r.saturation_flow_vehph for r in net.onramps])
         self._queue_m_per_veh = np.array([r.queue_length_m(1.0) for r in net.onramps])
+        self._critical_pct = np.array([s.diagram.critical_occupancy_pct for s in net.segments])
         out = self.sim.out
         self.last_green = out.green_s  # the applied greens of the last cycle (aliases the simulator output)
         # measured detector values of the last cycle: the simulator's own, or noisy copies
@@ -252,6 +257,9 @@ class MeteringTask:
                 self.flow[i] = np.clip(out.flow_vehph[i] * z[2], 0.0, None)
         cost = out.excess_vehh.copy()
         reward = -self.config.reward_scale * out.tts_vehh.sum(axis=1) - self.config.storage_penalty * cost
+        if self.config.congestion_penalty > 0.0:
+            excess = np.maximum(self.occupancy - self._critical_pct, 0.0).sum(axis=1)
+            reward -= self.config.congestion_penalty * excess
         if active is not None:
             cost = np.where(active, cost, 0.0)
             reward = np.where(active, reward, 0.0)

@@ -286,3 +286,15 @@ def test_sb3_vec_env_seeds_options_and_reset_infos():
     env.reset()  # options are used once
     assert not np.array_equal(env.task.sim.demand_days[0], env.task.sim.demand_days[1])
     assert env.render_mode is None and env.get_attr("render_mode") == [None, None]
+
+
+def test_reward_is_minus_scaled_tts_plus_optional_penalties():
+    plain, shaped = RampMeteringEnv(metering=False), RampMeteringEnv(metering=False, congestion_penalty=0.5)
+    plain.reset(seed=8)
+    shaped.reset(seed=8)
+    crit = np.array([s.diagram.critical_occupancy_pct for s in plain.task.sim.network.segments])
+    for _ in range(200):
+        _, r, _, _, info = plain.step(np.zeros(3, np.float32))
+        _, r2, _, _, _ = shaped.step(np.zeros(3, np.float32))
+        assert r == pytest.approx(-0.1 * info["tts"])
+        assert r2 == pytest.approx(r - 0.5 * np.maximum(info["occupancy_pct"] - crit, 0.0).sum())
