@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
+from numba import njit
 
 from ramp_env.network import Network, _no_unknown_keys
 
@@ -136,8 +137,8 @@ class Scenario:
     def demand_days(self, network: Network, cycle_s: float, rngs) -> np.ndarray:
         """Demand (veh/h) per cycle, shape (len(rngs), n_cycles, 1 + ramps), columns [origin, ramps...].
 
-        Each entry of ``rngs`` is a ``numpy.random.Generator`` (one drawn day: scale, peak shift,
-        AR(1) noise, in that order of draws) or None (the nominal profile).
+        Each entry of ``rngs`` is a ``numpy.random.Generator`` (one drawn day: one call drawing the
+        scale, the peak shift and the AR(1) innovations, in that order) or None (the nominal profile).
         """
         names = (ORIGIN, *network.ramp_names)
         t_mid = self.cycle_start_h(cycle_s) + cycle_s / 7200.0
@@ -146,9 +147,10 @@ class Scenario:
         scale, shift_h, eps = np.ones(n), np.zeros(n), np.zeros((n, *shape))
         for j, rng in enumerate(rngs):
             if rng is not None:
-                scale[j] = max(0.0, 1.0 + v.scale_sd * rng.standard_normal())
-                shift_h[j] = v.shift_sd_min / 60.0 * rng.standard_normal()
-                eps[j] = rng.standard_normal(shape)
+                z = rng.standard_normal(2 + shape[0] * shape[1])
+                scale[j] = max(0.0, 1.0 + v.scale_sd * z[0])
+                shift_h[j] = v.shift_sd_min / 60.0 * z[1]
+                eps[j] = z[2:].reshape(shape)
         base = self.demand.at((t_mid[None, :] - shift_h[:, None]).ravel(), names).reshape(n, *shape)
         noise = _ar1(eps.transpose(1, 0, 2), v.noise_corr).transpose(1, 0, 2)
         return np.clip(base * scale[:, None, None] * (1.0 + v.noise_sd * noise), 0.0, None)
@@ -177,24 +179,18 @@ class Scenario:
         return replace(self, **changes)
 
 
-def _ar1(eps: np.ndarray, c: float, block: int = 32) -> np.ndarray:
-    """Stationary unit-variance AR(1) along axis 0: x_0 = e_0, x_k = c x_(k-1) + sqrt(1 - c^2) e_k.
+@njit(cache=True)
+def _ar1_filter(a: np.ndarray, c: float) -> None:  # pragma: no cover - compiled by numba
+    for k in range(1, a.shape[0]):
+        a[k] = c * a[k - 1] + a[k]
 
-    Vectorised by blocks: within a block x_k = c^k (x_start-term + sum_j c^-j a_j), a cumulative sum.
-    """
-    if c == 0.0:
-        return eps.copy()
-    a = eps * math.sqrt(1.0 - c * c)
-    a[0] = eps[0]
-    out = np.empty_like(eps)
-    pw = (c ** np.arange(block, dtype=float)).reshape(-1, *([1] * (eps.ndim - 1)))
-    carry = np.zeros(eps.shape[1:])
-    for start in range(0, eps.shape[0], block):
-        e = a[start : start + block]
-        m = e.shape[0]
-        out[start : start + m] = pw[:m] * (c * carry + np.cumsum(e / pw[:m], axis=0))
-        carry = out[start + m - 1]
-    return out
+
+def _ar1(eps: np.ndarray, c: float) -> np.ndarray:
+    """Stationary unit-variance AR(1) along axis 0: x_0 = e_0, x_k = c x_(k-1) + sqrt(1 - c^2) e_k."""
+    x = np.ascontiguousarray(eps * math.sqrt(1.0 - c * c))
+    x[0] = eps[0]
+    _ar1_filter(x.reshape(x.shape[0], -1), float(c))
+    return x
 
 
 def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None) -> Scenario:
