@@ -106,7 +106,7 @@ def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragm
     demand_days, green, lanes_sched = inputs
     demand = demand_days[s, k[s]]  # [origin, ramps...] veh/h this cycle
     lanes = lanes_sched[s, k[s]]
-    (length, table, table_row, crit_cell, vfree, ramp_at, split,
+    (length, table, crit_cell, vfree, ramp_at, split,
      cell_seg, det_w, ramp_sat, ramp_p, override_veh, storage) = static
     metering, cycle_s, n_sub, green_min, green_max, eps, inv_step, occ_per_rho = params
     (seg_occ, seg_flow, seg_speed, cell_occ, ramp_flow, green_applied, override, queue_max, above_s, tts, ttd,
@@ -165,7 +165,7 @@ def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragm
                     x = x_max
                 j = int(x)
                 f = x - j
-                row = table_row[i]
+                row = cell_seg[i]  # diagrams are per segment
                 ln = lanes[i]
                 dem_i = ln * (table[row, j, 0] + f * table[row, j, 1])
                 sup = ln * (table[row, j, 2] + f * table[row, j, 3])
@@ -356,8 +356,7 @@ class Simulator:
         table = np.ascontiguousarray(np.stack([dem[:, :-1], np.diff(dem), sup[:, :-1], np.diff(sup)], axis=-1))
         crit = np.array([d.critical_occupancy_pct for d in diagrams]) / GRID_STEP_PCT
         self._static = (
-            network.cell_length_km_array.astype(float), table, network.cell_segment.astype(np.int64),
-            crit[network.cell_segment], np.array([d.free_speed_kmh for d in diagrams]),
+            network.cell_length_km_array.astype(float), table, crit[network.cell_segment], np.array([d.free_speed_kmh for d in diagrams]),
             network.ramp_interface, network.offramp_split, network.cell_segment.astype(np.int64), network.detector_weights,
             np.array([r.saturation_flow_vehph for r in network.onramps], float), ramp_p, override, network.storage_veh,
         )

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 from importlib import resources
 from pathlib import Path
@@ -103,7 +103,6 @@ class Network:
     cell_length_km: float = 0.5
     detector: str = "entry"
     detector_span_km: float = 0.5
-    _cells: dict = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "segments", tuple(self.segments))
