@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import constant_scenario, make_sim, road, run_cycles
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from ramp_env.diagrams import greenshields, triangular
 from ramp_env.dynamics import SimConfig, Simulator
@@ -228,3 +230,27 @@ def test_episode_kpis_are_the_sums_of_the_cycles():
     assert k["cycles"] == sim.n_cycles == 360
     # mean speed is a real average: between the slowest queue and free flow
     assert 20.0 < k["mean_speed_kmh"] < 115.0
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    segments=st.lists(st.tuples(st.floats(0.5, 3.0), st.integers(1, 4)), min_size=1, max_size=4),
+    ramp_segment=st.integers(0, 3),
+    origin=st.floats(0.0, 9000.0),
+    ramp=st.floats(0.0, 2000.0),
+    eps=st.floats(0.0, 0.3),
+    seed=st.integers(0, 2**31),
+)
+def test_conservation_and_bounds_on_random_networks(segments, ramp_segment, origin, ramp, eps, seed):
+    seg = min(ramp_segment, len(segments) - 1)
+    onramp = OnRamp("R1", f"S{seg + 1}", lanes=1, storage_veh=100.0)
+    net = road(segments, triangular(VF, OC, 100.0), cell_length_km=0.5, onramps=[onramp])
+    sim = make_sim(net, constant_scenario(0.5, origin, {"R1": ramp}), capacity_drop=eps)
+    rng = np.random.default_rng(seed)
+    rho_max = net.cell_lanes / 5.5e-3
+    while not sim.done[0]:
+        sim.step(rng.uniform(15.0, 29.0, size=(1, 1)))
+        assert np.all(sim.rho >= -1e-9) and np.all(sim.rho <= rho_max + 1e-9)
+        assert sim.queue.min() >= 0.0 and sim.origin_queue.min() >= 0.0
+    balance = sim.initial_vehicles + sim.counters[:, 0] - sim.counters[:, 1] - sim.vehicles()
+    assert abs(balance[0]) <= 1e-9 * max(sim.counters[0, 0], 1.0)
