@@ -110,7 +110,7 @@ def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragm
      cell_seg, det_w, ramp_sat, ramp_p, override_veh, storage) = static
     metering, cycle_s, n_sub, green_min, green_max, eps, inv_step, occ_per_rho = params
     (seg_occ, seg_flow, seg_speed, cell_occ, ramp_flow, green_applied, override, queue_max, above_s, tts, ttd,
-     demand_out, queue_out, origin_out, excess) = outs
+     demand_out, queue_out, origin_out, excess, tts_total) = outs
     kpi_main, kpi_origin, kpi_ramps, kpi_ttd, kpi_qmax, kpi_qsum, kpi_above, kpi_cycles = kpi
     n_cells = rho.shape[1]
     n_ramps = queue.shape[1]
@@ -253,6 +253,10 @@ def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragm
     tts[s, 0] = tts_main
     tts[s, 1] = tts_origin
     ttd[s] = ttd_s
+    total = tts_main + tts_origin
+    for r in range(n_ramps):
+        total += tts[s, 2 + r]
+    tts_total[s] = total
     kpi_main[s] += tts_main
     kpi_origin[s] += tts_origin
     kpi_ttd[s] += ttd_s
@@ -298,7 +302,8 @@ class CycleOutput:
     ``cell_occupancy_pct``. Per ramp: ``demand_vehph`` (arrivals), ``flow_vehph`` (into the
     motorway), ``queue_veh`` (end of cycle), ``queue_max_veh``, ``above_storage_s``, ``green_s``
     (applied), ``override``. ``tts_vehh``: columns [mainline, origin queue, ramp 1, ...] (veh h);
-    ``ttd_vehkm`` (veh km).
+    ``tts_total_vehh`` (their sum); ``ttd_vehkm`` (veh km); ``excess_vehh``: veh h of ramp queue
+    above storage (all ramps).
     """
 
     occupancy_pct: np.ndarray
@@ -316,13 +321,14 @@ class CycleOutput:
     tts_vehh: np.ndarray
     ttd_vehkm: np.ndarray
     excess_vehh: np.ndarray
+    tts_total_vehh: np.ndarray
 
     @classmethod
     def empty(cls, n: int, n_seg: int, n_cells: int, n_ramps: int) -> "CycleOutput":
         z = np.zeros
         return cls(z((n, n_seg)), z((n, n_seg)), z((n, n_seg)), z((n, n_cells)), z((n, n_ramps)), z((n, n_ramps)),
                    z((n, n_ramps)), z((n, n_ramps)), z((n, n_ramps)), z((n, n_ramps)), z((n, n_ramps), dtype=bool),
-                   z(n), z((n, 2 + n_ramps)), z(n), z(n))
+                   z(n), z((n, 2 + n_ramps)), z(n), z(n), z(n))
 
 
 class Simulator:
@@ -372,6 +378,7 @@ class Simulator:
         self.out = CycleOutput.empty(self.n, ns, nc, nr)
         self.kpis = EpisodeKPIs(self.n, nr)
         self._rows = np.arange(self.n)
+        self._cycle_h = config.cycle_s / SECONDS_PER_HOUR
         self._all_active = np.ones(self.n, dtype=np.bool_)
         # argument tuples of the kernel, built once (the arrays are updated in place)
         o, kp = self.out, self.kpis
@@ -381,7 +388,7 @@ class Simulator:
                         100.0 * VEHICLE_LENGTH_KM)
         self._outs = (o.occupancy_pct, o.flow_vehph, o.speed_kmh, o.cell_occupancy_pct, o.ramp_flow_vehph, o.green_s,
                       o.override, o.queue_max_veh, o.above_storage_s, o.tts_vehh, o.ttd_vehkm, o.demand_vehph,
-                      o.queue_veh, o.origin_queue_veh, o.excess_vehh)
+                      o.queue_veh, o.origin_queue_veh, o.excess_vehh, o.tts_total_vehh)
         self._kpi = (kp.tts_mainline_vehh, kp.tts_origin_vehh, kp.tts_ramps_vehh, kp.ttd_vehkm, kp.queue_max_veh,
                      kp.queue_sum_veh, kp.above_storage_s, kp.cycles)
         self._n_chunks = min(self.n, 4 * get_num_threads())
@@ -449,7 +456,7 @@ class Simulator:
 
     def time_of_day_h(self) -> np.ndarray:
         """Time of day (h) at the start of the next cycle."""
-        return self.scenario.start_h + self.k * self.config.cycle_s / SECONDS_PER_HOUR
+        return self.k * self._cycle_h + self.scenario.start_h
 
     # ------------------------------------------------------------------ stepping
     def step(self, green_s: np.ndarray, active: np.ndarray | None = None) -> CycleOutput:

@@ -94,7 +94,7 @@ class RampMeteringEnv(gym.Env):
         greens = self.task.greens(action)  # validates before anything changes
         reward, cost = self.task.step(greens, [self.np_random])
         terminated = bool(self.task.terminated[0])
-        info = self.task.info_row(0, float(self.task.sim.out.tts_vehh[0].sum()), float(cost[0]))
+        info = self.task.info_row(0, float(self.task.sim.out.tts_total_vehh[0]), float(cost[0]))
         if terminated:
             info["episode"] = self.task.episode_info(0)
         return self.task.observations()[0], float(reward[0]), terminated, False, info

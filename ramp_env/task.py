@@ -139,6 +139,11 @@ class MeteringTask:
         self.n_seg, self.n_ramps = len(net.segments), len(net.onramps)
         self.green_min, self.green_max = cfg.green_min_s, cfg.green_max_s
         self.action_space = self._make_action_space()
+        span = self.green_max - self.green_min
+        # action -> green: clip to [low, high], then green = scale * action + offset (s)
+        self._action_map = {"normalized": (-1.0, 1.0, span / 2.0, self.green_min + span / 2.0),
+                            "seconds": (self.green_min, self.green_max, 1.0, 0.0),
+                            "discrete": (0.0, span, 1.0, self.green_min)}[config.action]
         rich = config.observation == "rich"
         self.obs_dim = self.n_seg + 2 * self.n_ramps + 1 + (2 * self.n_seg + self.n_ramps if rich else 0)
         self.observation_space = spaces.Box(0.0, 1.0, (self.obs_dim,), np.float32)
@@ -181,22 +186,20 @@ class MeteringTask:
         a = np.asarray(actions)
         if a.dtype.kind not in "biuf":
             raise ValueError(f"action must be numeric, got {actions!r}")
-        a = a.astype(float)
         expected = (self.n, self.n_ramps)
         if a.shape != expected and not (self.n == 1 and a.shape == (self.n_ramps,)):
             raise ValueError(f"action has shape {a.shape}; expected {(self.n_ramps,) if self.n == 1 else expected}")
-        a = a.reshape(expected)
-        if not np.all(np.isfinite(a)):
+        a = a.reshape(expected).astype(float)
+        if not np.isfinite(a).all():
             raise ValueError("action contains NaN or infinite values")
-        kind = self.config.action
-        if kind == "normalized":
-            a = np.clip(a, -1.0, 1.0)
-            return self.green_min + (a + 1.0) * 0.5 * (self.green_max - self.green_min)
-        if kind == "seconds":
-            return np.clip(a, self.green_min, self.green_max)
-        if np.any(a != np.round(a)):
+        if self.config.action == "discrete" and (a != np.round(a)).any():
             raise ValueError("a MultiDiscrete action must hold integers")
-        return self.green_min + np.clip(a, 0, self.green_max - self.green_min)
+        low, high, scale, offset = self._action_map
+        np.minimum(a, high, out=a)
+        np.maximum(a, low, out=a)
+        a *= scale
+        a += offset
+        return a
 
     # ------------------------------------------------------------------ episodes
     def reset(self, idx: np.ndarray, rngs: list[np.random.Generator], options: Mapping[str, Any] | None = None) -> None:
@@ -241,7 +244,7 @@ class MeteringTask:
              active: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """One cycle for all slots (or the ``active`` ones); returns (reward (n,), cost (n,)), 0 where
         inactive. ``rngs[i]`` draws slot i's sensor noise."""
-        k = self.sim.k.copy()
+        k = self.sim.k.copy() if self.record else None
         out = self.sim.step(greens, active)
         rows = slice(None) if active is None else active
         if self.record:
@@ -256,7 +259,9 @@ class MeteringTask:
                 self.speed[i] = np.clip(out.speed_kmh[i] * z[1], 0.0, None)
                 self.flow[i] = np.clip(out.flow_vehph[i] * z[2], 0.0, None)
         cost = out.excess_vehh.copy()
-        reward = -self.config.reward_scale * out.tts_vehh.sum(axis=1) - self.config.storage_penalty * cost
+        reward = out.tts_total_vehh * -self.config.reward_scale
+        if self.config.storage_penalty > 0.0:
+            reward -= self.config.storage_penalty * cost
         if self.config.congestion_penalty > 0.0:
             excess = np.maximum(self.occupancy - self._critical_pct, 0.0).sum(axis=1)
             reward -= self.config.congestion_penalty * excess
@@ -269,7 +274,7 @@ class MeteringTask:
 
     def cycle_tts(self, active: np.ndarray | None = None) -> np.ndarray:
         """TTS (veh h) of the last cycle per slot (0 where not ``active``)."""
-        tts = self.sim.out.tts_vehh.sum(axis=1)
+        tts = self.sim.out.tts_total_vehh.copy()
         return tts if active is None else np.where(active, tts, 0.0)
 
     def episode_info(self, i: int) -> dict:
@@ -304,7 +309,8 @@ class MeteringTask:
             np.divide(self.flow, self._seg_cap, out=obs[:, j + ns : j + 2 * ns])
             k = np.minimum(sim.k, sim.n_cycles - 1)
             np.divide(sim.demand_days[np.arange(self.n), k, 1:], self._ramp_sat, out=obs[:, j + 2 * ns :])
-        np.clip(obs, 0.0, 1.0, out=obs)
+        np.maximum(obs, 0.0, out=obs)
+        np.minimum(obs, 1.0, out=obs)
         return obs.astype(np.float32)
 
     def observation_layout(self) -> list[str]:
