@@ -73,7 +73,8 @@ class RampMeteringVecEnv(VecEnv):
         else:
             for i in range(self.num_envs):
                 self.task.reset(np.array([i]), [self._rngs[i]], options[i])
-        self.reset_infos = [self._info_row(self.task.info_arrays(), i) for i in range(self.num_envs)]
+        fresh = self.task.info_arrays()
+        self.reset_infos = [self._info_row(fresh, i) for i in range(self.num_envs)]
         self._reset_seeds()
         self._reset_options()
         return self.task.observations()
