@@ -176,6 +176,15 @@ def mean_ci(values: Sequence[float]) -> tuple[float, float]:
     return float(x.mean()), float(t_quantile_975(x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
 
 
+def paired_difference(records: Sequence[dict], scenario: str, a: str, b: str, key: str = "tts") -> tuple[float, float, float, float]:
+    """Mean and 95 % CI of ``a - b`` over the seeds both ran on ``scenario``, and a's and b's means there."""
+    ra = {r["seed"]: r[key] for r in records if r["scenario"] == scenario and r["policy"] == a}
+    rb = {r["seed"]: r[key] for r in records if r["scenario"] == scenario and r["policy"] == b}
+    common = sorted(set(ra) & set(rb))
+    d, ci = mean_ci([ra[s] - rb[s] for s in common])
+    return d, ci, float(np.mean([ra[s] for s in common])), float(np.mean([rb[s] for s in common]))
+
+
 def summarize(records: Sequence[dict], reference: str = REFERENCE) -> list[dict]:
     """Per (scenario, policy): n, mean and 95 % CI of :data:`METRICS`, and the paired TTS difference
     to ``reference`` on the same seeds (absolute and % of the reference's mean)."""
@@ -186,11 +195,8 @@ def summarize(records: Sequence[dict], reference: str = REFERENCE) -> list[dict]
         row: dict[str, Any] = {"scenario": scenario, "policy": policy, "n": len(runs)}
         for m in METRICS:
             row[m], row[f"{m}_ci95"] = mean_ci([r[m] for r in runs])
-        ref = {r["seed"]: r["tts"] for r in records if r["scenario"] == scenario and r["policy"] == reference}
-        paired = [r["tts"] - ref[r["seed"]] for r in runs if r["seed"] in ref]
-        if paired and policy != reference:
-            d, ci = mean_ci(paired)
-            ref_mean = float(np.mean([ref[r["seed"]] for r in runs if r["seed"] in ref]))
+        if policy != reference and any(r["policy"] == reference and r["scenario"] == scenario for r in records):
+            d, ci, _, ref_mean = paired_difference(records, scenario, policy, reference)
             row.update({"tts_diff_vs_ref": d, "tts_diff_vs_ref_ci95": ci, "tts_diff_vs_ref_pct": 100.0 * d / ref_mean})
         rows.append(row)
     return rows

@@ -12,6 +12,12 @@ from ramp_env.task import EnvConfig, MeteringTask
 RENDER_MODES = ["rgb_array", "ansi"]
 
 
+def check_render_mode(render_mode: str | None) -> None:
+    """ValueError unless ``render_mode`` is None or one of :data:`RENDER_MODES`."""
+    if render_mode is not None and render_mode not in RENDER_MODES:
+        raise ValueError(f"render_mode: unknown value {render_mode!r}; valid: {RENDER_MODES} or None")
+
+
 class RampMeteringEnv(gym.Env):
     """Coordinated ramp metering of the motorway of Join, Abouaissa & Fliess (2021).
 
@@ -76,8 +82,7 @@ class RampMeteringEnv(gym.Env):
     metadata = {"render_modes": RENDER_MODES, "render_fps": 10}
 
     def __init__(self, config: dict[str, Any] | None = None, render_mode: str | None = None, **kwargs: Any):
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ValueError(f"render_mode: unknown value {render_mode!r}; valid: {RENDER_MODES} or None")
+        check_render_mode(render_mode)
         self.config = EnvConfig.from_kwargs(config, **kwargs)
         self.render_mode = render_mode
         self.task = MeteringTask(self.config, 1, record=render_mode == "rgb_array")

@@ -10,7 +10,7 @@ from typing import Any, Sequence
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
-from ramp_env.env import RENDER_MODES
+from ramp_env.env import RENDER_MODES, check_render_mode
 from ramp_env.task import EnvConfig, MeteringTask, sub_env_seeds
 
 
@@ -31,8 +31,7 @@ class RampMeteringVecEnv(VecEnv):
     def __init__(self, num_envs: int = 1, config: dict[str, Any] | None = None, render_mode: str | None = None,
                  max_episode_steps: int | None = None, step_infos: bool = True,
                  demand_seeds: Sequence[int] | None = None, **kwargs: Any):
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ValueError(f"render_mode: unknown value {render_mode!r}; valid: {RENDER_MODES} or None")
+        check_render_mode(render_mode)
         self.render_mode = render_mode  # SB3's base constructor reads it through get_attr
         self.config = EnvConfig.from_kwargs(config, **kwargs)
         self.task = MeteringTask(self.config, num_envs, record=render_mode == "rgb_array")

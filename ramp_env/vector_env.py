@@ -8,7 +8,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ramp_env.env import RENDER_MODES
+from ramp_env.env import RENDER_MODES, check_render_mode
 from ramp_env.task import EnvConfig, MeteringTask, sub_env_seeds
 
 
@@ -30,8 +30,7 @@ class RampMeteringVectorEnv(VectorEnv):
                  max_episode_steps: int | None = None, **kwargs: Any):
         if not (isinstance(num_envs, int) and num_envs >= 1):
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ValueError(f"render_mode: unknown value {render_mode!r}; valid: {RENDER_MODES} or None")
+        check_render_mode(render_mode)
         self.config = EnvConfig.from_kwargs(config, **kwargs)
         self.num_envs = num_envs
         self.render_mode = render_mode

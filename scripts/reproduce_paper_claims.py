@@ -15,21 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.evaluation import markdown_table, mean_ci, resolve_policy, run_policy, summarize
+from agents.evaluation import markdown_table, mean_ci, paired_difference, resolve_policy, run_policy, summarize
 from agents.seeds import parse_seeds
 from ramp_env.network import paper_network
 
 CONTROLLERS = ["no-metering", "fixed-time", "alinea-critical", "alinea", "pi-alinea", "ip"]
 SCENARIOS = ["nominal", "lane-drop"]
-
-
-def paired(records, scenario, a, b, key="tts"):
-    """Mean and 95 % CI of a - b over the same seeds, and a's and b's means."""
-    ra = {r["seed"]: r[key] for r in records if r["scenario"] == scenario and r["policy"] == a}
-    rb = {r["seed"]: r[key] for r in records if r["scenario"] == scenario and r["policy"] == b}
-    common = sorted(set(ra) & set(rb))
-    d, ci = mean_ci([ra[s] - rb[s] for s in common])
-    return d, ci, float(np.mean([ra[s] for s in common])), float(np.mean([rb[s] for s in common]))
 
 
 def verdict(d, ci, mean_b):
@@ -68,10 +59,10 @@ def main() -> None:
         "",
     ]
     for scen in SCENARIOS:
-        d, ci, _, mb = paired(records, scen, "ip", "alinea")
+        d, ci, _, mb = paired_difference(records, scen, "ip", "alinea")
         lines.append(f"1. *iP is only slightly better than ALINEA with the same setpoint* ({scen}): iP − ALINEA = {verdict(d, ci, mb)}.")
     for scen in SCENARIOS:
-        d, ci, _, mb = paired(records, scen, "alinea-critical", "no-metering")
+        d, ci, _, mb = paired_difference(records, scen, "alinea-critical", "no-metering")
         lines.append(f"2. *ALINEA with the critical occupancy is close to no metering* ({scen}): "
                      f"ALINEA-critical − no metering = {verdict(d, ci, mb)}.")
     # claim 3: lane drop, iP vs ALINEA, inside and outside the congestion hours
@@ -79,7 +70,7 @@ def main() -> None:
     congested = np.any(traces[("lane-drop", "no-metering")]["occupancy_pct"] > crit, axis=2)  # (cycles, seeds)
     inside = [(ip_t["tts"] - al_t["tts"])[congested[:, j], j].sum() for j in range(len(seeds))]
     outside = [(ip_t["tts"] - al_t["tts"])[~congested[:, j], j].sum() for j in range(len(seeds))]
-    d, ci, _, mb = paired(records, "lane-drop", "ip", "alinea")
+    d, ci, _, mb = paired_difference(records, "lane-drop", "ip", "alinea")
     di, cii = mean_ci(inside)
     do, cio = mean_ci(outside)
     lines.append(f"3. *Under the S2 lane drop iP, without retuning, does much better than ALINEA, especially outside the "
