@@ -38,7 +38,7 @@ from numba import get_num_threads, njit, prange
 from ramp_env.diagrams import GRID_PCT, GRID_STEP_PCT
 from ramp_env.kpis import EpisodeKPIs
 from ramp_env.network import Network
-from ramp_env.units import SECONDS_PER_HOUR, VEHICLE_LENGTH_KM
+from ramp_env.units import SECONDS_PER_HOUR, VEHICLE_LENGTH_KM, occupancy_pct
 
 MERGE_RULES = ("priority", "proportional")
 
@@ -425,6 +425,22 @@ class Simulator:
         self.k[idx] = 0
         self.kpis.reset(idx)
         self.initial_vehicles[idx] = self.vehicles()[idx]
+        self._report_initial(idx)
+
+    def _report_initial(self, idx: np.ndarray) -> None:
+        """Detector rows of ``out`` for a fresh episode: the initial (equilibrium) state read through
+        the detectors, so that the first observation has measurements before any cycle ran."""
+        net, o = self.network, self.out
+        o.cell_occupancy_pct[idx] = occupancy_pct(self.rho[idx], self.lanes_schedules[idx, 0])
+        for g, seg in enumerate(net.segments):
+            cells = net.cell_segment == g
+            occ = o.cell_occupancy_pct[idx][:, cells] @ net.detector_weights[cells]
+            o.occupancy_pct[idx, g] = occ
+            o.speed_kmh[idx, g] = seg.diagram.speed(occ)
+            o.flow_vehph[idx, g] = seg.lanes * seg.diagram.flow(occ)
+        o.queue_veh[idx] = self.queue[idx]
+        o.origin_queue_veh[idx] = self.origin_queue[idx]
+        o.demand_vehph[idx] = self.demand_days[idx, 0, 1:]
 
     def free_flow_state(self, demand_vehph: np.ndarray, lanes: np.ndarray) -> np.ndarray:
         """Densities (veh/km) of the free-flow equilibrium carrying ``demand_vehph`` (n, [origin, ramps...]).

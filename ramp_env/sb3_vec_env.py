@@ -10,7 +10,7 @@ from typing import Any, Sequence
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
-from ramp_env.env import RENDER_MODES, check_render_mode
+from ramp_env.env import check_render_mode
 from ramp_env.task import EnvConfig, MeteringTask, sub_env_seeds
 
 

@@ -19,7 +19,6 @@ from ramp_env.dynamics import SimConfig, Simulator
 from ramp_env.network import Network, load_network, paper_network
 from ramp_env.rendering import space_time_image, text_summary
 from ramp_env.scenarios import Scenario, load_scenario
-from ramp_env.units import occupancy_pct
 
 OBSERVATIONS = ("default", "rich")
 ACTIONS = ("normalized", "seconds", "discrete")
@@ -225,19 +224,9 @@ class MeteringTask:
         self.last_green[idx] = self.sim.config.cycle_s if not self.sim.config.metering else self.green_max
         self.returns[idx] = 0.0
         self.lengths[idx] = 0
-        self._measure_initial(idx)
-
-    def _measure_initial(self, idx: np.ndarray) -> None:
-        """Detector values before the first cycle: the initial state read through the detectors."""
-        net = self.sim.network
-        lanes = self.sim.lanes_schedules[idx, 0]
-        occ_cells = occupancy_pct(self.sim.rho[idx], lanes)
-        for g, seg in enumerate(net.segments):
-            cells = net.cell_segment == g
-            occ = occ_cells[:, cells] @ net.detector_weights[cells]
-            self.occupancy[idx, g] = occ
-            self.speed[idx, g] = seg.diagram.speed(occ)
-            self.flow[idx, g] = seg.lanes * seg.diagram.flow(occ)
+        if self.config.sensor_noise > 0.0:  # the noisy copies start from the simulator's readings
+            out = self.sim.out
+            self.occupancy[idx], self.speed[idx], self.flow[idx] = out.occupancy_pct[idx], out.speed_kmh[idx], out.flow_vehph[idx]
 
     # ------------------------------------------------------------------ stepping
     def step(self, greens: np.ndarray, rngs: list[np.random.Generator],
