@@ -25,7 +25,7 @@ from typing import Mapping
 
 import numpy as np
 
-from ramp_env.units import VEHICLE_LENGTH_KM, mph_to_kmh
+from ramp_env.units import KM_PER_MILE, VEHICLE_LENGTH_KM, mph_to_kmh
 
 #: Occupancy grid step of every tabulated diagram (%).
 GRID_STEP_PCT: float = 0.05
@@ -34,6 +34,17 @@ GRID_PCT: np.ndarray = np.linspace(0.0, 100.0, int(round(100.0 / GRID_STEP_PCT))
 DEFAULT_BIN_EDGES_PCT: np.ndarray = np.concatenate(
     [np.arange(0.0, 20.0, 0.5), np.arange(20.0, 30.0, 1.0), np.arange(30.0, 100.01, 2.5)]
 )
+
+
+def _check_positive(name: str, value: float) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+
+
+def _check_range(name: str, value: float, low: float, high: float, inclusive_high: bool = False) -> None:
+    ok = isinstance(value, (int, float)) and low < value and (value <= high if inclusive_high else value < high)
+    if not ok:
+        raise ValueError(f"{name} must be in ({low}, {high}{']' if inclusive_high else ')'}, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -144,62 +155,111 @@ def triangular(
     return Diagram(np.clip(np.minimum(v_free_kmh, congested), 0.0, None), name=name, source="triangular")
 
 
-#: Ground truth of the synthetic data set, one curve per segment of the paper's network.
-#: Free branch v = v_f (1 - 0.08 (To/To_c)^2) up to To_c (speed stays near free flow until
-#: capacity, as in loop data); past To_c the flow falls by 15 % within 2 % of occupancy (the
-#: "inverse lambda" of real data), then linearly to zero at To_jam.
-SYNTHETIC_GROUND_TRUTH: dict[str, dict[str, float]] = {
-    "S1": {"v_free_kmh": 110.0, "critical_occupancy_pct": 12.0, "jam_occupancy_pct": 80.0},
-    "S2": {"v_free_kmh": 108.0, "critical_occupancy_pct": 11.8, "jam_occupancy_pct": 78.0},
-    "S3": {"v_free_kmh": 114.0, "critical_occupancy_pct": 12.2, "jam_occupancy_pct": 82.0},
-    "S4": {"v_free_kmh": 104.0, "critical_occupancy_pct": 11.4, "jam_occupancy_pct": 76.0},
-    "S5": {"v_free_kmh": 112.0, "critical_occupancy_pct": 12.0, "jam_occupancy_pct": 80.0},
-    "S6": {"v_free_kmh": 107.0, "critical_occupancy_pct": 11.8, "jam_occupancy_pct": 79.0},
-    "S7": {"v_free_kmh": 105.0, "critical_occupancy_pct": 11.6, "jam_occupancy_pct": 78.0},
+@dataclass(frozen=True)
+class HcmCurve:
+    """An HCM-type speed curve (HCM 7th ed., basic freeway segments, Eq. 12-1 and Exhibit 12-6).
+
+    In flow space, per lane: the speed is ``v_free_kmh`` up to the breakpoint flow BP, then falls
+    parabolically, v = FFS - (FFS - v_c) ((q - BP) / (C - BP))^2, to v_c = ``speed_ratio_at_capacity``
+    x FFS at the capacity C = ``capacity_vehph_per_lane`` (veh/h/lane). Past capacity (the
+    congested branch) the flow falls linearly with occupancy from C at the critical occupancy to
+    zero at ``jam_occupancy_pct``: a backward wave of constant speed, as in queue data.
+
+    Sources: the shape (flat, then parabolic with exponent 2) and BP/C follow HCM's BP =
+    1000 + 40 (75 - FFS[mi/h]) pc/h/ln and c = 2200 + 10 (FFS[mi/h] - 50) <= 2400 pc/h/ln, the
+    ratio kept when C is given in veh/h (heavy vehicles make mixed-traffic capacity ~10 % lower
+    than HCM's pc/h, hence C ~ 1950-2200 veh/h/lane); HCM's speed at capacity c / 45 pc/mi/ln is
+    71-91 % of FFS over 55-75 mi/h (``speed_ratio_at_capacity`` 0.84-0.86 here). The critical
+    occupancy follows from the vehicle length: To_c = 100 C / (v_c rho_max).
+    """
+
+    v_free_kmh: float
+    capacity_vehph_per_lane: float
+    speed_ratio_at_capacity: float
+    jam_occupancy_pct: float
+
+    def __post_init__(self) -> None:
+        _check_positive("v_free_kmh", self.v_free_kmh)
+        _check_range("capacity_vehph_per_lane", self.capacity_vehph_per_lane, 500.0, 3000.0)
+        _check_range("speed_ratio_at_capacity", self.speed_ratio_at_capacity, 0.3, 1.0, inclusive_high=True)
+        _check_range("jam_occupancy_pct", self.jam_occupancy_pct, self.critical_occupancy_pct, 100.0, inclusive_high=True)
+
+    @property
+    def breakpoint_vehph_per_lane(self) -> float:
+        """Flow up to which the speed is the free-flow speed (veh/h/lane): C x HCM's BP / c."""
+        ffs_mph = self.v_free_kmh / KM_PER_MILE
+        bp_hcm = 1000.0 + 40.0 * max(0.0, 75.0 - ffs_mph)
+        c_hcm = min(2400.0, 2200.0 + 10.0 * (ffs_mph - 50.0))
+        return self.capacity_vehph_per_lane * min(bp_hcm / c_hcm, 1.0)
+
+    @property
+    def speed_at_capacity_kmh(self) -> float:
+        return self.speed_ratio_at_capacity * self.v_free_kmh
+
+    @property
+    def critical_occupancy_pct(self) -> float:
+        """Occupancy at capacity (%), from the vehicle length."""
+        return 100.0 * self.capacity_vehph_per_lane * VEHICLE_LENGTH_KM / self.speed_at_capacity_kmh
+
+    def speed(self, occupancy_pct) -> np.ndarray:
+        """Speed (km/h) at occupancy (%)."""
+        o = np.asarray(occupancy_pct, dtype=float)
+        c, bp, ffs, vc = self.capacity_vehph_per_lane, self.breakpoint_vehph_per_lane, self.v_free_kmh, self.speed_at_capacity_kmh
+        q = np.linspace(0.0, c, 4001)  # the free branch, tabulated in flow and inverted in occupancy
+        v = np.where(q <= bp, ffs, ffs - (ffs - vc) * ((q - bp) / max(c - bp, 1e-9)) ** 2)
+        free = np.interp(o, 100.0 * q * VEHICLE_LENGTH_KM / v, v)
+        oc, oj = self.critical_occupancy_pct, self.jam_occupancy_pct
+        q_cong = c * np.clip((oj - o) / (oj - oc), 0.0, None)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            congested = np.where(o > 0, q_cong * VEHICLE_LENGTH_KM * 100.0 / o, 0.0)
+        return np.clip(np.where(o <= oc, free, congested), 0.0, None)
+
+
+def hcm(v_free_kmh: float = 110.0, capacity_vehph_per_lane: float = 2100.0, speed_ratio_at_capacity: float = 0.85,
+        jam_occupancy_pct: float = 80.0, name: str = "hcm") -> Diagram:
+    """An :class:`HcmCurve` diagram (flat to the HCM breakpoint, parabolic to capacity, linear flow past it)."""
+    curve = HcmCurve(v_free_kmh, capacity_vehph_per_lane, speed_ratio_at_capacity, jam_occupancy_pct)
+    return Diagram(curve.speed(GRID_PCT), name=name, source="hcm")
+
+
+#: Ground truth of the synthetic data set, one HCM-type curve per segment of the paper's network.
+#: Capacities 1950-2200 veh/h/lane (S4, the merge area of R2, the lowest), speed at capacity
+#: 84-86 % of the free-flow speed, jam occupancy 76-82 % (about 7 m per stopped vehicle).
+SYNTHETIC_GROUND_TRUTH: dict[str, HcmCurve] = {
+    "S1": HcmCurve(110.0, 2150.0, 0.85, 80.0),
+    "S2": HcmCurve(108.0, 2100.0, 0.85, 78.0),
+    "S3": HcmCurve(114.0, 2200.0, 0.84, 82.0),
+    "S4": HcmCurve(104.0, 1950.0, 0.86, 76.0),
+    "S5": HcmCurve(112.0, 2200.0, 0.85, 80.0),
+    "S6": HcmCurve(107.0, 2100.0, 0.86, 79.0),
+    "S7": HcmCurve(105.0, 2050.0, 0.86, 78.0),
 }
-_FREE_BRANCH_CURVATURE = 0.08
-_BREAKDOWN_DROP = 0.15
-_BREAKDOWN_WIDTH_PCT = 2.0
-
-
-def synthetic_truth_speed(occupancy_pct, v_free_kmh: float, critical_occupancy_pct: float, jam_occupancy_pct: float):
-    """Speed (km/h) of a synthetic ground-truth curve at occupancy (%)."""
-    o = np.asarray(occupancy_pct, dtype=float)
-    oc, oj = critical_occupancy_pct, jam_occupancy_pct
-    free = v_free_kmh * (1.0 - _FREE_BRANCH_CURVATURE * (o / oc) ** 2)
-    q_c = oc * v_free_kmh * (1.0 - _FREE_BRANCH_CURVATURE)  # flow in units of (occupancy % * km/h)
-    o_b = oc + _BREAKDOWN_WIDTH_PCT
-    q_b = (1.0 - _BREAKDOWN_DROP) * q_c
-    q = np.where(o <= o_b, q_c - (q_c - q_b) * (o - oc) / _BREAKDOWN_WIDTH_PCT, q_b * (oj - o) / (oj - o_b))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        congested = np.where(o > 0, q / o, 0.0)
-    return np.clip(np.where(o <= oc, free, congested), 0.0, None)
 
 
 def synthetic_truth(name: str) -> Diagram:
     """The exact ground-truth diagram behind the synthetic samples of segment ``name``."""
-    params = _lookup(SYNTHETIC_GROUND_TRUTH, name, "synthetic segment")
-    return Diagram(synthetic_truth_speed(GRID_PCT, **params), name=name, source="synthetic ground truth")
+    curve = _lookup(SYNTHETIC_GROUND_TRUTH, name, "synthetic segment")
+    return Diagram(curve.speed(GRID_PCT), name=name, source="synthetic ground truth")
 
 
-def synthetic_samples(rng: np.random.Generator, params: Mapping[str, float], n: int = 2000) -> tuple[np.ndarray, np.ndarray]:
+def synthetic_samples(rng: np.random.Generator, curve: HcmCurve, n: int = 2000) -> tuple[np.ndarray, np.ndarray]:
     """Detector-like samples (occupancy %, speed km/h) around a ground-truth curve.
 
     60 % of samples are free flow, 25 % near-critical congestion (To_c to 2.5 To_c) and 15 % deep
     congestion; speed scatter is 4 % (lognormal) in free flow and 15 % in congestion, a wide
     congested branch as in real 5-minute loop data.
     """
-    oc = params["critical_occupancy_pct"]
+    oc = curve.critical_occupancy_pct
     n_free, n_near = int(round(0.60 * n)), int(round(0.25 * n))
     occ = np.concatenate(
         [
             rng.uniform(0.5, oc, n_free),
             rng.uniform(oc, 2.5 * oc, n_near),
-            rng.uniform(2.5 * oc, 0.85 * params["jam_occupancy_pct"], n - n_free - n_near),
+            rng.uniform(2.5 * oc, 0.85 * curve.jam_occupancy_pct, n - n_free - n_near),
         ]
     )
     sigma = np.where(occ <= oc, 0.04, 0.15)
-    speed = synthetic_truth_speed(occ, **params) * np.exp(rng.normal(0.0, sigma))
+    speed = curve.speed(occ) * np.exp(rng.normal(0.0, sigma))
     return occ, speed
 
 
@@ -233,12 +293,16 @@ def from_samples(
 ) -> Diagram:
     """Build a diagram from detector samples (occupancy %, speed km/h).
 
-    Median speed per occupancy bin, weighted isotonic (non-increasing) fit through the bin
-    medians, linear interpolation between them, constant speed below the first bin; beyond the
-    last bin the flow falls linearly to zero at ``jam_occupancy_pct`` (default: where a
-    least-squares line through the congested bins' flows reaches zero, within [last bin + 1, 100] %).
-    Last, a moving average of +/- ``smoothing_pct`` occupancy: the isotonic fit is a staircase
-    whose steps would be fast (CFL-limiting) waves that the data do not support.
+    Two regimes, as in fundamental-diagram calibration from loop data (e.g. Dervisoglu et al.
+    2009): the *free branch* is the weighted isotonic (non-increasing) fit of the median speed per
+    occupancy bin, interpolated linearly (constant below the first bin); the *congested branch* is
+    a least-squares line of the bins' flows past the flow peak (a constant backward wave, as queue
+    data show). The critical occupancy is the peak of min(free-branch flow, that line), so the
+    noisy, flat top of the congested scatter does not move it; past it the flow falls along the
+    line's slope to zero at ``jam_occupancy_pct`` (default: where it does, <= 100 %). Without
+    congested bins the flow beyond the last bin falls linearly to zero at ``jam_occupancy_pct``
+    (default 100 %). Last, a moving average of +/- ``smoothing_pct`` occupancy: the isotonic fit
+    is a staircase whose steps would be fast (CFL-limiting) waves that the data do not support.
     """
     occ = np.asarray(occupancy_pct, dtype=float)
     spd = np.asarray(speed_kmh, dtype=float)
@@ -256,30 +320,46 @@ def from_samples(
             counts.append(int(sel.sum()))
     if len(centres) < 4:
         raise ValueError(f"diagram {name!r}: need samples in at least 4 occupancy bins, got {len(centres)}")
-    o = np.array(centres)
-    v = isotonic_nonincreasing(np.array(medians), np.array(counts))
+    o, w = np.array(centres), np.array(counts, dtype=float)
+    v = isotonic_nonincreasing(np.array(medians), w)
     q = o / 100.0 / VEHICLE_LENGTH_KM * v
-    o_last, q_last = o[-1], q[-1]
-    if jam_occupancy_pct is None:
-        jam_occupancy_pct = _jam_from_congested_bins(o, q)
-    jam = float(np.clip(jam_occupancy_pct, min(o_last + 1.0, 100.0), 100.0))
     speed = np.interp(GRID_PCT, o, v)
-    beyond = GRID_PCT > o_last
-    q_ext = q_last * np.clip((jam - GRID_PCT[beyond]) / max(jam - o_last, 1e-9), 0.0, 1.0)
-    speed[beyond] = q_ext / (GRID_PCT[beyond] / 100.0 / VEHICLE_LENGTH_KM)
-    speed = np.minimum.accumulate(speed)  # the extension must not rise above the last bin's speed
+    q_grid = GRID_PCT / 100.0 / VEHICLE_LENGTH_KM * speed
+    line = _congested_line(o, q, w, jam_occupancy_pct)
+    if line is None:  # no congestion in the data: extend the flow linearly to zero beyond the last bin
+        jam = float(np.clip(100.0 if jam_occupancy_pct is None else jam_occupancy_pct, min(o[-1] + 1.0, 100.0), 100.0))
+        i_c, q_c = int(np.searchsorted(GRID_PCT, o[-1])), float(q[-1])
+    else:  # the peak of min(free branch, congested line); the congested branch is the line through it
+        slope, jam = line
+        i_c = int(np.argmax(np.minimum(q_grid, slope * (GRID_PCT - jam))))
+        q_c = float(q_grid[i_c])
+        jam = float(np.clip(GRID_PCT[i_c] - q_c / slope, GRID_PCT[i_c] + 1.0, 100.0)) if jam_occupancy_pct is None else jam
+    beyond = np.arange(GRID_PCT.size) > i_c
+    cong_q = q_c * np.clip((jam - GRID_PCT[beyond]) / max(jam - GRID_PCT[i_c], 1e-9), 0.0, 1.0)
+    speed[beyond] = cong_q / (GRID_PCT[beyond] / 100.0 / VEHICLE_LENGTH_KM)
+    speed = np.minimum.accumulate(speed)  # the congested branch must not rise above the free branch
     k = int(round(smoothing_pct / GRID_STEP_PCT))
     if k > 0:
         speed = np.convolve(np.pad(speed, k, mode="edge"), np.full(2 * k + 1, 1.0 / (2 * k + 1)), mode="valid")
     return Diagram(speed, name=name, source=f"{int(ok.sum())} detector samples")
 
 
-def _jam_from_congested_bins(o: np.ndarray, q: np.ndarray) -> float:
+def _congested_line(o: np.ndarray, q: np.ndarray, w: np.ndarray, jam_occupancy_pct: float | None) -> tuple[float, float] | None:
+    """(slope veh/h/lane per %, jam occupancy %) of the weighted least-squares line through the
+    bins past the flow peak, or None when fewer than 3 such bins exist or the line does not fall."""
     congested = o > o[np.argmax(q)]
-    if congested.sum() < 2:
-        return 100.0
-    slope, intercept = np.polyfit(o[congested], q[congested], 1)
-    return float(-intercept / slope) if slope < 0 else 100.0
+    if congested.sum() < 3:
+        return None
+    oc, qc, wc = o[congested], q[congested], w[congested]
+    if jam_occupancy_pct is not None:  # the line through (jam, 0): one parameter
+        x = oc - jam_occupancy_pct
+        slope = float((wc * x * qc).sum() / (wc * x * x).sum())
+        return (slope, float(jam_occupancy_pct)) if slope < 0 else None
+    slope, intercept = np.polyfit(oc, qc, 1, w=np.sqrt(wc))
+    if slope >= 0:
+        return None
+    jam = float(np.clip(-intercept / slope, min(o[-1] + 1.0, 100.0), 100.0))
+    return float(slope), jam
 
 
 def load_csv(path: str | Path, occupancy_column: str = "occupancy_pct", speed_column: str = "speed_kmh") -> tuple[np.ndarray, np.ndarray]:
@@ -351,7 +431,7 @@ def synthetic_diagram(name: str) -> Diagram:
     return from_samples(occ, spd, name=f"synthetic:{name}")
 
 
-LAWS = {"greenshields": greenshields, "may": may, "triangular": triangular}
+LAWS = {"greenshields": greenshields, "may": may, "triangular": triangular, "hcm": hcm}
 
 
 def diagram_from_spec(spec: str | Mapping, base_dir: Path | None = None, field_name: str = "diagram") -> Diagram:
@@ -390,14 +470,3 @@ def _lookup(table: Mapping, key, what: str):
         return table[key]
     except KeyError:
         raise ValueError(f"unknown {what} {key!r}; valid: {sorted(table)}") from None
-
-
-def _check_positive(name: str, value: float) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-
-
-def _check_range(name: str, value: float, low: float, high: float, inclusive_high: bool = False) -> None:
-    ok = isinstance(value, (int, float)) and low < value and (value <= high if inclusive_high else value < high)
-    if not ok:
-        raise ValueError(f"{name} must be in ({low}, {high}{']' if inclusive_high else ')'}, got {value!r}")

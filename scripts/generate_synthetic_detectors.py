@@ -24,8 +24,8 @@ def main() -> None:
     with open(OUT, "w", newline="") as fh:
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(["segment", "occupancy_pct", "speed_kmh"])
-        for name, params in SYNTHETIC_GROUND_TRUTH.items():
-            occ, speed = synthetic_samples(rng, params, SAMPLES_PER_SEGMENT)
+        for name, curve in SYNTHETIC_GROUND_TRUTH.items():
+            occ, speed = synthetic_samples(rng, curve, SAMPLES_PER_SEGMENT)
             for o, v in zip(occ, speed):
                 w.writerow([name, f"{o:.3f}", f"{v:.2f}"])
     print(f"wrote {OUT} (synthetic, seed {SEED})")

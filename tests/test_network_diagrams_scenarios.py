@@ -23,12 +23,40 @@ def test_pipeline_recovers_synthetic_ground_truth(segment):
     assert np.all(np.diff(fitted.speed_kmh) <= 1e-9)
 
 
-def test_pipeline_on_fresh_samples_from_another_seed():
-    params = dg.SYNTHETIC_GROUND_TRUTH["S4"]
-    occ, spd = dg.synthetic_samples(np.random.default_rng(99), params, 2000)
-    fitted, truth = dg.from_samples(occ, spd), dg.synthetic_truth("S4")
-    assert fitted.capacity_vehph_per_lane == pytest.approx(truth.capacity_vehph_per_lane, rel=0.05)
-    assert fitted.critical_occupancy_pct == pytest.approx(truth.critical_occupancy_pct, rel=0.05)
+@pytest.mark.parametrize("seed", range(10))
+def test_pipeline_on_fresh_samples_from_other_seeds(seed):
+    for segment in ("S1", "S4", "S7"):
+        occ, spd = dg.synthetic_samples(np.random.default_rng(seed), dg.SYNTHETIC_GROUND_TRUTH[segment], 2000)
+        fitted, truth = dg.from_samples(occ, spd), dg.synthetic_truth(segment)
+        assert fitted.capacity_vehph_per_lane == pytest.approx(truth.capacity_vehph_per_lane, rel=0.05)
+        assert fitted.critical_occupancy_pct == pytest.approx(truth.critical_occupancy_pct, rel=0.05)
+
+
+@pytest.mark.parametrize("segment", sorted(dg.SYNTHETIC_GROUND_TRUTH))
+def test_shipped_diagrams_have_field_like_speed_at_capacity(segment):
+    """HCM-type curves: speed stays at free flow to the breakpoint, then falls to 80-90 % of the
+    free-flow speed at capacity (HCM 7th ed.: 71-91 % across 55-75 mi/h)."""
+    d = dg.synthetic_diagram(segment)
+    ratio = float(d.speed(d.critical_occupancy_pct)) / d.free_speed_kmh
+    assert 0.80 <= ratio <= 0.90
+    truth = dg.SYNTHETIC_GROUND_TRUTH[segment]
+    assert truth.speed(0.3 * truth.critical_occupancy_pct) == pytest.approx(truth.v_free_kmh)  # flat below BP
+    assert 1900.0 <= d.capacity_vehph_per_lane <= 2300.0 and 11.0 <= d.critical_occupancy_pct <= 15.0
+
+
+def test_hcm_curve_follows_the_hcm_shape():
+    c = dg.HcmCurve(110.0, 2100.0, 0.85, 80.0)
+    ffs_mph = 110.0 / 1.609344
+    assert c.breakpoint_vehph_per_lane == pytest.approx(2100.0 * (1000 + 40 * (75 - ffs_mph)) / (2200 + 10 * (ffs_mph - 50)))
+    d = dg.hcm(110.0, 2100.0, 0.85, 80.0)
+    assert d.capacity_vehph_per_lane == pytest.approx(2100.0, rel=2e-3)
+    assert d.critical_occupancy_pct == pytest.approx(c.critical_occupancy_pct, abs=0.05)
+    # halfway between the breakpoint and capacity (in flow) the speed has fallen by a quarter of the drop
+    q = 0.5 * (c.breakpoint_vehph_per_lane + 2100.0)
+    v = 110.0 - 0.25 * (110.0 - 0.85 * 110.0)
+    assert c.speed(100.0 * q * 5.5e-3 / v) == pytest.approx(v, rel=1e-3)
+    with pytest.raises(ValueError, match="speed_ratio_at_capacity"):
+        dg.HcmCurve(110.0, 2100.0, 1.5, 80.0)
 
 
 def test_shipped_dataset_is_what_the_generator_makes():
@@ -89,7 +117,8 @@ def test_paper_network_layout():
     assert net.cell_length_km_array.max() <= 0.6
     assert paper_network(0).n_cells == 7
     np.testing.assert_allclose(np.bincount(net.cell_segment, net.detector_weights), 1.0)
-    assert net.segments[0].diagram.critical_occupancy_pct == pytest.approx(12.0, rel=0.05)
+    assert net.segments[0].diagram.critical_occupancy_pct == pytest.approx(
+        dg.SYNTHETIC_GROUND_TRUTH["S1"].critical_occupancy_pct, rel=0.05)
 
 
 def _net_doc(**changes):
@@ -134,7 +163,7 @@ def test_invalid_network_names_the_field(change, message):
 
 
 def test_cfl_violation_names_the_limit():
-    with pytest.raises(ValueError, match=r"dt_s = 20.0 s violates the CFL condition.*dt_s <= 10\.\d+ s"):
+    with pytest.raises(ValueError, match=r"dt_s = 20.0 s violates the CFL condition.*dt_s <= 14\.\d+ s"):
         Simulator(paper_network(), load_scenario("nominal"), SimConfig(dt_s=20.0))
 
 
@@ -165,8 +194,10 @@ def test_network_toml_roundtrip(tmp_path):
 
 
 def test_scenarios_load_and_validate(tmp_path):
-    with pytest.raises(ValueError, match=r"unknown scenario 'rush'.*\['nominal', 'lane-drop'\]"):
+    with pytest.raises(ValueError, match=r"unknown scenario 'rush'.*\['nominal', 'lane-drop', 'lane-drop-all'\]"):
         load_scenario("rush")
+    with pytest.raises(ValueError, match="scenario file not found: .*missing.toml"):
+        load_scenario(tmp_path / "missing.toml")
     (tmp_path / "dem.csv").write_text("time_h,origin,R1,R2,R3\n6,1000,100,100,100\n8,3000,300,300,300\n")
     (tmp_path / "s.toml").write_text('name = "x"\nstart_h = 6.0\nend_h = 8.0\n[demand]\ncsv = "dem.csv"\n')
     scen = load_scenario(tmp_path / "s.toml")
