@@ -2,7 +2,10 @@
 setpoint, and PI-ALINEA (Wang, Kosmatopoulos, Papageorgiou & Papamichail 2014).
 
 All act per ramp on the occupancy To of the ramp's measurement segment (To_1, To_4, To_7) and
-feed back the *applied* green of the last cycle (saturated and overridden): the anti-windup.
+feed back the *effective* green of the last cycle (measured ramp flow / saturation flow x cycle,
+clipped to [15, 29] s): the anti-windup. When the ramp's demand runs below the commanded green's
+rate, the commanded green would otherwise integrate up to 29 s while the ramp used, say, 22 s,
+and metering would restrain nobody for minutes after the error turns.
 """
 
 from __future__ import annotations
@@ -65,7 +68,7 @@ class AlineaParams:
 
 
 class Alinea(SetpointController):
-    """GD(k) = sat[15, 29](GD(k-1) + K_I (To*(k) - To(k))), GD(k-1) the applied green.
+    """GD(k) = sat[15, 29](GD_eff(k-1) + K_I (To*(k) - To(k))), GD_eff(k-1) the effective green.
 
     ``adaptive=None`` gives ``alinea-critical`` (To* = critical occupancy of the diagram).
     """
@@ -78,8 +81,7 @@ class Alinea(SetpointController):
 
     def _greens(self, m: Measurements) -> np.ndarray:
         setpoint, _ = self._next_setpoint(m)
-        previous = np.clip(m.green_s, self.ctx.green_min_s, self.ctx.green_max_s)
-        return previous + self.params.k_i_s_per_pct * (setpoint - m.occupancy_pct)
+        return m.effective_green_s(self.ctx) + self.params.k_i_s_per_pct * (setpoint - m.occupancy_pct)
 
 
 @dataclass(frozen=True)
@@ -92,7 +94,7 @@ class PiAlineaParams:
 
 
 class PiAlinea(SetpointController):
-    """GD(k) = GD(k-1) - K_P (To(k) - To(k-1)) + K_I (To* - To(k)); critical setpoint by default."""
+    """GD(k) = GD_eff(k-1) - K_P (To(k) - To(k-1)) + K_I (To* - To(k)); critical setpoint by default."""
 
     name = "pi-alinea"
 
@@ -115,6 +117,6 @@ class PiAlinea(SetpointController):
         prev_occ = np.where(self.started[:, None], self.previous_occupancy, m.occupancy_pct)
         self.previous_occupancy = m.occupancy_pct.copy()
         self.started[:] = True
-        previous = np.clip(m.green_s, self.ctx.green_min_s, self.ctx.green_max_s)
+        previous = m.effective_green_s(self.ctx)
         p = self.params
         return previous - p.k_p_s_per_pct * (m.occupancy_pct - prev_occ) + p.k_i_s_per_pct * (setpoint - m.occupancy_pct)

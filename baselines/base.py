@@ -3,8 +3,10 @@ management, and SB3's ``predict`` interface.
 
 A controller sees what a field controller measures for each ramp: the occupancy and speed of its
 measurement segment (the segment the ramp merges into: To_1, To_4, To_7 in the paper), its own
-queue and arrival demand, and the green applied in the last cycle (saturated and overridden:
-feeding it back is the anti-windup). It reads them from the env's ``info`` (:meth:`Measurements.
+queue, arrival demand and flow into the motorway, and the green applied in the last cycle. The
+integrating controllers feed back the *effective* green of the last cycle, measured ramp flow /
+saturation flow x cycle, clipped to the green bounds (ALINEA's standard form r(k) = r(k-1) +
+K_R (O* - O) with r(k-1) the measured ramp flow): the anti-windup. It reads them from the env's ``info`` (:meth:`Measurements.
 from_info`) or from the ``rich`` observation (:meth:`Measurements.from_observation`); it never
 touches the simulator.
 """
@@ -78,14 +80,21 @@ class Measurements:
     """One cycle's field measurements per ramp, arrays (n, ramps).
 
     occupancy_pct and speed_kmh of the measurement segment, queue_veh, demand_vehph (arrivals),
-    green_s (applied in the cycle just measured).
+    ramp_flow_vehph (into the motorway), green_s (applied in the cycle just measured).
     """
 
     occupancy_pct: np.ndarray
     speed_kmh: np.ndarray
     queue_veh: np.ndarray
     demand_vehph: np.ndarray
+    ramp_flow_vehph: np.ndarray
     green_s: np.ndarray
+
+    def effective_green_s(self, ctx: "ControllerContext") -> np.ndarray:
+        """The green the ramp actually used in the last cycle (s): measured flow / saturation flow x
+        cycle, clipped to the green bounds. Below the commanded green when demand ran out."""
+        g = self.ramp_flow_vehph / ctx.saturation_vehph * ctx.cycle_s
+        return np.clip(g, ctx.green_min_s, ctx.green_max_s)
 
     @classmethod
     def from_info(cls, info: Mapping[str, Any], ctx: ControllerContext) -> "Measurements":
@@ -94,7 +103,7 @@ class Measurements:
             return np.atleast_2d(np.asarray(info[key], dtype=float))
 
         return cls(two_d("occupancy_pct")[:, ctx.segment], two_d("speed_kmh")[:, ctx.segment], two_d("queue_veh"),
-                   two_d("ramp_demand_vehph"), two_d("green_s"))
+                   two_d("ramp_demand_vehph"), two_d("ramp_flow_vehph"), two_d("green_s"))
 
     @classmethod
     def from_observation(cls, obs: np.ndarray, ctx: ControllerContext) -> "Measurements":
@@ -105,7 +114,7 @@ class Measurements:
         """
         o = np.atleast_2d(np.asarray(obs, dtype=float))
         ns, nr = ctx.n_segments, ctx.n_ramps
-        rich_dim = 3 * ns + 3 * nr + 1
+        rich_dim = 3 * ns + 4 * nr + 1
         if o.shape[1] != rich_dim:
             raise ValueError(f"controllers read the 'rich' observation ({rich_dim} entries), got {o.shape[1]}: "
                              "make the env with observation='rich', or use Measurements.from_info")
@@ -114,7 +123,8 @@ class Measurements:
             occupancy_pct=100.0 * o[:, ctx.segment],
             speed_kmh=SPEED_SCALE_KMH * o[:, j + ctx.segment],
             queue_veh=o[:, ns : ns + nr] * ctx.storage_veh,
-            demand_vehph=o[:, j + 2 * ns :] * ctx.saturation_vehph,
+            demand_vehph=o[:, j + 2 * ns : j + 2 * ns + nr] * ctx.saturation_vehph,
+            ramp_flow_vehph=o[:, j + 2 * ns + nr :] * ctx.saturation_vehph,
             green_s=o[:, ns + nr : ns + 2 * nr] * ctx.cycle_s,
         )
 

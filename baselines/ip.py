@@ -24,7 +24,10 @@ K_P = 0.5 (the paper's values):
   ``window`` + 1 cycles (trapezoid rule) whose weights are normalised so that a constant F is
   recovered exactly. Until the window is full, the one-step estimate is used.
 
-The applied green (saturated, overridden) is what is fed to the estimator.
+The *effective* green of the last cycle (measured ramp flow / saturation flow x cycle, clipped to
+the bounds) is what is fed to the estimator: u is the green the plant actually responded to, and
+since GD(k) = u(k-1) - (Delta To / h + K_P e - dTo*/dt) / alpha with the one-step estimate, this is
+the controller's anti-windup.
 """
 
 from __future__ import annotations
@@ -119,7 +122,7 @@ class IntelligentProportional(SetpointController):
         self.y_hist[:, :-1] = self.y_hist[:, 1:]
         self.u_hist[:, :-1] = self.u_hist[:, 1:]
         self.y_hist[:, -1] = m.occupancy_pct
-        self.u_hist[:, -1] = m.green_s / unit
+        self.u_hist[:, -1] = m.effective_green_s(self.ctx) / unit
         first = self.count == 0
         self.y_hist[first] = m.occupancy_pct[first][:, None, :]  # no history yet: a steady past
         self.count += 1

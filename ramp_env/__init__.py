@@ -1,17 +1,18 @@
 """ramp-env: a freeway ramp-metering benchmark on a Godunov LWR motorway.
 
-Importing the package registers ``ramp_env/RampMetering-v0`` (the paper's network, the default
-morning peak) and ``ramp_env/RampMeteringLaneDrop-v0`` (the same with S2 at 2 lanes).
+Importing the package registers ``ramp_env/RampMetering-v1`` (the paper's network, the default
+morning peak) and ``ramp_env/RampMeteringLaneDrop-v1`` (the same day with an incident: S2 at 2
+lanes from 07:30 to 08:30). Version history: :class:`ramp_env.env.RampMeteringEnv`.
 """
 
 from gymnasium.envs.registration import register, registry
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 #: Cycles in the default 06:00-10:00 horizon (40 s cycles).
 HORIZON_CYCLES = 360
 
-for _id, _scenario in (("ramp_env/RampMetering-v0", "nominal"), ("ramp_env/RampMeteringLaneDrop-v0", "lane-drop")):
+for _id, _scenario in (("ramp_env/RampMetering-v1", "nominal"), ("ramp_env/RampMeteringLaneDrop-v1", "lane-drop")):
     if _id not in registry:
         register(
             id=_id,

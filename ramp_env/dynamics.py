@@ -13,13 +13,24 @@ Q(To) from the left/right: the Godunov flux for any (data-derived) flux function
   green time in a cycle C; the signal is modelled by its cycle-average rate. Dark signals
   (``metering=False``) and the queue override (N >= threshold: full-cycle green) give g = C.
 * **Origin.** Mainline demand waits in an origin queue when cell 0 cannot take it.
-* **Capacity drop.** When cell i-1 is congested (To > critical) and cell i is not (the head of a
-  queue), the supply of cell i is multiplied by (1 - eps): a queue discharges (1 - eps) of the
-  capacity downstream of it (Kontorinaki et al., 2017 review such first-order formulations).
-  A merge whose mainline + ramp demand exceeds the merge cell's supply is overloaded: the drop
-  then also applies to the merge cell's outflow, so the merge area itself breaks down (its
-  occupancy rises past critical, as a detector just downstream of a real merge sees) instead of
-  the merge cell sitting forever at exactly its capacity, as a plain Godunov merge would.
+* **Breakdown and capacity drop** (``SimConfig.breakdown``). A *bottleneck* is a cell entered by
+  an on-ramp merge (unless the ramp enters on an added lane, as R3 does onto 4-lane S7) or with
+  fewer lanes in use than the cell upstream (a lane drop). ``"stochastic"`` (default): each bottleneck has a breakdown flow per day, drawn
+  as a fraction of its capacity from a Weibull distribution (Brilon, Geistefeldt & Regler 2005:
+  freeway capacity from 5-minute counts is Weibull with a nearly constant shape, 9-15;
+  ``breakdown_shape`` = 12, ``breakdown_scale`` = 1 x capacity, so the median is 0.97 x capacity).
+  The bottleneck breaks down when its inflow averaged over the last ``breakdown_window_s``
+  (8 cycles, 5 min 20 s) reaches that flow; a draw above capacity means it breaks once it has
+  carried its capacity for a whole window. Once broken, its discharge (the cell's outflow) is
+  capped at (1 - eps) x capacity, a stable property of the bottleneck whatever the day's
+  breakdown flow (Cassidy & Bertini 1999: queue discharge rates nearly constant, ~10 % below
+  the highest pre-queue flows; ``capacity_drop`` eps = 0.1; HCM: 2-20 %, default 7 %; Hall &
+  Agyemang-Duah 1991 ~6 %), so the merge area fills and its queue grows upstream; it recovers only when its occupancy is
+  back below critical and its window inflow below the breakdown flow (hysteresis, as in
+  Srivastava & Geroliminis 2013 and Cao, Nilsson & Coogan 2021). Demand exceeding supply alone
+  never triggers the drop. ``"deterministic"`` (ramp-env 0.1): the supply of a cell at the head
+  of a queue (cell i-1 above critical, cell i not), and of a merge cell whose mainline + ramp
+  demand exceed its supply, falls by eps at once (Kontorinaki et al. 2017 review such forms).
 * **Off-ramps.** A split beta at an interface: the upstream cell sends min(D, S/(1-beta)), beta of
   it leaves the network.
 
@@ -30,7 +41,7 @@ of each internal step (a left Riemann sum, k = 0 .. K-1 over the episode).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 from numba import get_num_threads, njit, prange
@@ -41,6 +52,7 @@ from ramp_env.network import Network
 from ramp_env.units import SECONDS_PER_HOUR, VEHICLE_LENGTH_KM, occupancy_pct
 
 MERGE_RULES = ("priority", "proportional")
+BREAKDOWN_MODELS = ("stochastic", "deterministic")
 
 
 @dataclass(frozen=True)
@@ -48,11 +60,13 @@ class SimConfig:
     """Simulation parameters (units in the names).
 
     ``dt_s`` = 8 s (5 internal steps per 40 s cycle) is inside the CFL limit of the paper's
-    network at 0.5 km cells (10.2 s); episode TTS differs by < 0.1 % from dt_s = 1 s there.
+    network at 0.5 km cells; episode TTS differs by < 0.1 % from dt_s = 1 s there.
 
     ``override_fraction``: the queue override forces full-cycle green once a ramp queue reaches
     this fraction of its storage (``None``: no override). ``ramp_priority``: Daganzo's priority
-    share of the ramp at a congested merge (``None``: lanes-proportional).
+    share of the ramp at a congested merge (``None``: lanes-proportional). ``breakdown``,
+    ``breakdown_shape``, ``breakdown_scale`` (fraction of capacity), ``breakdown_window_s`` (whole
+    cycles) and ``capacity_drop`` (eps): the breakdown model of the module docstring.
     """
 
     dt_s: float = 8.0
@@ -60,6 +74,10 @@ class SimConfig:
     green_min_s: float = 15.0
     green_max_s: float = 29.0
     capacity_drop: float = 0.1
+    breakdown: str = "stochastic"
+    breakdown_shape: float = 12.0
+    breakdown_scale: float = 1.0
+    breakdown_window_s: float = 320.0
     merge: str = "priority"
     ramp_priority: float | None = None
     override_fraction: float | None = 0.8
@@ -75,6 +93,14 @@ class SimConfig:
         _range("green_max_s", self.green_max_s, self.green_min_s, self.cycle_s)
         if not (isinstance(self.capacity_drop, (int, float)) and 0.0 <= self.capacity_drop < 1.0):
             raise ValueError(f"capacity_drop must be a fraction in [0, 1), got {self.capacity_drop!r}")
+        if self.breakdown not in BREAKDOWN_MODELS:
+            raise ValueError(f"breakdown: unknown model {self.breakdown!r}; valid: {list(BREAKDOWN_MODELS)}")
+        _range("breakdown_shape", self.breakdown_shape, 1.0, 100.0)
+        _range("breakdown_scale", self.breakdown_scale, 0.5, 1.5)
+        _range("breakdown_window_s", self.breakdown_window_s, self.cycle_s, 3600.0)
+        w = self.breakdown_window_s / self.cycle_s
+        if abs(w - round(w)) > 1e-9:
+            raise ValueError(f"breakdown_window_s must be whole cycles of {self.cycle_s} s, got {self.breakdown_window_s}")
         if self.merge not in MERGE_RULES:
             raise ValueError(f"merge: unknown rule {self.merge!r}; valid: {list(MERGE_RULES)}")
         if self.ramp_priority is not None:
@@ -85,6 +111,21 @@ class SimConfig:
     @property
     def substeps(self) -> int:
         return int(round(self.cycle_s / self.dt_s))
+
+    @property
+    def window_cycles(self) -> int:
+        return int(round(self.breakdown_window_s / self.cycle_s))
+
+    @property
+    def median_breakdown_fraction(self) -> float:
+        """Median breakdown flow as a fraction of capacity: scale x ln(2)^(1/shape)."""
+        return self.breakdown_scale * math.log(2.0) ** (1.0 / self.breakdown_shape)
+
+    def breakdown_fractions(self, rng: np.random.Generator | None, n: int) -> np.ndarray:
+        """``n`` breakdown flows as fractions of capacity: Weibull draws from ``rng``, or the median (None)."""
+        if rng is None:
+            return np.full(n, self.median_breakdown_fraction)
+        return self.breakdown_scale * rng.weibull(self.breakdown_shape, n)
 
     def check(self, network: Network) -> None:
         """CFL: dt <= min cell length / fastest wave speed; raise ValueError naming the limit."""
@@ -102,25 +143,27 @@ def _range(name: str, value, low: float, high: float) -> None:
 @njit(cache=True, nogil=True, error_model="numpy")
 def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragma: no cover - compiled by numba
     """Advance scenario ``s`` by one signal cycle (see the module docstring); writes ``outs``, adds to ``kpi``."""
-    rho, queue, origin_queue, counters, k = state
-    demand_days, green, lanes_sched = inputs
-    demand = demand_days[s, k[s]]  # [origin, ramps...] veh/h this cycle
-    lanes = lanes_sched[s, k[s]]
-    (length, table, crit_cell, vfree, ramp_at, split,
+    rho, queue, origin_queue, counters, k, broken, inflow_hist = state
+    demand_days, green, lanes_sched, bd_frac = inputs
+    kc = k[s]
+    demand = demand_days[s, kc]  # [origin, ramps...] veh/h this cycle
+    lanes = lanes_sched[s, kc]
+    (length, table, crit_cell, cap_lane, vfree, ramp_at, split,
      cell_seg, det_w, ramp_sat, ramp_p, override_veh, storage) = static
-    metering, cycle_s, n_sub, green_min, green_max, eps, inv_step, occ_per_rho = params
-    (seg_occ, seg_flow, seg_speed, cell_occ, ramp_flow, green_applied, override, queue_max, above_s, tts, ttd,
-     demand_out, queue_out, origin_out, excess, tts_total) = outs
-    kpi_main, kpi_origin, kpi_ramps, kpi_ttd, kpi_qmax, kpi_qsum, kpi_above, kpi_cycles = kpi
+    metering, cycle_s, n_sub, green_min, green_max, eps, stochastic, inv_step, occ_per_rho = params
+    (occupancy, flow, speed, cell_occ, window_in, ramp_demand, ramp_flow, queue_out, queue_max, above_s, green_applied,
+     override, origin_out, tts, tts_total, ttd, excess) = outs
+    kpi_main, kpi_origin, kpi_ramps, kpi_ttd, kpi_qmax, kpi_qsum, kpi_above, kpi_cycles, kpi_breakdowns, kpi_broken = kpi
     n_cells = rho.shape[1]
     n_ramps = queue.shape[1]
-    n_seg = seg_occ.shape[1]
+    n_seg = occupancy.shape[1]
     n_intervals = table.shape[1]
+    n_window = inflow_hist.shape[2]
     dt_s = cycle_s / n_sub
     dt_h = dt_s / 3600.0
     inv_dt_h = 1.0 / dt_h
     big = 1e30  # "no supply limit" at the network exit
-    rate, acc_r, occ_fac, len_fac, acc_rho, acc_q, dens = work
+    rate, acc_r, occ_fac, len_fac, acc_rho, acc_q, acc_in, cap_out, dens = work
     for r in range(n_ramps):
         acc_r[r] = 0.0
         g = cycle_s
@@ -141,6 +184,9 @@ def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragm
         len_fac[c] = dt_h / length[c]
         acc_rho[c] = 0.0
         acc_q[c] = 0.0
+        acc_in[c] = 0.0
+        # a broken bottleneck discharges at most (1 - eps) of its capacity
+        cap_out[c] = (1.0 - eps) * lanes[c] * cap_lane[c] if stochastic and broken[s, c] else big
     tts_origin = 0.0
     exited = 0.0
     excess_s = 0.0
@@ -153,7 +199,7 @@ def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragm
         # demand/supply are read before it is updated; cell i-1 is updated once both its fluxes are known.
         dem_prev = 0.0
         cong_prev = False
-        overloaded = False  # was the merge into cell i-1 overloaded?
+        overloaded = False  # was the merge into cell i-1 overloaded? (deterministic model)
         in_prev = 0.0
         for i in range(n_cells + 1):
             if i < n_cells:
@@ -169,8 +215,10 @@ def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragm
                 ln = lanes[i]
                 dem_i = ln * (table[row, j, 0] + f * table[row, j, 1])
                 sup = ln * (table[row, j, 2] + f * table[row, j, 3])
-                if eps > 0.0 and i > 0 and (cong_prev or overloaded) and not cong_i:
+                if not stochastic and eps > 0.0 and i > 0 and (cong_prev or overloaded) and not cong_i:
                     sup *= 1.0 - eps
+                if dem_i > cap_out[i]:
+                    dem_i = cap_out[i]
             else:
                 dem_i = 0.0
                 cong_i = False
@@ -212,6 +260,8 @@ def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragm
                 acc_q[i - 1] += in_prev + out
             if i == n_cells:
                 exited += dt_h * fm
+            else:
+                acc_in[i] += fm + fr
             in_prev = fm + fr
             dem_prev = dem_i
             cong_prev = cong_i
@@ -227,7 +277,7 @@ def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragm
     for r in range(n_ramps):
         arrivals += demand[1 + r]
         ramp_flow[s, r] = acc_r[r] / n_sub
-        demand_out[s, r] = demand[1 + r]
+        ramp_demand[s, r] = demand[1 + r]
         queue_out[s, r] = queue[s, r]
         kpi_ramps[s, r] += tts[s, 2 + r]
         kpi_qmax[s, r] = max(kpi_qmax[s, r], queue_max[s, r])
@@ -239,17 +289,39 @@ def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragm
     ttd_s = 0.0
     for g in range(n_seg):
         dens[g] = 0.0
-        seg_occ[s, g] = 0.0
-        seg_flow[s, g] = 0.0
+        occupancy[s, g] = 0.0
+        flow[s, g] = 0.0
+    pos = kc % n_window
     for c in range(n_cells):
         tts_main += dt_h * length[c] * acc_rho[c]
         ttd_s += 0.5 * dt_h * length[c] * acc_q[c]
         mean_rho = acc_rho[c] / n_sub
         cell_occ[s, c] = mean_rho * occ_fac[c]
         g = cell_seg[c]
-        seg_occ[s, g] += det_w[c] * cell_occ[s, c]
-        seg_flow[s, g] += det_w[c] * 0.5 * acc_q[c] / n_sub
+        occupancy[s, g] += det_w[c] * cell_occ[s, c]
+        flow[s, g] += det_w[c] * 0.5 * acc_q[c] / n_sub
         dens[g] += det_w[c] * mean_rho
+        # breakdown state of bottleneck cells: the inflow over the last n_window cycles
+        inflow_hist[s, c, pos] = acc_in[c] / n_sub
+        w_in = 0.0
+        for h in range(n_window):
+            w_in += inflow_hist[s, c, h]
+        w_in /= n_window
+        window_in[s, c] = w_in
+        lanes_up = lanes[c - 1] if c > 0 else lanes[c]
+        bottleneck = (ramp_at[c] >= 0 and lanes[c] <= lanes_up) or lanes[c] < lanes_up  # a merge (not onto an added lane) or a lane drop
+        if not (stochastic and bottleneck):
+            broken[s, c] = False
+            continue
+        threshold = min(bd_frac[s, c], 1.0 - 1e-9) * lanes[c] * cap_lane[c]
+        if not broken[s, c]:
+            if w_in >= threshold:
+                broken[s, c] = True
+                kpi_breakdowns[s] += 1
+        elif w_in < threshold and cell_occ[s, c] * inv_step < crit_cell[c]:
+            broken[s, c] = False
+        if broken[s, c]:
+            kpi_broken[s] += cycle_s
     tts[s, 0] = tts_main
     tts[s, 1] = tts_origin
     ttd[s] = ttd_s
@@ -263,13 +335,13 @@ def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragm
     kpi_cycles[s] += 1
     k[s] += 1
     for g in range(n_seg):
-        seg_speed[s, g] = seg_flow[s, g] / dens[g] if dens[g] > 1e-6 else vfree[g]
+        speed[s, g] = flow[s, g] / dens[g] if dens[g] > 1e-6 else vfree[g]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _work_buffers(n_cells, n_ramps, n_seg):  # pragma: no cover - compiled by numba
     e = np.empty
-    return e(n_ramps), e(n_ramps), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_seg)
+    return e(n_ramps), e(n_ramps), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_seg)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -298,18 +370,20 @@ PARALLEL_MIN_BATCH = 32
 class CycleOutput:
     """What one cycle produced, arrays over (scenario, ...); buffers reused from cycle to cycle.
 
-    Per segment (detector): ``occupancy_pct``, ``flow_vehph``, ``speed_kmh``. Per cell:
-    ``cell_occupancy_pct``. Per ramp: ``demand_vehph`` (arrivals), ``flow_vehph`` (into the
-    motorway), ``queue_veh`` (end of cycle), ``queue_max_veh``, ``above_storage_s``, ``green_s``
-    (applied), ``override``. ``tts_vehh``: columns [mainline, origin queue, ramp 1, ...] (veh h);
-    ``tts_total_vehh`` (their sum); ``ttd_vehkm`` (veh km); ``excess_vehh``: veh h of ramp queue
-    above storage (all ramps).
+    Fields are in the order the kernel unpacks them. Per segment (detector): ``occupancy_pct``,
+    ``flow_vehph``, ``speed_kmh``. Per cell: ``cell_occupancy_pct``, ``window_inflow_vehph`` (inflow
+    averaged over the breakdown window). Per ramp: ``demand_vehph`` (arrivals), ``ramp_flow_vehph``
+    (into the motorway), ``queue_veh`` (end of cycle), ``queue_max_veh``, ``above_storage_s``,
+    ``green_s`` (applied), ``override``. ``origin_queue_veh``; ``tts_vehh``: columns [mainline,
+    origin queue, ramp 1, ...] (veh h); ``tts_total_vehh`` (their sum); ``ttd_vehkm`` (veh km);
+    ``excess_vehh``: veh h of ramp queue above storage (all ramps).
     """
 
     occupancy_pct: np.ndarray
     flow_vehph: np.ndarray
     speed_kmh: np.ndarray
     cell_occupancy_pct: np.ndarray
+    window_inflow_vehph: np.ndarray
     demand_vehph: np.ndarray
     ramp_flow_vehph: np.ndarray
     queue_veh: np.ndarray
@@ -319,16 +393,20 @@ class CycleOutput:
     override: np.ndarray
     origin_queue_veh: np.ndarray
     tts_vehh: np.ndarray
+    tts_total_vehh: np.ndarray
     ttd_vehkm: np.ndarray
     excess_vehh: np.ndarray
-    tts_total_vehh: np.ndarray
 
     @classmethod
     def empty(cls, n: int, n_seg: int, n_cells: int, n_ramps: int) -> "CycleOutput":
         z = np.zeros
-        return cls(z((n, n_seg)), z((n, n_seg)), z((n, n_seg)), z((n, n_cells)), z((n, n_ramps)), z((n, n_ramps)),
-                   z((n, n_ramps)), z((n, n_ramps)), z((n, n_ramps)), z((n, n_ramps)), z((n, n_ramps), dtype=bool),
-                   z(n), z((n, 2 + n_ramps)), z(n), z(n), z(n))
+        seg, cell, ramp = (n, n_seg), (n, n_cells), (n, n_ramps)
+        return cls(z(seg), z(seg), z(seg), z(cell), z(cell), z(ramp), z(ramp), z(ramp), z(ramp), z(ramp), z(ramp),
+                   z(ramp, dtype=bool), z(n), z((n, 2 + n_ramps)), z(n), z(n), z(n))
+
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """The buffers in field order (the kernel's argument tuple)."""
+        return tuple(getattr(self, f.name) for f in fields(self))
 
 
 class Simulator:
@@ -336,8 +414,10 @@ class Simulator:
 
     State (arrays over scenarios): ``rho`` (n, cells) veh/km, ``queue`` (n, ramps) veh,
     ``origin_queue`` (n,) veh, ``counters`` (n, 2) cumulative [entered, exited] veh, ``k`` (n,) cycle
-    index; ``kpis`` (:class:`ramp_env.kpis.EpisodeKPIs`) sums the episode KPIs. The demand day and
-    lane schedule of each scenario are set by :meth:`reset`.
+    index, ``broken`` (n, cells) bottleneck breakdown flags, ``inflow_hist`` (n, cells, window) the
+    last cycles' inflows (veh/h); ``kpis`` (:class:`ramp_env.kpis.EpisodeKPIs`) sums the episode
+    KPIs. The demand day, lane schedule and breakdown flows (``breakdown_fraction``, (n, cells),
+    fractions of capacity) of each scenario are set by :meth:`reset`.
     """
 
     def __init__(self, network: Network, scenario, config: SimConfig = SimConfig(), n: int = 1):
@@ -347,6 +427,8 @@ class Simulator:
         scenario.check(network)
         self.network, self.scenario, self.config, self.n = network, scenario, config, int(n)
         self.n_cycles = scenario.n_cycles(config.cycle_s)
+        if self.n_cycles < 1:
+            raise ValueError(f"scenario {scenario.name!r} is shorter than one {config.cycle_s:g} s cycle")
         nc, nr, ns = network.n_cells, len(network.onramps), len(network.segments)
         diagrams = network.diagrams
         seg_lanes = np.array([s.lanes for s in network.segments], float)
@@ -361,18 +443,25 @@ class Simulator:
         # per diagram and grid interval: [D_i, D_(i+1) - D_i, S_i, S_(i+1) - S_i], one cache line a lookup
         table = np.ascontiguousarray(np.stack([dem[:, :-1], np.diff(dem), sup[:, :-1], np.diff(sup)], axis=-1))
         crit = np.array([d.critical_occupancy_pct for d in diagrams]) / GRID_STEP_PCT
+        cap = np.array([d.capacity_vehph_per_lane for d in diagrams])
+        cell_ramp = network.ramp_interface[:-1]  # the on-ramp merging into each cell, or -1
         self._static = (
-            network.cell_length_km_array.astype(float), table, crit[network.cell_segment], np.array([d.free_speed_kmh for d in diagrams]),
-            network.ramp_interface, network.offramp_split, network.cell_segment.astype(np.int64), network.detector_weights,
+            network.cell_length_km_array.astype(float), table, crit[network.cell_segment], cap[network.cell_segment],
+            np.array([d.free_speed_kmh for d in diagrams]), network.ramp_interface, network.offramp_split,
+            network.cell_segment.astype(np.int64), network.detector_weights,
             np.array([r.saturation_flow_vehph for r in network.onramps], float), ramp_p, override, network.storage_veh,
         )
+        self._cell_ramp = cell_ramp
         self.rho = np.zeros((self.n, nc))
         self.queue = np.zeros((self.n, nr))
         self.origin_queue = np.zeros(self.n)
         self.counters = np.zeros((self.n, 2))
         self.k = np.zeros(self.n, dtype=np.int64)
+        self.broken = np.zeros((self.n, nc), dtype=np.bool_)
+        self.inflow_hist = np.zeros((self.n, nc, config.window_cycles))
         self.initial_vehicles = np.zeros(self.n)
         self.demand_days = np.zeros((self.n, self.n_cycles, 1 + nr))
+        self.breakdown_fraction = np.full((self.n, nc), config.median_breakdown_fraction)
         base_lanes = scenario.lanes_schedule(network, config.cycle_s)
         self.lanes_schedules = np.broadcast_to(base_lanes, (self.n, *base_lanes.shape)).copy()
         self.out = CycleOutput.empty(self.n, ns, nc, nr)
@@ -381,23 +470,20 @@ class Simulator:
         self._cycle_h = config.cycle_s / SECONDS_PER_HOUR
         self._all_active = np.ones(self.n, dtype=np.bool_)
         # argument tuples of the kernel, built once (the arrays are updated in place)
-        o, kp = self.out, self.kpis
-        self._state = (self.rho, self.queue, self.origin_queue, self.counters, self.k)
+        self._state = (self.rho, self.queue, self.origin_queue, self.counters, self.k, self.broken, self.inflow_hist)
         self._params = (bool(config.metering), float(config.cycle_s), config.substeps, float(config.green_min_s),
-                        float(config.green_max_s), float(config.capacity_drop), 1.0 / GRID_STEP_PCT,
-                        100.0 * VEHICLE_LENGTH_KM)
-        self._outs = (o.occupancy_pct, o.flow_vehph, o.speed_kmh, o.cell_occupancy_pct, o.ramp_flow_vehph, o.green_s,
-                      o.override, o.queue_max_veh, o.above_storage_s, o.tts_vehh, o.ttd_vehkm, o.demand_vehph,
-                      o.queue_veh, o.origin_queue_veh, o.excess_vehh, o.tts_total_vehh)
-        self._kpi = (kp.tts_mainline_vehh, kp.tts_origin_vehh, kp.tts_ramps_vehh, kp.ttd_vehkm, kp.queue_max_veh,
-                     kp.queue_sum_veh, kp.above_storage_s, kp.cycles)
+                        float(config.green_max_s), float(config.capacity_drop), config.breakdown == "stochastic",
+                        1.0 / GRID_STEP_PCT, 100.0 * VEHICLE_LENGTH_KM)
+        self._outs = self.out.arrays()
+        self._kpi = self.kpis.kernel_arrays()
         self._n_chunks = min(self.n, 4 * get_num_threads())
 
     # ------------------------------------------------------------------ episodes
     def reset(self, rngs, indices=None, scenarios=None) -> None:
         """Start new episodes in scenario slots ``indices`` (default all).
 
-        ``rngs``: one ``numpy.random.Generator`` (or None: the nominal day) per index;
+        ``rngs``: one ``numpy.random.Generator`` (or None: the nominal day and median breakdown
+        flows) per index; each draws the demand day, then the breakdown flows.
         ``scenarios``: optional per-index scenario overrides (same horizon and network).
         """
         idx = self._rows if indices is None else np.asarray(indices, dtype=np.int64)
@@ -418,20 +504,26 @@ class Simulator:
         else:
             for j, i in enumerate(idx):
                 self.demand_days[i] = scens[j].demand_days(self.network, cyc, [rngs[j]])[0]
-        self.rho[idx] = self.free_flow_state(self.demand_days[idx, 0], self.lanes_schedules[idx, 0])
+        nc = self.network.n_cells
+        self.breakdown_fraction[idx] = np.stack([self.config.breakdown_fractions(rng, nc) for rng in rngs])
+        rho, q_in = self.free_flow_state(self.demand_days[idx, 0], self.lanes_schedules[idx, 0])
+        self.rho[idx] = rho
+        self.inflow_hist[idx] = q_in[:, :, None]
+        self.broken[idx] = False
         self.queue[idx] = 0.0
         self.origin_queue[idx] = 0.0
         self.counters[idx] = 0.0
         self.k[idx] = 0
         self.kpis.reset(idx)
         self.initial_vehicles[idx] = self.vehicles()[idx]
-        self._report_initial(idx)
+        self._report_initial(idx, q_in)
 
-    def _report_initial(self, idx: np.ndarray) -> None:
+    def _report_initial(self, idx: np.ndarray, q_in: np.ndarray) -> None:
         """Detector rows of ``out`` for a fresh episode: the initial (equilibrium) state read through
         the detectors, so that the first observation has measurements before any cycle ran."""
         net, o = self.network, self.out
         o.cell_occupancy_pct[idx] = occupancy_pct(self.rho[idx], self.lanes_schedules[idx, 0])
+        o.window_inflow_vehph[idx] = q_in
         for g, seg in enumerate(net.segments):
             cells = net.cell_segment == g
             occ = o.cell_occupancy_pct[idx][:, cells] @ net.detector_weights[cells]
@@ -441,15 +533,17 @@ class Simulator:
         o.queue_veh[idx] = self.queue[idx]
         o.origin_queue_veh[idx] = self.origin_queue[idx]
         o.demand_vehph[idx] = self.demand_days[idx, 0, 1:]
+        o.ramp_flow_vehph[idx] = self.demand_days[idx, 0, 1:]  # free flow, empty queues: the ramps carry their demand
 
-    def free_flow_state(self, demand_vehph: np.ndarray, lanes: np.ndarray) -> np.ndarray:
-        """Densities (veh/km) of the free-flow equilibrium carrying ``demand_vehph`` (n, [origin, ramps...]).
+    def free_flow_state(self, demand_vehph: np.ndarray, lanes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The free-flow equilibrium carrying ``demand_vehph`` (n, [origin, ramps...]): densities
+        (veh/km) and inflows (veh/h) per cell.
 
         Each cell carries the demand entering upstream of it (capped at its capacity), at the
         free-branch density of its diagram; ``lanes`` (n, cells) are the lanes in use.
         """
         net = self.network
-        rho = np.empty(lanes.shape)
+        rho, q_in = np.empty(lanes.shape), np.empty(lanes.shape)
         q = demand_vehph[:, 0].copy()
         for c in range(net.n_cells):
             r = net.ramp_interface[c]
@@ -457,9 +551,10 @@ class Simulator:
             d = net.segments[net.cell_segment[c]].diagram
             crit = int(round(d.critical_occupancy_pct / GRID_STEP_PCT))
             q_lane = np.minimum(q / lanes[:, c], d.capacity_vehph_per_lane)
+            q_in[:, c] = q_lane * lanes[:, c]
             occ = np.interp(q_lane, d.demand_vehph_per_lane[: crit + 1], GRID_PCT[: crit + 1])
             rho[:, c] = occ / 100.0 * lanes[:, c] / VEHICLE_LENGTH_KM
-        return rho
+        return rho, q_in
 
     @property
     def done(self) -> np.ndarray:
@@ -474,6 +569,13 @@ class Simulator:
         """Time of day (h) at the start of the next cycle."""
         return self.k * self._cycle_h + self.scenario.start_h
 
+    def bottleneck_cells(self, cycle: int = 0, i: int = 0) -> np.ndarray:
+        """Cells that are bottlenecks in ``cycle`` of scenario ``i``: entered by an on-ramp merge (not
+        onto an added lane), or with fewer lanes than the cell upstream (a lane drop)."""
+        lanes = self.lanes_schedules[i, cycle]
+        up = np.concatenate([lanes[:1], lanes[:-1]])
+        return np.flatnonzero(((self._cell_ramp >= 0) & (lanes <= up)) | (lanes < up))
+
     # ------------------------------------------------------------------ stepping
     def step(self, green_s: np.ndarray, active: np.ndarray | None = None) -> CycleOutput:
         """Advance the scenarios (all, or where ``active``) one cycle with greens ``green_s`` (n, ramps) in s.
@@ -487,8 +589,8 @@ class Simulator:
             raise RuntimeError("step() on a scenario past its horizon: reset it first")
         green = green_s if green_s.dtype == np.float64 and green_s.flags.c_contiguous else np.ascontiguousarray(green_s, float)
         kernel = _cycle_parallel if self.n >= PARALLEL_MIN_BATCH else _cycle_serial
-        kernel(self._state, (self.demand_days, green, self.lanes_schedules), self._static, self._params,
-               self._outs, self._kpi, act, self._n_chunks)
+        kernel(self._state, (self.demand_days, green, self.lanes_schedules, self.breakdown_fraction), self._static,
+               self._params, self._outs, self._kpi, act, self._n_chunks)
         return self.out
 
     def episode_kpis(self, i: int = 0) -> dict:

@@ -1,4 +1,4 @@
-"""The single Gymnasium environment, ``ramp_env/RampMetering-v0`` and ``ramp_env/RampMeteringLaneDrop-v0``."""
+"""The single Gymnasium environment, ``ramp_env/RampMetering-v1`` and ``ramp_env/RampMeteringLaneDrop-v1``."""
 
 from __future__ import annotations
 
@@ -24,7 +24,8 @@ class RampMeteringEnv(gym.Env):
     ## Description
     A 16.6 km, 7-segment motorway (3 lanes, 4 on S7) with on-ramps R1, R2, R3 merging at the
     upstream ends of S1, S4 and S7, simulated by a Godunov discretisation of LWR with data-derived
-    (synthetic) speed-occupancy diagrams, capacity drop and ramp queues (:mod:`ramp_env.dynamics`).
+    (synthetic) speed-occupancy diagrams, stochastic breakdown with a capacity drop at merges and
+    lane drops, and ramp queues (:mod:`ramp_env.dynamics`).
     One step is one 40 s signal cycle; the agent sets the green time of each ramp signal.
 
     ## Action space
@@ -40,7 +41,8 @@ class RampMeteringEnv(gym.Env):
     ``Box(0, 1, (14,), float32)``: occupancy/100 of S1..S7 (detectors at each segment's entry),
     queue/storage of R1..R3, applied green/40 s of R1..R3, elapsed fraction of the horizon; every
     entry clipped to [0, 1]. ``observation="rich"`` appends speed/150 km/h and flow/(2500 veh/h x
-    lanes) of S1..S7 and demand/saturation flow of R1..R3 (31 entries).
+    lanes) of S1..S7, and measured arrivals/saturation flow and ramp flow/saturation flow of
+    R1..R3 (34 entries).
     :meth:`MeteringTask.observation_layout` names each entry.
 
     ## Reward
@@ -71,12 +73,18 @@ class RampMeteringEnv(gym.Env):
     ``RecordEpisodeStatistics`` wrapper replaces it with its own ``r``/``l``/``t``).
 
     ## Arguments
-    ``gym.make("ramp_env/RampMetering-v0", **options)`` or ``RampMeteringEnv(config_dict)``: the
+    ``gym.make("ramp_env/RampMetering-v1", **options)`` or ``RampMeteringEnv(config_dict)``: the
     options of :class:`ramp_env.task.EnvConfig`; unknown names raise ``ValueError``. ``reset``
     options: ``demand_seed``, ``nominal_day``, ``scenario`` (field overrides for one episode).
 
     ## Version history
-    * v0: initial version.
+    * v1 (ramp-env 0.2): stochastic breakdown by default (a Weibull breakdown flow per bottleneck
+      and day, a 5-min window trigger, hysteresis; ``breakdown="deterministic"`` restores the
+      instant drop), HCM-shaped synthetic speed curves, a re-sized ``nominal`` demand (sized by
+      the rule in its scenario file), ``RampMeteringLaneDrop`` is a 07:30-08:30 incident
+      (``scenario="lane-drop-all"``: all morning), ramp flows in the rich observation (34
+      entries), ``demand_scale``. Numbers are not comparable with v0.
+    * v0 (ramp-env 0.1): deterministic drop at capacity, flat synthetic speed curves; retired.
     """
 
     metadata = {"render_modes": RENDER_MODES, "render_fps": 10}

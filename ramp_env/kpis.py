@@ -7,6 +7,8 @@
 * Per ramp: maximum queue (veh, over internal steps), mean queue (veh, at cycle ends), time
   with the queue above storage (h).
 * Throughput (veh): vehicles that left the network (end of the motorway and off-ramps).
+* Breakdowns: how many times a bottleneck broke down, and the bottleneck-hours spent broken
+  (stochastic breakdown model, see :mod:`ramp_env.dynamics`).
 """
 
 from __future__ import annotations
@@ -33,6 +35,8 @@ class EpisodeKPIs:
     queue_sum_veh: np.ndarray = field(init=False)
     above_storage_s: np.ndarray = field(init=False)
     cycles: np.ndarray = field(init=False)
+    breakdowns: np.ndarray = field(init=False)
+    broken_s: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
         self.tts_mainline_vehh = np.zeros(self.n)
@@ -43,10 +47,16 @@ class EpisodeKPIs:
         self.queue_sum_veh = np.zeros((self.n, self.n_ramps))
         self.above_storage_s = np.zeros((self.n, self.n_ramps))
         self.cycles = np.zeros(self.n, dtype=np.int64)
+        self.breakdowns = np.zeros(self.n, dtype=np.int64)
+        self.broken_s = np.zeros(self.n)
+
+    def kernel_arrays(self) -> tuple[np.ndarray, ...]:
+        """The running sums in the order the simulator kernel unpacks them."""
+        return (self.tts_mainline_vehh, self.tts_origin_vehh, self.tts_ramps_vehh, self.ttd_vehkm, self.queue_max_veh,
+                self.queue_sum_veh, self.above_storage_s, self.cycles, self.breakdowns, self.broken_s)
 
     def reset(self, idx) -> None:
-        for a in (self.tts_mainline_vehh, self.tts_origin_vehh, self.tts_ramps_vehh, self.ttd_vehkm,
-                  self.queue_max_veh, self.queue_sum_veh, self.above_storage_s, self.cycles):
+        for a in self.kernel_arrays():
             a[idx] = 0
 
     @property
@@ -71,4 +81,6 @@ class EpisodeKPIs:
             "throughput_veh": float(counters[1]),
             "entered_veh": float(counters[0]),
             "cycles": int(self.cycles[i]),
+            "breakdowns": int(self.breakdowns[i]),
+            "broken_h": float(self.broken_s[i]) / 3600.0,
         }

@@ -5,6 +5,7 @@ Scenario TOML schema::
     name = "nominal"
     start_h = 6.0            # time of day at the start of the episode (h)
     end_h = 10.0             # ... and at its end (h); the horizon is whole 40 s cycles
+    demand_scale = 1.0       # optional: every profile multiplied by this factor
     [demand]                 # piecewise-linear profiles, veh/h, at times_h (h of day)
     times_h = [6.0, 7.0, ...]
     origin = [...]           # mainline demand at the upstream end
@@ -38,7 +39,7 @@ from numba import njit
 from ramp_env.network import Network, _no_unknown_keys
 
 ORIGIN = "origin"
-BUILTIN_SCENARIOS = ("nominal", "lane-drop")
+BUILTIN_SCENARIOS = ("nominal", "lane-drop", "lane-drop-all")
 
 
 @dataclass(frozen=True)
@@ -99,7 +100,7 @@ class LaneChange:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A demand scenario on a network: horizon, demand, variation, lane changes."""
+    """A demand scenario on a network: horizon, demand (times ``demand_scale``), variation, lane changes."""
 
     name: str
     start_h: float
@@ -107,10 +108,13 @@ class Scenario:
     demand: DemandProfile
     variation: DemandVariation = field(default_factory=DemandVariation)
     lane_changes: tuple[LaneChange, ...] = ()
+    demand_scale: float = 1.0
 
     def __post_init__(self) -> None:
         if not (0.0 <= self.start_h < self.end_h <= 48.0):
             raise ValueError(f"scenario {self.name!r}: need 0 <= start_h < end_h <= 48, got {self.start_h}, {self.end_h}")
+        if not (isinstance(self.demand_scale, (int, float)) and math.isfinite(self.demand_scale) and 0.0 < self.demand_scale <= 3.0):
+            raise ValueError(f"scenario {self.name!r}: demand_scale must be in (0, 3], got {self.demand_scale!r}")
         object.__setattr__(self, "lane_changes", tuple(self.lane_changes))
 
     def n_cycles(self, cycle_s: float) -> int:
@@ -151,7 +155,7 @@ class Scenario:
                 scale[j] = max(0.0, 1.0 + v.scale_sd * z[0])
                 shift_h[j] = v.shift_sd_min / 60.0 * z[1]
                 eps[j] = z[2:].reshape(shape)
-        base = self.demand.at((t_mid[None, :] - shift_h[:, None]).ravel(), names).reshape(n, *shape)
+        base = self.demand_scale * self.demand.at((t_mid[None, :] - shift_h[:, None]).ravel(), names).reshape(n, *shape)
         noise = _ar1(eps.transpose(1, 0, 2), v.noise_corr).transpose(1, 0, 2)
         return np.clip(base * scale[:, None, None] * (1.0 + v.noise_sd * noise), 0.0, None)
 
@@ -195,7 +199,7 @@ def _ar1(eps: np.ndarray, c: float) -> np.ndarray:
 
 def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None) -> Scenario:
     """Build and validate a scenario from a parsed TOML document."""
-    _no_unknown_keys("scenario", data, {"name", "start_h", "end_h", "demand", "variation", "lane_changes"})
+    _no_unknown_keys("scenario", data, {"name", "start_h", "end_h", "demand_scale", "demand", "variation", "lane_changes"})
     for key in ("name", "start_h", "end_h", "demand"):
         if key not in data:
             raise ValueError(f"scenario.{key} is required")
@@ -213,7 +217,8 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None) ->
     for i, lc in enumerate(data.get("lane_changes", [])):
         _no_unknown_keys(f"lane_changes[{i}]", lc, set(LaneChange.__dataclass_fields__))
         lcs.append(LaneChange(**lc))
-    return Scenario(data["name"], float(data["start_h"]), float(data["end_h"]), profile, variation, tuple(lcs))
+    return Scenario(data["name"], float(data["start_h"]), float(data["end_h"]), profile, variation, tuple(lcs),
+                    float(data.get("demand_scale", 1.0)))
 
 
 def _demand_csv(path: Path) -> dict[str, list[float]]:
@@ -231,17 +236,24 @@ def _demand_csv(path: Path) -> dict[str, list[float]]:
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """A built-in scenario by name or a scenario TOML file.
 
-    ``nominal``: the default morning peak (``data/scenario_nominal.toml``); ``lane-drop``: the same
-    with the paper's sudden change, S2 at 2 lanes instead of 3 over the whole horizon.
+    ``nominal``: the default morning peak (``data/scenario_nominal.toml``, sized by the rule in
+    that file). ``lane-drop``: the same day with an incident, the paper's sudden change, S2 at
+    2 lanes instead of 3 from 07:30 to 08:30; ``lane-drop-all``: S2 at 2 lanes all morning (the
+    paper's setting). ``python scripts/size_scenarios.py`` prints the demand/capacity arithmetic.
     """
     if str(name_or_path) in BUILTIN_SCENARIOS:
         text = resources.files("ramp_env.data").joinpath("scenario_nominal.toml").read_text()
         nominal = scenario_from_dict(tomllib.loads(text))
         if name_or_path == "lane-drop":
-            return nominal.with_overrides(name="lane-drop", lane_changes=(LaneChange("S2", 2),))
+            return nominal.with_overrides(name="lane-drop", lane_changes=(LaneChange("S2", 2, 7.5, 8.5),))
+        if name_or_path == "lane-drop-all":
+            return nominal.with_overrides(name="lane-drop-all", lane_changes=(LaneChange("S2", 2),))
         return nominal
     path = Path(name_or_path)
-    if not path.is_file():
+    if path.suffix == ".toml" or path.parent != Path("."):
+        if not path.is_file():
+            raise ValueError(f"scenario file not found: {path}")
+    elif not path.is_file():
         raise ValueError(f"unknown scenario {str(name_or_path)!r}: valid names are {list(BUILTIN_SCENARIOS)}, or a TOML file path")
     with open(path, "rb") as fh:
         return scenario_from_dict(tomllib.load(fh), base_dir=path.parent)

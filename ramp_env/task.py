@@ -31,11 +31,15 @@ FLOW_SCALE_VEHPH_PER_LANE = 2500.0
 class EnvConfig:
     """Keyword options of every env face (``gym.make(id, **options)``).
 
-    scenario: ``"nominal"``, ``"lane-drop"``, a scenario TOML path, or a :class:`Scenario`.
+    scenario: ``"nominal"``, ``"lane-drop"``, ``"lane-drop-all"``, a scenario TOML path, or a
+    :class:`Scenario`. demand_scale: every demand profile multiplied by this factor (default 1).
     network: a network TOML path or :class:`Network` (default: the paper's motorway).
-    capacity_drop: fraction in [0, 1) by which a queue's discharge falls (default 0.1).
+    breakdown: ``"stochastic"`` (default; Weibull breakdown flows, hysteresis) or ``"deterministic"``
+    (ramp-env 0.1: the drop fires as soon as a merge is overloaded); breakdown_shape,
+    breakdown_scale: the Weibull's shape and scale (fraction of capacity); see :mod:`ramp_env.dynamics`.
+    capacity_drop: fraction in [0, 1) by which a broken bottleneck's discharge falls (default 0.1).
     sensor_noise: relative standard deviation of detector noise on occupancy, speed, flow (0 = none).
-    observation: ``"default"`` or ``"rich"`` (adds speeds, flows, ramp demands).
+    observation: ``"default"`` or ``"rich"`` (adds speeds, flows, ramp demands and ramp flows).
     action: ``"normalized"`` (Box(-1, 1) mapped onto [15, 29] s), ``"seconds"`` (Box(15, 29)) or
     ``"discrete"`` (MultiDiscrete, 1 s steps from 15 s).
     metering: False = signals dark (no-metering reference; actions are validated, then ignored).
@@ -45,11 +49,16 @@ class EnvConfig:
     congestion_penalty: weight of a shaping term, the sum over segments of the detector occupancy
     above the segment's critical occupancy (% points); 0 (default) leaves the reward the TTS.
     demand_variation: False = the nominal demand day on every reset.
-    cell_length_km, dt_s, override_fraction: simulator discretisation and queue override.
+    cell_length_km: target cell length (km; 0: one cell per segment; None: the network file's own,
+    0.5 km for the paper's motorway). dt_s, override_fraction: internal step and queue override.
     """
 
     scenario: str | Path | Scenario = "nominal"
     network: str | Path | Network | None = None
+    demand_scale: float = 1.0
+    breakdown: str = "stochastic"
+    breakdown_shape: float = 12.0
+    breakdown_scale: float = 1.0
     capacity_drop: float = 0.1
     sensor_noise: float = 0.0
     observation: str = "default"
@@ -59,7 +68,7 @@ class EnvConfig:
     storage_penalty: float = 0.0
     congestion_penalty: float = 0.0
     demand_variation: bool = True
-    cell_length_km: float = 0.5
+    cell_length_km: float | None = None
     dt_s: float = 8.0
     override_fraction: float | None = 0.8
 
@@ -85,18 +94,31 @@ class EnvConfig:
         if not isinstance(self.metering, bool) or not isinstance(self.demand_variation, bool):
             raise ValueError("metering and demand_variation must be True or False")
 
+    def network_and_scenario(self) -> tuple[Network, Scenario]:
+        """The network (with the cell length asked for) and the scenario (with ``demand_scale``)."""
+        if isinstance(self.network, Network):
+            net = self.network
+        elif self.network is None:
+            net = paper_network()
+        else:
+            net = load_network(self.network)
+        if self.cell_length_km is not None:
+            net = net.with_cells(self.cell_length_km)
+        scen = self.scenario if isinstance(self.scenario, Scenario) else load_scenario(self.scenario)
+        if self.demand_scale != 1.0:
+            scen = scen.with_overrides(demand_scale=scen.demand_scale * self.demand_scale)
+        return net, scen
+
+    def sim_config(self) -> SimConfig:
+        """The simulator configuration these options describe."""
+        return SimConfig(dt_s=self.dt_s, capacity_drop=self.capacity_drop, breakdown=self.breakdown,
+                         breakdown_shape=self.breakdown_shape, breakdown_scale=self.breakdown_scale,
+                         override_fraction=self.override_fraction, metering=self.metering)
+
     def build(self, n: int) -> Simulator:
         """The batched simulator these options describe, for ``n`` scenarios."""
-        if isinstance(self.network, Network):
-            net = self.network.with_cells(self.cell_length_km)
-        elif self.network is None:
-            net = paper_network(self.cell_length_km)
-        else:
-            net = load_network(self.network).with_cells(self.cell_length_km)
-        scen = self.scenario if isinstance(self.scenario, Scenario) else load_scenario(self.scenario)
-        sim_cfg = SimConfig(dt_s=self.dt_s, capacity_drop=self.capacity_drop, override_fraction=self.override_fraction,
-                            metering=self.metering)
-        return Simulator(net, scen, sim_cfg, n=n)
+        net, scen = self.network_and_scenario()
+        return Simulator(net, scen, self.sim_config(), n=n)
 
 
 RESET_OPTIONS = ("demand_seed", "nominal_day", "scenario")
@@ -144,7 +166,7 @@ class MeteringTask:
                             "seconds": (self.green_min, self.green_max, 1.0, 0.0),
                             "discrete": (0.0, span, 1.0, self.green_min)}[config.action]
         rich = config.observation == "rich"
-        self.obs_dim = self.n_seg + 2 * self.n_ramps + 1 + (2 * self.n_seg + self.n_ramps if rich else 0)
+        self.obs_dim = self.n_seg + 2 * self.n_ramps + 1 + (2 * self.n_seg + 2 * self.n_ramps if rich else 0)
         self.observation_space = spaces.Box(0.0, 1.0, (self.obs_dim,), np.float32)
         self._storage = net.storage_veh
         self._seg_cap = np.array([s.lanes for s in net.segments], float) * FLOW_SCALE_VEHPH_PER_LANE
@@ -296,8 +318,8 @@ class MeteringTask:
             j = ns + 2 * nr + 1
             np.multiply(self.speed, 1.0 / SPEED_SCALE_KMH, out=obs[:, j : j + ns])
             np.divide(self.flow, self._seg_cap, out=obs[:, j + ns : j + 2 * ns])
-            k = np.minimum(sim.k, sim.n_cycles - 1)
-            np.divide(sim.demand_days[np.arange(self.n), k, 1:], self._ramp_sat, out=obs[:, j + 2 * ns :])
+            np.divide(sim.out.demand_vehph, self._ramp_sat, out=obs[:, j + 2 * ns : j + 2 * ns + nr])
+            np.divide(sim.out.ramp_flow_vehph, self._ramp_sat, out=obs[:, j + 2 * ns + nr :])
         np.maximum(obs, 0.0, out=obs)
         np.minimum(obs, 1.0, out=obs)
         return obs.astype(np.float32)
@@ -312,6 +334,7 @@ class MeteringTask:
             names += [f"speed/{SPEED_SCALE_KMH:g} {s}" for s in net.segment_names]
             names += [f"flow/({FLOW_SCALE_VEHPH_PER_LANE:g} lanes) {s}" for s in net.segment_names]
             names += [f"demand/saturation {r}" for r in net.ramp_names]
+            names += [f"ramp flow/saturation {r}" for r in net.ramp_names]
         return names
 
     def _info_fields(self) -> tuple[tuple[str, np.ndarray], ...]:

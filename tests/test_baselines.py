@@ -22,9 +22,11 @@ def toy_ctx(green_min=0.0, green_max=40.0):
                              green_max_s=green_max, action="seconds", n_segments=1)
 
 
-def meas(y, green, speed=100.0, queue=0.0, demand=0.0):
+def meas(y, green, speed=100.0, queue=0.0, demand=0.0, flow=None):
+    """One ramp's measurements; by default the ramp used its whole green (flow = saturation x green / cycle)."""
     a = lambda v: np.array([[float(v)]])  # noqa: E731
-    return Measurements(a(y), a(speed), a(queue), a(demand), a(green))
+    flow = 1800.0 * min(green, 40.0) / 40.0 if flow is None else flow
+    return Measurements(a(y), a(speed), a(queue), a(demand), a(flow), a(green))
 
 
 def run_toy_plant(ctrl, F, y0, steps, alpha=30.0):
@@ -83,8 +85,28 @@ def test_alinea_anti_windup_leaves_the_bound_when_the_error_changes_sign():
         assert g == 29.0
     g = float(ctrl.greens(meas(12.5, g))[0, 0])  # error changes sign
     assert g == pytest.approx(29.0 - 0.5)
-    # the override's 40 s green fed back does not wind it up either
+    # the override's 40 s green fed back does not wind it up either: the effective green is clipped
     assert float(ctrl.greens(meas(13.0, 40.0))[0, 0]) == pytest.approx(28.0)
+
+
+@pytest.mark.parametrize("name", ["alinea-critical", "pi-alinea", "ip"])
+def test_ramp_demand_below_the_green_rate_does_not_wind_the_green_up(name):  # setpoint fixed at 12 %
+    """A ramp carrying 900 veh/h (an effective 20 s of green) under a light motorway: the commanded
+    green may rise to 29 s, but the controllers integrate from the 20 s the ramp used, so the
+    first cycle after the occupancy crosses the setpoint already restrains the ramp."""
+    ctx = toy_ctx(15.0, 29.0)
+    ctrl = make_controller(name, ctx, adaptive=None) if name == "ip" else make_controller(name, ctx)
+    ctrl.reset(1)
+    demand = 900.0
+    effective = demand / 1800.0 * 40.0  # 20 s
+    g = 22.0
+    for _ in range(100):  # occupancy 8 %, 4 points below the setpoint, for 100 cycles
+        g = float(ctrl.greens(meas(8.0, g, demand=demand, flow=demand))[0, 0])
+    # not wound up to the 29 s bound: one step of the law above the 20 s used (ALINEA, iP: 24 s)
+    assert effective < g < 29.0
+    # the occupancy steps above the setpoint (12 %): the green drops below the 20 s the ramp uses
+    g = float(ctrl.greens(meas(14.0, g, demand=demand, flow=demand))[0, 0])
+    assert g < effective
 
 
 def test_adaptive_setpoint_rule():

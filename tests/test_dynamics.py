@@ -152,9 +152,13 @@ def test_dark_signals_ignore_green():
 def test_lane_drop_keeps_vehicles_and_rescales_occupancy():
     net = paper_network()
     nominal = Simulator(net, load_scenario("nominal"), SimConfig(), n=1)
-    drop = Simulator(net, load_scenario("lane-drop"), SimConfig(), n=1)
+    drop = Simulator(net, load_scenario("lane-drop-all"), SimConfig(), n=1)
     s2 = net.cell_segment == net.segment_index("S2")
     assert np.all(drop.lanes_schedules[0][:, s2] == 2) and np.all(nominal.lanes_schedules[0][:, s2] == 3)
+    incident = Simulator(net, load_scenario("lane-drop"), SimConfig(), n=1)
+    t0 = incident.scenario.cycle_start_h(40.0)
+    two = incident.lanes_schedules[0][:, s2][:, 0] == 2
+    assert np.all(two == ((t0 >= 7.5) & (t0 < 8.5)))
     for sim in (nominal, drop):
         sim.reset([None])
         sim.rho[0] = 100.0

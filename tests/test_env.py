@@ -18,7 +18,7 @@ from ramp_env.sb3_vec_env import RampMeteringVecEnv
 from ramp_env.task import sub_env_seeds
 from ramp_env.vector_env import RampMeteringVectorEnv
 
-IDS = ["ramp_env/RampMetering-v0", "ramp_env/RampMeteringLaneDrop-v0"]
+IDS = ["ramp_env/RampMetering-v1", "ramp_env/RampMeteringLaneDrop-v1"]
 
 
 @pytest.mark.parametrize("env_id", IDS)
@@ -37,18 +37,20 @@ def test_sb3_checker_passes_without_warnings(env_id):
 
 
 def test_make_with_module_prefix_and_options():
-    env = gym.make("ramp_env:ramp_env/RampMetering-v0", capacity_drop=0.0, action="seconds", observation="rich")
+    env = gym.make("ramp_env:ramp_env/RampMetering-v1", capacity_drop=0.0, action="seconds", observation="rich")
     assert env.spec.max_episode_steps == ramp_env.HORIZON_CYCLES
     assert env.action_space == gym.spaces.Box(15.0, 29.0, (3,), np.float32)
-    assert env.observation_space.shape == (31,)
-    assert len(env.unwrapped.task.observation_layout()) == 31
+    assert env.observation_space.shape == (34,)
+    assert len(env.unwrapped.task.observation_layout()) == 34
 
 
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
         ({"colour": "red"}, r"unknown option\(s\) \['colour'\]; valid: \['scenario'"),
-        ({"scenario": "rush-hour"}, r"unknown scenario 'rush-hour'.*\['nominal', 'lane-drop'\]"),
+        ({"scenario": "rush-hour"}, r"unknown scenario 'rush-hour'.*\['nominal', 'lane-drop', 'lane-drop-all'\]"),
+        ({"breakdown": "random"}, r"breakdown: unknown model 'random'"),
+        ({"demand_scale": -1.0}, r"demand_scale must be in \(0, 3\]"),
         ({"action": "continuous"}, r"action: unknown value 'continuous'; valid: \['normalized', 'seconds', 'discrete'\]"),
         ({"capacity_drop": 1.5}, r"capacity_drop must be a fraction in \[0, 1\)"),
         ({"render_mode": "video"}, r"render_mode: unknown value .video."),
@@ -65,7 +67,7 @@ def test_config_dict_constructor():
 
 
 def test_random_episode_stays_in_space_and_types():
-    env = gym.make("ramp_env/RampMetering-v0")
+    env = gym.make("ramp_env/RampMetering-v1")
     obs, info = env.reset(seed=1)
     assert obs in env.observation_space and obs.dtype == np.float32
     steps = 0
@@ -97,7 +99,7 @@ def _episode(env, seed, actions):
 
 
 def test_same_seed_same_episode_different_seed_different_demand():
-    env = gym.make("ramp_env/RampMetering-v0")
+    env = gym.make("ramp_env/RampMetering-v1")
     acts = [env.action_space.sample() for _ in range(50)]
     a, b, c = _episode(env, 5, acts), _episode(env, 5, acts), _episode(env, 6, acts)
     assert all(np.array_equal(x, y) for x, y in zip(a, b))
@@ -191,7 +193,7 @@ def test_pickling_roundtrip_continues_identically():
 
 
 def test_async_vector_env_builds_from_the_registry():
-    venv = gym.make_vec("ramp_env/RampMetering-v0", num_envs=2, vectorization_mode="async",
+    venv = gym.make_vec("ramp_env/RampMetering-v1", num_envs=2, vectorization_mode="async",
                         vector_kwargs={"context": "spawn"})
     try:
         obs, _ = venv.reset(seed=0)
@@ -216,7 +218,7 @@ def test_single_native_vector_and_sb3_faces_agree():
     seeds = sub_env_seeds(seed, N)
     singles = [RampMeteringEnv() for _ in range(N)]
     single_obs = np.stack([e.reset(seed=s)[0] for e, s in zip(singles, seeds)])
-    native = gym.make_vec("ramp_env/RampMetering-v0", num_envs=N, vectorization_mode="vector_entry_point")
+    native = gym.make_vec("ramp_env/RampMetering-v1", num_envs=N, vectorization_mode="vector_entry_point")
     assert native.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
     native_obs, _ = native.reset(seed=seed)
     sb3 = RampMeteringVecEnv(N)
