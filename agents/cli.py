@@ -167,7 +167,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="ramp-env", description="Ramp-metering benchmark on a Godunov LWR motorway "
                                  "(Join, Abouaissa & Fliess 2021). Policies: no-metering, fixed-time, "
-                                 "alinea-critical, alinea, pi-alinea, ip, ppo (shipped model) or a PPO model folder.")
+                                 "alinea-critical, alinea, pi-alinea, ip, mpc (model-predictive, privileged), "
+                                 "oracle (hindsight optimum, non-causal), ppo (shipped model) or a PPO model folder.")
     sub = ap.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("compare", help="every controller and the shipped PPO models on both scenarios (the main job)")
@@ -179,7 +180,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("evaluate", help="evaluate policies on one scenario over seeds")
-    p.add_argument("--policy", required=True, help="comma-separated controller names, 'ppo', or PPO model folders")
+    p.add_argument("--policy", required=True, help="comma-separated controller names, 'mpc', 'oracle', 'ppo', "
+                   "or PPO model folders")
     p.add_argument("--scenario", default="nominal", help="'nominal', 'lane-drop' or a scenario TOML file")
     p.add_argument("--seeds", default="0-9", help="demand-day seeds, e.g. 0-9 (test range 0-99)")
     p.add_argument("--json", action="store_true", help="print only a JSON list of run records "

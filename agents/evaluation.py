@@ -1,13 +1,17 @@
 """The benchmark harness: policies x scenarios x seeds -> run records -> summary tables.
 
-Policies are controller names (:data:`baselines.CONTROLLERS`), ``ppo`` (the model shipped for
-the scenario), or a path to a saved PPO model. Every policy runs on the native vector env, one
-batch of all seeds per (policy, scenario); seed s is the demand day ``env.reset(seed=s)`` gives.
+Policies are controller names (:data:`baselines.CONTROLLERS`), the model-based references ``mpc``
+(causal, privileged: it reads the simulator state) and ``oracle`` (the hindsight optimum: it knows
+the day in advance, non-causal), ``ppo`` (the model shipped for the scenario), or a path to a
+saved PPO model. Every policy runs on the native vector env, one batch of all seeds per (policy,
+scenario); seed s is the demand day ``env.reset(seed=s)`` gives.
 
 Record keys (one run): ``policy``, ``scenario``, ``seed``, ``tts`` (veh h), ``ttd`` (veh km),
 ``mean_speed`` (km/h), ``tts_mainline``, ``tts_ramps``, ``tts_origin`` (veh h), ``max_queue``
 (veh, largest over ramps), ``max_queue_<ramp>`` (veh), ``time_above_storage`` (h, summed over
-ramps), ``throughput`` (veh). KPIs are those of :mod:`ramp_env.kpis`.
+ramps), ``excess`` (veh h of queue above storage), ``throughput`` (veh), ``breakdowns``,
+``broken_h`` (bottleneck-hours broken), ``causal`` (False for the oracle). KPIs are those of
+:mod:`ramp_env.kpis`.
 """
 
 from __future__ import annotations
@@ -15,18 +19,24 @@ from __future__ import annotations
 import csv
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
 from baselines import CONTROLLERS, ControllerContext, env_options, make_controller
+from baselines.mpc import ModelPredictiveControl, MpcParams
+from baselines.oracle import OracleParams, plan_days
+from ramp_env.task import EnvConfig
 from ramp_env.vector_env import RampMeteringVectorEnv
 
 #: Metrics summarised in tables, with their units.
 METRICS = {"tts": "veh h", "ttd": "veh km", "mean_speed": "km/h", "max_queue": "veh", "time_above_storage": "h"}
-REFERENCE = "alinea"
+REFERENCE = "no-metering"
+#: The model-based references, and the names every policy list accepts.
+REFERENCES = ("mpc", "oracle")
+POLICY_NAMES = (*CONTROLLERS, *REFERENCES, "ppo")
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 
 
@@ -59,19 +69,61 @@ class PpoActor:
         return self.model.predict(self.normalize(obs), deterministic=True)[0]
 
 
+class MpcActor:
+    """:class:`baselines.mpc.ModelPredictiveControl` on the env's simulator; returns greens (s)."""
+
+    setpoint = None
+
+    def __init__(self, venv: RampMeteringVectorEnv, params: MpcParams = MpcParams()):
+        self.mpc = ModelPredictiveControl(venv.task.sim, params)
+
+    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        return self.mpc.greens()
+
+
+class OracleActor:
+    """Plans every day of the batch in hindsight (:func:`baselines.oracle.plan_days`), warm-started
+    from the realised greens of every classical controller on the same days, then replays the
+    best greens (s)."""
+
+    setpoint = None
+
+    def __init__(self, venv: RampMeteringVectorEnv, seeds: Sequence[int], params: OracleParams = OracleParams()):
+        sim = venv.task.sim
+        options = {f.name: getattr(venv.config, f.name) for f in fields(EnvConfig)}
+        warm = {}
+        for name in CONTROLLERS:
+            _, trace = run_policy(resolve_policy(name, options["scenario"]), options["scenario"], seeds, trace=True,
+                                  env_overrides=options)
+            warm[name] = np.swapaxes(trace["green_s"], 0, 1)
+        self.result = plan_days([sim.snapshot(i) for i in range(sim.n)], sim.network, sim.scenario, sim.config, warm, params)
+        self.sim = sim
+
+    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        return self.result.greens_s[np.arange(self.sim.n), self.sim.k]
+
+
 @dataclass
 class Policy:
-    """A named policy: the env options it needs, and how to build its actor for a vector env."""
+    """A named policy: the env options it needs, and how to build its actor for a vector env whose
+    episodes were just reset with ``seeds``. ``privileged`` actors return greens (s) and step the
+    env with :meth:`RampMeteringVectorEnv.step_greens`; ``causal`` is False for the oracle."""
 
     name: str
     env_options: dict[str, Any]
-    build: Callable[[RampMeteringVectorEnv], Any]
+    build: Callable[[RampMeteringVectorEnv, Sequence[int]], Any]
+    privileged: bool = False
+    causal: bool = True
 
 
 def resolve_policy(name: str, scenario: str) -> Policy:
-    """A controller by name, ``ppo`` (shipped model of ``scenario``) or a PPO model path."""
+    """A controller by name, ``mpc``, ``oracle``, ``ppo`` (shipped model of ``scenario``) or a PPO model path."""
     if name in CONTROLLERS:
-        return Policy(name, env_options(name), lambda venv: ControllerActor(name, venv))
+        return Policy(name, env_options(name), lambda venv, seeds: ControllerActor(name, venv))
+    if name == "mpc":
+        return Policy(name, {}, lambda venv, seeds: MpcActor(venv), privileged=True)
+    if name == "oracle":
+        return Policy(name, {}, lambda venv, seeds: OracleActor(venv, seeds), privileged=True, causal=False)
     if name == "ppo":
         path = MODELS_DIR / _scenario_key(scenario)
         if not (path / "model.zip").is_file():
@@ -83,7 +135,7 @@ def resolve_policy(name: str, scenario: str) -> Policy:
         path = path.parent
     if path.is_dir() and (path / "model.zip").is_file():
         return _ppo_policy(path, str(name))
-    raise ValueError(f"unknown policy {name!r}: valid are {list(CONTROLLERS) + ['ppo']} or a PPO model folder/zip")
+    raise ValueError(f"unknown policy {name!r}: valid are {list(POLICY_NAMES)} or a PPO model folder/zip")
 
 
 def _scenario_key(scenario: str) -> str:
@@ -94,7 +146,7 @@ def _ppo_policy(path: Path, name: str) -> Policy:
     from agents.training import load_trained
 
     model, normalize, options = load_trained(path)
-    return Policy(name, options, lambda venv: PpoActor(model, normalize))
+    return Policy(name, options, lambda venv, seeds: PpoActor(model, normalize))
 
 
 TRACE_KEYS = ("time_h", "occupancy_pct", "flow_vehph", "speed_kmh", "green_s", "queue_m", "queue_veh",
@@ -108,14 +160,15 @@ def run_policy(policy: Policy, scenario: str, seeds: Sequence[int], trace: bool 
     ``trace``: also return per-cycle series, arrays (cycles, seeds, ...) of :data:`TRACE_KEYS`, the
     cell occupancies and, for controllers with one, the setpoints (for the paper's figures).
     """
-    options = {**policy.env_options, **(env_overrides or {}), "scenario": scenario}
+    options = {**(env_overrides or {}), **policy.env_options, "scenario": scenario}
     venv = RampMeteringVectorEnv(len(seeds), **options)
     obs, info = venv.reset(seed=[int(s) for s in seeds])
-    actor = policy.build(venv)
+    actor = policy.build(venv, seeds)
+    step = venv.step_greens if policy.privileged else venv.step
     series: dict[str, list] = {}
     while True:
         setpoint = actor.setpoint  # the setpoints used for this cycle
-        obs, _, terminated, truncated, info = venv.step(actor.act(obs, info))
+        obs, _, terminated, truncated, info = step(actor.act(obs, info))
         if trace:
             for key in TRACE_KEYS:
                 series.setdefault(key, []).append(np.array(info[key]))
@@ -125,20 +178,21 @@ def run_policy(policy: Policy, scenario: str, seeds: Sequence[int], trace: bool 
         if np.any(terminated | truncated):
             assert np.all(terminated | truncated), "all runs share the scenario's horizon"
             break
-    records = [_record(policy.name, scenario, int(s), info["episode"], i, venv) for i, s in enumerate(seeds)]
+    records = [_record(policy, scenario, int(s), info["episode"], i, venv) for i, s in enumerate(seeds)]
     return records, ({k: np.stack(v) for k, v in series.items()} if trace else None)
 
 
-def _record(policy: str, scenario: str, seed: int, ep: dict, i: int, venv: RampMeteringVectorEnv) -> dict:
+def _record(policy: Policy, scenario: str, seed: int, ep: dict, i: int, venv: RampMeteringVectorEnv) -> dict:
     ramps = venv.task.sim.network.ramp_names
     rec = {
-        "policy": policy, "scenario": scenario, "seed": seed,
+        "policy": policy.name, "scenario": scenario, "seed": seed, "causal": policy.causal,
         "tts": float(ep["tts_vehh"][i]), "ttd": float(ep["ttd_vehkm"][i]), "mean_speed": float(ep["mean_speed_kmh"][i]),
         "tts_mainline": float(ep["tts_mainline_vehh"][i]), "tts_ramps": float(ep["tts_ramps_vehh"][i]),
         "tts_origin": float(ep["tts_origin_vehh"][i]),
         "max_queue": max(float(ep["max_queue_veh"][r][i]) for r in ramps),
         "time_above_storage": sum(float(ep["time_above_storage_h"][r][i]) for r in ramps),
-        "throughput": float(ep["throughput_veh"][i]),
+        "excess": float(ep["excess_vehh"][i]), "throughput": float(ep["throughput_veh"][i]),
+        "breakdowns": int(ep["breakdowns"][i]), "broken_h": float(ep["broken_h"][i]),
     }
     rec.update({f"max_queue_{r}": float(ep["max_queue_veh"][r][i]) for r in ramps})
     return rec
@@ -186,42 +240,70 @@ def paired_difference(records: Sequence[dict], scenario: str, a: str, b: str, ke
 
 
 def summarize(records: Sequence[dict], reference: str = REFERENCE) -> list[dict]:
-    """Per (scenario, policy): n, mean and 95 % CI of :data:`METRICS`, and the paired TTS difference
-    to ``reference`` on the same seeds (absolute and % of the reference's mean)."""
+    """Per (scenario, policy): n, mean and 95 % CI of :data:`METRICS`; the paired TTS difference to
+    ``reference`` on the same seeds (absolute and % of the reference's mean); and, where the
+    ``oracle`` ran, the share of the oracle's gain, (TTS_ref - TTS_policy) / (TTS_ref - TTS_oracle)
+    on the seeds all three ran."""
     rows = []
     keys = sorted({(r["scenario"], r["policy"]) for r in records}, key=lambda k: (k[0], _order(k[1])))
     for scenario, policy in keys:
         runs = sorted((r for r in records if r["scenario"] == scenario and r["policy"] == policy), key=lambda r: r["seed"])
-        row: dict[str, Any] = {"scenario": scenario, "policy": policy, "n": len(runs)}
+        row: dict[str, Any] = {"scenario": scenario, "policy": policy, "n": len(runs), "causal": runs[0].get("causal", True)}
         for m in METRICS:
             row[m], row[f"{m}_ci95"] = mean_ci([r[m] for r in runs])
-        if policy != reference and any(r["policy"] == reference and r["scenario"] == scenario for r in records):
+        has = {r["policy"] for r in records if r["scenario"] == scenario}
+        if policy != reference and reference in has:
             d, ci, _, ref_mean = paired_difference(records, scenario, policy, reference)
             row.update({"tts_diff_vs_ref": d, "tts_diff_vs_ref_ci95": ci, "tts_diff_vs_ref_pct": 100.0 * d / ref_mean})
+            if "oracle" in has:
+                row["share_of_oracle_gain"] = _share_of_oracle_gain(records, scenario, policy, reference)
         rows.append(row)
     return rows
 
 
+def _share_of_oracle_gain(records: Sequence[dict], scenario: str, policy: str, reference: str) -> float:
+    by = {(r["policy"], r["seed"]): r["tts"] for r in records if r["scenario"] == scenario}
+    seeds = sorted({s for (p, s) in by if p == policy} & {s for (p, s) in by if p == reference}
+                   & {s for (p, s) in by if p == "oracle"})
+    ref = np.mean([by[(reference, s)] for s in seeds])
+    gain_oracle = ref - np.mean([by[("oracle", s)] for s in seeds])
+    gain = ref - np.mean([by[(policy, s)] for s in seeds])
+    return float(gain / gain_oracle) if gain_oracle > 0 else float("nan")
+
+
 def _order(policy: str) -> tuple[int, str]:
-    names = list(CONTROLLERS) + ["ppo"]
+    names = list(POLICY_NAMES)
     return (names.index(policy), "") if policy in names else (len(names), policy)
 
 
 # ------------------------------------------------------------------ outputs
+#: How the tables mark the model-based references.
+MARKS = {"mpc": "‡", "oracle": "†"}
+FOOTNOTES = {"‡": "‡ mpc: causal, privileged (reads the simulator state, forecasts demand from what it has seen).",
+             "†": "† oracle: non-causal hindsight optimum (knows the day's demand and breakdown flows in advance)."}
+
+
 def markdown_table(summary: Sequence[dict], reference: str = REFERENCE) -> str:
-    """The summary as a Markdown table (mean +/- 95 % CI; paired TTS difference to ``reference``)."""
+    """The summary as a Markdown table (mean +/- 95 % CI; paired TTS difference to ``reference``;
+    the share of the oracle's gain where the oracle ran), with footnotes for the references."""
+    share = any("share_of_oracle_gain" in r for r in summary)
     head = ("| scenario | policy | n | TTS (veh h) | TTD (veh km) | mean speed (km/h) | max queue (veh) | "
-            f"time above storage (h) | ΔTTS vs {reference} (veh h) | ΔTTS % |")
-    lines = [head, "|" + "---|" * 10]
+            f"time above storage (h) | ΔTTS vs {reference} (veh h) | ΔTTS % |" + (" share of oracle's gain |" if share else ""))
+    lines = [head, "|" + "---|" * (11 if share else 10)]
+    marks = set()
     for r in summary:
         diff = (f"{r['tts_diff_vs_ref']:+.0f} ± {r['tts_diff_vs_ref_ci95']:.0f}" if "tts_diff_vs_ref" in r else "—")
         pct = f"{r['tts_diff_vs_ref_pct']:+.1f}" if "tts_diff_vs_ref" in r else "—"
-        lines.append(
-            f"| {r['scenario']} | {r['policy']} | {r['n']} | {r['tts']:.0f} ± {r['tts_ci95']:.0f} | "
-            f"{r['ttd']:.0f} ± {r['ttd_ci95']:.0f} | {r['mean_speed']:.1f} ± {r['mean_speed_ci95']:.1f} | "
-            f"{r['max_queue']:.0f} ± {r['max_queue_ci95']:.0f} | {r['time_above_storage']:.2f} | {diff} | {pct} |"
-        )
-    return "\n".join(lines) + "\n"
+        mark = MARKS.get(r["policy"], "")
+        marks.add(mark)
+        line = (f"| {r['scenario']} | {r['policy']}{' ' + mark if mark else ''} | {r['n']} | {r['tts']:.0f} ± {r['tts_ci95']:.0f} | "
+                f"{r['ttd']:.0f} ± {r['ttd_ci95']:.0f} | {r['mean_speed']:.1f} ± {r['mean_speed_ci95']:.1f} | "
+                f"{r['max_queue']:.0f} ± {r['max_queue_ci95']:.0f} | {r['time_above_storage']:.2f} | {diff} | {pct} |")
+        if share:
+            line += f" {r['share_of_oracle_gain']:.2f} |" if "share_of_oracle_gain" in r else " — |"
+        lines.append(line)
+    notes = [FOOTNOTES[m] for m in sorted(marks) if m]
+    return "\n".join(lines) + "\n" + ("\n" + "\n".join(notes) + "\n" if notes else "")
 
 
 def write_results(records: Sequence[dict], summary: Sequence[dict], out_dir: Path) -> dict[str, Path]:
@@ -229,9 +311,9 @@ def write_results(records: Sequence[dict], summary: Sequence[dict], out_dir: Pat
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = {"json": out_dir / "runs.json", "csv": out_dir / "runs.csv", "markdown": out_dir / "summary.md"}
     paths["json"].write_text(json.dumps({"records": list(records), "summary": list(summary)}, indent=1))
-    fields = list(dict.fromkeys(k for r in records for k in r))
+    fields_ = list(dict.fromkeys(k for r in records for k in r))
     with open(paths["csv"], "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=fields)
+        w = csv.DictWriter(fh, fieldnames=fields_)
         w.writeheader()
         w.writerows(records)
     paths["markdown"].write_text(markdown_table(summary))

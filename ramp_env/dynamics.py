@@ -27,8 +27,9 @@ Q(To) from the left/right: the Godunov flux for any (data-derived) flux function
   the highest pre-queue flows; ``capacity_drop`` eps = 0.1; HCM: 2-20 %, default 7 %; Hall &
   Agyemang-Duah 1991 ~6 %), so the merge area fills and its queue grows upstream; it recovers only when its occupancy is
   back below critical and its window inflow below the breakdown flow (hysteresis, as in
-  Srivastava & Geroliminis 2013 and Cao, Nilsson & Coogan 2021). Demand exceeding supply alone
-  never triggers the drop. ``"deterministic"`` (ramp-env 0.1): the supply of a cell at the head
+  Srivastava & Geroliminis 2013 and Cao, Nilsson & Coogan 2021), even if its lane drop has
+  ended meanwhile (the queue of a cleared incident discharges at the dropped rate until it has
+  dissolved). Demand exceeding supply alone never triggers the drop. ``"deterministic"`` (ramp-env 0.1): the supply of a cell at the head
   of a queue (cell i-1 above critical, cell i not), and of a merge cell whose mainline + ramp
   demand exceed its supply, falls by eps at once (Kontorinaki et al. 2017 review such forms).
 * **Off-ramps.** A split beta at an interface: the upstream cell sends min(D, S/(1-beta)), beta of
@@ -153,7 +154,8 @@ def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragm
     metering, cycle_s, n_sub, green_min, green_max, eps, stochastic, inv_step, occ_per_rho = params
     (occupancy, flow, speed, cell_occ, window_in, ramp_demand, ramp_flow, queue_out, queue_max, above_s, green_applied,
      override, origin_out, tts, tts_total, ttd, excess) = outs
-    kpi_main, kpi_origin, kpi_ramps, kpi_ttd, kpi_qmax, kpi_qsum, kpi_above, kpi_cycles, kpi_breakdowns, kpi_broken = kpi
+    (kpi_main, kpi_origin, kpi_ramps, kpi_ttd, kpi_qmax, kpi_qsum, kpi_above, kpi_excess, kpi_cycles, kpi_breakdowns,
+     kpi_broken) = kpi
     n_cells = rho.shape[1]
     n_ramps = queue.shape[1]
     n_seg = occupancy.shape[1]
@@ -168,7 +170,7 @@ def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragm
         acc_r[r] = 0.0
         g = cycle_s
         ov = False
-        if metering:
+        if metering and green[s, r] < cycle_s:  # a green of a whole cycle: the signal is dark
             g = min(max(green[s, r], green_min), green_max)
             if queue[s, r] >= override_veh[r]:
                 ov = True
@@ -274,6 +276,7 @@ def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragm
     arrivals = demand[0]
     origin_out[s] = origin_queue[s]
     excess[s] = excess_s
+    kpi_excess[s] += excess_s
     for r in range(n_ramps):
         arrivals += demand[1 + r]
         ramp_flow[s, r] = acc_r[r] / n_sub
@@ -310,7 +313,7 @@ def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragm
         window_in[s, c] = w_in
         lanes_up = lanes[c - 1] if c > 0 else lanes[c]
         bottleneck = (ramp_at[c] >= 0 and lanes[c] <= lanes_up) or lanes[c] < lanes_up  # a merge (not onto an added lane) or a lane drop
-        if not (stochastic and bottleneck):
+        if not (stochastic and (bottleneck or broken[s, c])):  # a broken cell stays so until it recovers
             broken[s, c] = False
             continue
         threshold = min(bd_frac[s, c], 1.0 - 1e-9) * lanes[c] * cap_lane[c]
@@ -580,7 +583,9 @@ class Simulator:
     def step(self, green_s: np.ndarray, active: np.ndarray | None = None) -> CycleOutput:
         """Advance the scenarios (all, or where ``active``) one cycle with greens ``green_s`` (n, ramps) in s.
 
-        Greens are clipped to [green_min_s, green_max_s]; ignored with ``metering=False``.
+        Greens are clipped to [green_min_s, green_max_s]; a green of a whole cycle (or more) switches
+        that ramp's signal dark for the cycle (planners use it; the env's actions never ask for it);
+        ignored with ``metering=False``.
         Scenarios at the end of their horizon must be reset first. Rows of the output that
         were not active keep their previous values.
         """
@@ -592,6 +597,31 @@ class Simulator:
         kernel(self._state, (self.demand_days, green, self.lanes_schedules, self.breakdown_fraction), self._static,
                self._params, self._outs, self._kpi, act, self._n_chunks)
         return self.out
+
+    # ------------------------------------------------------------------ planners
+    def _row_arrays(self) -> dict[str, np.ndarray]:
+        """Every array with one row per scenario, by name: state, inputs, KPI sums, outputs."""
+        state = ("rho", "queue", "origin_queue", "counters", "k", "broken", "inflow_hist")
+        inputs = ("initial_vehicles", "demand_days", "lanes_schedules", "breakdown_fraction")
+        arrays = {name: getattr(self, name) for name in (*state, *inputs)}
+        arrays.update({f"kpis.{f.name}": a for f, a in zip(fields(self.kpis)[2:], self._kpi)})
+        arrays.update({f"out.{f.name}": a for f, a in zip(fields(self.out), self._outs)})
+        return arrays
+
+    def snapshot(self, i: int) -> dict[str, np.ndarray]:
+        """A copy of everything about scenario ``i`` (state, demand day, breakdown flows, KPIs so far),
+        by array name: :meth:`restore` continues it, bit for bit, in any slot of a simulator of the
+        same network, horizon and configuration. Planners may edit the copy (e.g. ``demand_days``)."""
+        return {name: a[i].copy() for name, a in self._row_arrays().items()}
+
+    def restore(self, snapshot: dict[str, np.ndarray], indices=None) -> None:
+        """Put a :meth:`snapshot` into slots ``indices`` (default all)."""
+        idx = self._rows if indices is None else np.asarray(indices, dtype=np.int64)
+        arrays = self._row_arrays()
+        if snapshot.keys() != arrays.keys() or any(snapshot[k].shape != a.shape[1:] for k, a in arrays.items()):
+            raise ValueError("restore: the snapshot comes from a simulator of another network, horizon or configuration")
+        for name, a in arrays.items():
+            a[idx] = snapshot[name]
 
     def episode_kpis(self, i: int = 0) -> dict:
         """Episode KPIs of scenario ``i`` so far (see :mod:`ramp_env.kpis`)."""

@@ -5,7 +5,8 @@
 * TTD (veh km): distance travelled on the mainline, dt * sum_c L_c (q_in,c + q_out,c)/2.
 * Mean speed (km/h) = TTD / mainline TTS.
 * Per ramp: maximum queue (veh, over internal steps), mean queue (veh, at cycle ends), time
-  with the queue above storage (h).
+  with the queue above storage (h); over all ramps, the veh h of queue above storage (the env's
+  ``cost``, summed).
 * Throughput (veh): vehicles that left the network (end of the motorway and off-ramps).
 * Breakdowns: how many times a bottleneck broke down, and the bottleneck-hours spent broken
   (stochastic breakdown model, see :mod:`ramp_env.dynamics`).
@@ -13,7 +14,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -22,7 +23,8 @@ import numpy as np
 class EpisodeKPIs:
     """Running KPI sums for ``n`` scenarios with ``n_ramps`` ramps (arrays over scenarios).
 
-    The simulator kernel adds to these arrays at the end of every cycle, in place.
+    The simulator kernel adds to these arrays at the end of every cycle, in place; the fields
+    after ``n`` and ``n_ramps`` are in the order it unpacks them.
     """
 
     n: int
@@ -34,6 +36,7 @@ class EpisodeKPIs:
     queue_max_veh: np.ndarray = field(init=False)
     queue_sum_veh: np.ndarray = field(init=False)
     above_storage_s: np.ndarray = field(init=False)
+    excess_vehh: np.ndarray = field(init=False)
     cycles: np.ndarray = field(init=False)
     breakdowns: np.ndarray = field(init=False)
     broken_s: np.ndarray = field(init=False)
@@ -46,14 +49,14 @@ class EpisodeKPIs:
         self.queue_max_veh = np.zeros((self.n, self.n_ramps))
         self.queue_sum_veh = np.zeros((self.n, self.n_ramps))
         self.above_storage_s = np.zeros((self.n, self.n_ramps))
+        self.excess_vehh = np.zeros(self.n)
         self.cycles = np.zeros(self.n, dtype=np.int64)
         self.breakdowns = np.zeros(self.n, dtype=np.int64)
         self.broken_s = np.zeros(self.n)
 
     def kernel_arrays(self) -> tuple[np.ndarray, ...]:
-        """The running sums in the order the simulator kernel unpacks them."""
-        return (self.tts_mainline_vehh, self.tts_origin_vehh, self.tts_ramps_vehh, self.ttd_vehkm, self.queue_max_veh,
-                self.queue_sum_veh, self.above_storage_s, self.cycles, self.breakdowns, self.broken_s)
+        """The running sums in field order, the order the simulator kernel unpacks them."""
+        return tuple(getattr(self, f.name) for f in fields(self)[2:])
 
     def reset(self, idx) -> None:
         for a in self.kernel_arrays():
@@ -78,6 +81,7 @@ class EpisodeKPIs:
             "max_queue_veh": {n: float(q) for n, q in zip(ramp_names, self.queue_max_veh[i])},
             "mean_queue_veh": {n: float(q) / cycles for n, q in zip(ramp_names, self.queue_sum_veh[i])},
             "time_above_storage_h": {n: float(s) / 3600.0 for n, s in zip(ramp_names, self.above_storage_s[i])},
+            "excess_vehh": float(self.excess_vehh[i]),
             "throughput_veh": float(counters[1]),
             "entered_veh": float(counters[0]),
             "cycles": int(self.cycles[i]),

@@ -55,7 +55,18 @@ class RampMeteringVectorEnv(VectorEnv):
         return self.task.observations(), self._infos(None, None)
 
     def step(self, actions):
-        greens = self.task.greens(actions)  # validates before anything changes
+        return self._step(self.task.greens(actions))  # validates before anything changes
+
+    def step_greens(self, green_s: np.ndarray):
+        """Privileged stepping for planners (``oracle``, ``mpc``): greens in s, shape (num_envs, ramps),
+        instead of actions; a green of a whole cycle switches that signal dark for the cycle.
+        Everything else (autoreset, rewards, infos) is :meth:`step`'s."""
+        g = np.asarray(green_s, dtype=float)
+        if g.shape != (self.num_envs, self.task.n_ramps) or not np.isfinite(g).all():
+            raise ValueError(f"green_s must be finite, shape {(self.num_envs, self.task.n_ramps)}; got shape {g.shape}")
+        return self._step(g)
+
+    def _step(self, greens: np.ndarray):
         reset_idx = np.flatnonzero(self._autoreset)
         active = None
         if reset_idx.size:

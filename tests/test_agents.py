@@ -45,9 +45,9 @@ def test_harness_on_two_seeds_and_the_same_numbers_everywhere(tmp_path, tiny_mod
     summary = summarize(records)
     alinea = [r for r in records if r["policy"] == "alinea"]
     nm = [r for r in records if r["policy"] == "no-metering"]
-    row = next(s for s in summary if s["policy"] == "no-metering")
-    assert row["tts"] == pytest.approx(np.mean([r["tts"] for r in nm]))
-    assert row["tts_diff_vs_ref"] == pytest.approx(np.mean([a["tts"] - b["tts"] for a, b in zip(nm, alinea)]))
+    row = next(s for s in summary if s["policy"] == "alinea")
+    assert row["tts"] == pytest.approx(np.mean([r["tts"] for r in alinea]))
+    assert row["tts_diff_vs_ref"] == pytest.approx(np.mean([a["tts"] - b["tts"] for a, b in zip(alinea, nm)]))
     paths = write_results(records, summary, tmp_path)
     data = json.loads(paths["json"].read_text())
     assert data["records"] == records
@@ -85,6 +85,18 @@ def test_cli_evaluate_json(capsys):
     assert len(records) == 4
     for r in records:
         assert {"policy", "scenario", "seed", "tts", "ttd", "mean_speed"} <= set(r)
+
+
+def test_cli_evaluate_oracle_and_mpc_records_with_the_oracle_below_every_policy(capsys):
+    argv = ["evaluate", "--policy", "oracle,mpc,alinea,no-metering", "--scenario", "nominal", "--seeds", "0-1", "--json"]
+    assert cli.main(argv) == 0
+    records = json.loads(capsys.readouterr().out)
+    assert len(records) == 8
+    by = {(r["policy"], r["seed"]): r for r in records}
+    for seed in (0, 1):
+        assert not by[("oracle", seed)]["causal"] and by[("mpc", seed)]["causal"]
+        for p in ("mpc", "alinea", "no-metering"):
+            assert by[("oracle", seed)]["tts"] <= by[(p, seed)]["tts"] + 1e-9
 
 
 def test_cli_compare_plot_and_simulate(tmp_path, tiny_model, capsys):

@@ -131,6 +131,31 @@ def test_broken_bottleneck_discharges_one_minus_eps_of_capacity_and_recovers_onl
     assert occ[recovery - 1] >= crit - 1.0  # it recovered as the queue emptied, not before
 
 
+def test_a_cleared_incident_queue_discharges_at_the_dropped_rate_until_it_dissolves():
+    from ramp_env.scenarios import LaneChange
+
+    net = road([(3.0, 3), (2.0, 3)], DIAGRAM, cell_length_km=0.5)
+    cap3 = 3 * DIAGRAM.capacity_vehph_per_lane
+    profile = DemandProfile((0.0, 2.5), {"origin": (0.8 * cap3, 0.8 * cap3)})
+    scen = Scenario("incident", 0.0, 2.5, profile, DemandVariation(0, 0, 0, 0), (LaneChange("S2", 2, 0.25, 0.75),))
+    sim = Simulator(net, scen, SimConfig(metering=False), n=1)
+    sim.reset([None])
+    b = int(net.first_cell[1])
+    states, exited = [], []
+    while not sim.done[0]:
+        sim.step(np.zeros((1, 0)))
+        states.append(bool(sim.broken[0, b]))
+        exited.append(sim.counters[0, 1])
+    states, exited = np.array(states), np.array(exited)
+    t = np.arange(1, states.size + 1) * 40 / 3600
+    assert states[(t > 0.4) & (t < 0.75)].all()  # broken during the incident ...
+    after = np.flatnonzero((t > 0.8) & states)
+    assert after.size > 10  # ... and after it, while its queue discharges
+    k0, k1 = after[2], after[-3]
+    assert (exited[k1] - exited[k0]) / ((k1 - k0) * 40 / 3600) == pytest.approx(0.9 * cap3, rel=0.01)
+    assert not states[-1]  # recovered once the queue had gone
+
+
 @pytest.mark.parametrize("eps", [0.0, 0.1])
 def test_capacity_drop_zero_still_breaks_down_but_discharges_capacity(eps):
     net = lane_drop_road()

@@ -1,0 +1,138 @@
+"""``mpc``: a causal model-predictive controller, the literature's model-based reference (Hegyi et
+al. 2005; Sun et al. 2024 compare DRL with MPC and ALINEA).
+
+Every ``replan_cycles`` cycles it optimises the greens of every ramp over a receding horizon of
+``horizon_blocks`` blocks of ``block_cycles`` cycles, by CMA-ES on the simulator itself, and
+applies the first block. What it is allowed to know, plainly:
+
+* the **full simulator state** now (densities, queues, which bottlenecks are broken): a reference
+  controller, not a field-deployable one (a field MPC would estimate it from detectors);
+* a **forecast** of demand: the scenario's profile scaled, per stream, by the ratio of the
+  arrivals measured over the last ``forecast_window_cycles`` cycles to the profile over those
+  cycles (the past only; no future noise, no knowledge of the day's peak shift);
+* **median breakdown flows**, not the day's draws.
+
+Objective over the horizon: TTS + ``storage_penalty`` x veh h of queue above storage. Warm start:
+the previous plan shifted by one block (maximum green at the start of the day).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from baselines.cmaes import BatchedCMAES
+from baselines.planning import GreenCodec, Rollout, check_schedule_options
+from ramp_env.dynamics import Simulator
+
+
+@dataclass(frozen=True)
+class MpcParams:
+    """Replanning period, block length and horizon (cycles, blocks), green bounds (s), CMA-ES
+    population and generations per replan, initial step, forecast window (cycles), storage
+    penalty, seed."""
+
+    replan_cycles: int = 8
+    block_cycles: int = 8
+    horizon_blocks: int = 6
+    green_min_s: float = 15.0
+    green_max_s: float = 29.0
+    allow_dark: bool = True
+    popsize: int = 16
+    generations: int = 8
+    sigma0: float = 0.2
+    forecast_window_cycles: int = 15
+    storage_penalty: float = 10.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name, low in (("replan_cycles", 1), ("horizon_blocks", 1), ("popsize", 4), ("generations", 1),
+                          ("forecast_window_cycles", 1)):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, np.integer)) and v >= low):
+                raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
+        if self.replan_cycles > self.block_cycles:
+            raise ValueError(f"replan_cycles ({self.replan_cycles}) must not exceed block_cycles ({self.block_cycles})")
+
+
+class ModelPredictiveControl:
+    """Receding-horizon control of the ``n`` scenarios of ``sim`` (privileged: it reads the state)."""
+
+    name = "mpc"
+
+    def __init__(self, sim: Simulator, params: MpcParams = MpcParams()):
+        cfg = sim.config
+        check_schedule_options(params.block_cycles, params.green_min_s, params.green_max_s, cfg)
+        self.sim, self.params = sim, params
+        self.codec = GreenCodec(params.block_cycles, params.green_min_s, params.green_max_s, cfg.cycle_s, params.allow_dark)
+        self.n_ramps = len(sim.network.onramps)
+        self.horizon = params.block_cycles * params.horizon_blocks
+        self.rollout = Rollout(sim.network, sim.scenario, cfg, sim.n, params.popsize, params.storage_penalty)
+        self.rng = np.random.default_rng(params.seed)
+        self.profile = sim.scenario.demand_days(sim.network, cfg.cycle_s, [None])[0]  # (cycles, streams) veh/h
+        self.median = cfg.median_breakdown_fraction
+        self.plan_s = np.zeros(0)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the plans (start of new episodes)."""
+        max_green = (self.params.green_max_s - self.params.green_min_s) / self.codec.span
+        self.schedule = np.full((self.sim.n, self.params.horizon_blocks, self.n_ramps), max_green)
+        self.greens_now = self.codec.greens(self.schedule, self.horizon)
+        self.planned_at = np.full(self.sim.n, -10**9)
+
+    def forecast(self, i: int) -> np.ndarray:
+        """Demand (veh/h) of scenario ``i`` from now to the end of the day (cycles, streams)."""
+        sim, w = self.sim, self.params.forecast_window_cycles
+        k = int(sim.k[i])
+        lo = max(0, k - w)
+        if k == lo:
+            ratio = np.ones(self.profile.shape[1])
+        else:
+            seen = sim.demand_days[i, lo:k].sum(axis=0)
+            expected = np.maximum(self.profile[lo:k].sum(axis=0), 1e-9)
+            ratio = np.clip(seen / expected, 0.5, 1.5)
+        return self.profile[k:] * ratio
+
+    def greens(self) -> np.ndarray:
+        """Greens (s) for the next cycle of every scenario, (n, ramps); a whole cycle = dark."""
+        sim, p = self.sim, self.params
+        k = sim.k
+        due = (k - self.planned_at) >= p.replan_cycles
+        if due.any():
+            self._replan(np.flatnonzero(due))
+        offset = k - self.planned_at
+        return self.greens_now[np.arange(sim.n), offset]
+
+    def _replan(self, rows: np.ndarray) -> None:
+        sim, p = self.sim, self.params
+        snaps = []
+        for i in range(sim.n):
+            snap = sim.snapshot(i)
+            snap["demand_days"][int(sim.k[i]):] = self.forecast(i)
+            snap["breakdown_fraction"][:] = self.median
+            snaps.append(snap)
+        # warm start: the previous plan moved on by the cycles elapsed (in blocks), last block repeated
+        shift = np.clip((sim.k - self.planned_at) // p.block_cycles, 0, p.horizon_blocks)
+        mean = self.schedule.copy()
+        for i in rows:
+            s = int(shift[i])
+            if s:
+                mean[i] = np.concatenate([self.schedule[i, s:], np.repeat(self.schedule[i, -1:], s, axis=0)])
+        es = BatchedCMAES(mean.reshape(sim.n, -1), p.sigma0, p.popsize, self.rng)
+        best_f = np.full(sim.n, np.inf)
+        best_x = mean.reshape(sim.n, -1).copy()
+        for _ in range(p.generations):
+            x = es.ask()
+            x[:, 0] = best_x  # keep the incumbent in the population
+            greens = self.codec.greens(x.reshape(sim.n, p.popsize, p.horizon_blocks, self.n_ramps), self.horizon)
+            f = self.rollout.run(snaps, greens)
+            es.tell(f)
+            j = np.argmin(f, axis=1)
+            better = f[np.arange(sim.n), j] < best_f
+            best_f = np.where(better, f[np.arange(sim.n), j], best_f)
+            best_x = np.where(better[:, None], x[np.arange(sim.n), j], best_x)
+        self.schedule[rows] = best_x[rows].reshape(len(rows), p.horizon_blocks, self.n_ramps)
+        self.greens_now[rows] = self.codec.greens(self.schedule[rows], self.horizon)
+        self.planned_at[rows] = sim.k[rows]

@@ -1,0 +1,129 @@
+"""``oracle``: the hindsight optimum of each day, a non-causal reference (it knows the day in advance).
+
+Per day, the green of every ramp is piecewise constant over blocks (``block_s``, 10 min: 24 blocks
+x 3 ramps), dark signals included (:mod:`baselines.planning`); the override rule of the env stays
+in force. The oracle knows the day exactly: its demand and breakdown draws come from the
+simulator's snapshot taken right after the env drew the day, and every candidate row starts from
+that snapshot. Objective: TTS + ``storage_penalty`` x veh h of ramp queue above storage.
+
+Optimiser: CMA-ES (:mod:`baselines.cmaes`), batched over all days and candidates, warm-started
+from the best of every shipped controller's realised greens on that day (their exact per-cycle
+greens, replayed, are candidates too, so the result is never worse than any of them), then one
+restart around the best found with half the step size. The best schedule is replayed in the env,
+so the oracle's KPIs come from the same code as every other policy's.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from baselines.cmaes import BatchedCMAES
+from baselines.planning import GreenCodec, Rollout, block_cycles_of, check_schedule_options
+from ramp_env.dynamics import SimConfig
+from ramp_env.network import Network
+from ramp_env.scenarios import Scenario
+
+
+@dataclass(frozen=True)
+class OracleParams:
+    """Blocks (s, whole cycles dividing the horizon), green bounds (s, inside the signal's), dark
+    signals allowed, CMA-ES population, generations per run, runs (1 + restarts), initial step
+    (fraction of the green range), storage penalty (veh h of TTS per veh h above storage), seed."""
+
+    block_s: float = 600.0
+    green_min_s: float = 15.0
+    green_max_s: float = 29.0
+    allow_dark: bool = True
+    popsize: int = 32
+    generations: int = 40
+    runs: int = 2
+    sigma0: float = 0.25
+    storage_penalty: float = 10.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name, low in (("popsize", 4), ("generations", 0), ("runs", 1)):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, np.integer)) and v >= low):
+                raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
+        if not (0.0 < self.sigma0 <= 1.0):
+            raise ValueError(f"sigma0 must be in (0, 1], got {self.sigma0!r}")
+        if not (np.isfinite(self.storage_penalty) and self.storage_penalty >= 0.0):
+            raise ValueError(f"storage_penalty must be >= 0, got {self.storage_penalty!r}")
+
+
+@dataclass
+class OracleResult:
+    """Per day: the best greens (days, cycles, ramps) in s (a whole cycle = dark), their objective,
+    where they came from (a warm start's name or ``"cma-es"``), the best objective after each
+    generation (days, generations), and the planning wall time (s)."""
+
+    greens_s: np.ndarray
+    objective: np.ndarray
+    source: list[str]
+    warm_objective: dict[str, np.ndarray]
+    convergence: np.ndarray
+    wall_s: float
+    evaluations: int = 0
+    extra: dict = field(default_factory=dict)
+
+
+def plan_days(snapshots: Sequence[tuple], network: Network, scenario: Scenario, config: SimConfig,
+              warm_starts: Mapping[str, np.ndarray], params: OracleParams = OracleParams()) -> OracleResult:
+    """The best green schedules of the days in ``snapshots`` (each taken at the start of its day).
+
+    ``warm_starts``: name -> realised greens (days, cycles, ramps) in s of a policy on those days.
+    """
+    t0 = time.perf_counter()
+    n_days = len(snapshots)
+    n_cycles = scenario.n_cycles(config.cycle_s)
+    block = block_cycles_of(params.block_s, config.cycle_s)
+    check_schedule_options(block, params.green_min_s, params.green_max_s, config, n_cycles)
+    codec = GreenCodec(block, params.green_min_s, params.green_max_s, config.cycle_s, params.allow_dark)
+    n_ramps = len(network.onramps)
+    names = list(warm_starts)
+    if not names:
+        raise ValueError("the oracle needs at least one warm start")
+    warm = np.stack([np.asarray(warm_starts[k], dtype=float) for k in names], axis=1)  # (days, warm, cycles, ramps)
+    if warm.shape != (n_days, len(names), n_cycles, n_ramps):
+        raise ValueError(f"warm starts must be (days, cycles, ramps) = {(n_days, n_cycles, n_ramps)}")
+    # 1. the warm starts, exactly
+    exact = Rollout(network, scenario, config, n_days, len(names), params.storage_penalty).run(snapshots, warm)
+    evaluations = warm.shape[1]
+    best_j = np.argmin(exact, axis=1)
+    best_obj = exact[np.arange(n_days), best_j].copy()
+    best_greens = warm[np.arange(n_days), best_j].copy()
+    source = [names[j] for j in best_j]
+    # 2. CMA-ES on block schedules from the best warm start, then restarts around the best found
+    rng = np.random.default_rng(params.seed)
+    rollout = Rollout(network, scenario, config, n_days, params.popsize, params.storage_penalty)
+    mean = codec.schedule(best_greens).reshape(n_days, -1)
+    best_x = mean.copy()
+    sigma = params.sigma0
+    curve = []
+    for _ in range(params.runs):
+        es = BatchedCMAES(mean, sigma, params.popsize, rng)
+        for _ in range(params.generations):
+            x = es.ask()
+            greens = codec.greens(x.reshape(n_days, params.popsize, -1, n_ramps), n_cycles)
+            f = rollout.run(snapshots, greens)
+            evaluations += params.popsize
+            es.tell(f)
+            j = np.argmin(f, axis=1)
+            better = f[np.arange(n_days), j] < best_obj
+            if better.any():
+                rows = np.flatnonzero(better)
+                best_obj[rows] = f[rows, j[rows]]
+                best_greens[rows] = greens[rows, j[rows]]
+                best_x[rows] = x[rows, j[rows]]
+                for r in rows:
+                    source[r] = "cma-es"
+            curve.append(best_obj.copy())
+        mean, sigma = best_x.copy(), sigma / 2.0
+    convergence = np.stack(curve, axis=1) if curve else np.zeros((n_days, 0))
+    return OracleResult(best_greens, best_obj, source, dict(zip(names, exact.T)), convergence,
+                        time.perf_counter() - t0, evaluations)

@@ -1,0 +1,103 @@
+"""What the model-based references share: green schedules in blocks, and batched rollouts of them.
+
+A *schedule* holds one green per ramp per block of ``block_cycles`` cycles, as a value x in
+[0, 1]: green = green_min + x (green_max + 1 s - green_min), and the top of the range (above
+green_max + 0.5 s) means the signal is dark for the block, so dark signals are a schedule too.
+A :class:`Rollout` runs many schedules from simulator snapshots in one batched simulator: the
+candidate plans of the oracle and MPC are rows of it (no second copy of the physics).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Sequence
+
+import numpy as np
+
+from ramp_env.dynamics import SimConfig, Simulator
+from ramp_env.network import Network
+from ramp_env.scenarios import Scenario
+
+
+def check_schedule_options(block_cycles: int, green_min_s: float, green_max_s: float, config: SimConfig,
+                           horizon_cycles: int | None = None) -> None:
+    """ValueError unless the blocks are whole cycles (dividing ``horizon_cycles`` if given) and the
+    bounds lie inside the signal's [green_min_s, green_max_s]."""
+    if not (isinstance(block_cycles, (int, np.integer)) and block_cycles >= 1):
+        raise ValueError(f"block must be a whole number >= 1 of {config.cycle_s:g} s cycles, got {block_cycles!r}")
+    if horizon_cycles is not None and horizon_cycles % block_cycles:
+        raise ValueError(f"blocks of {block_cycles} cycles do not divide the horizon of {horizon_cycles} cycles")
+    lo, hi = config.green_min_s, config.green_max_s
+    if not (lo <= green_min_s < green_max_s <= hi):
+        raise ValueError(f"green bounds must satisfy {lo:g} <= green_min_s < green_max_s <= {hi:g} s, "
+                         f"got [{green_min_s:g}, {green_max_s:g}]")
+
+
+def block_cycles_of(block_s: float, cycle_s: float) -> int:
+    """Cycles per block; ValueError unless ``block_s`` is whole cycles."""
+    b = block_s / cycle_s
+    if not (np.isfinite(b) and b >= 1 and abs(b - round(b)) < 1e-9):
+        raise ValueError(f"block_s must be a whole number of {cycle_s:g} s cycles, got {block_s!r}")
+    return int(round(b))
+
+
+class GreenCodec:
+    """Schedules x in [0, 1] (..., blocks, ramps) <-> greens in s (..., cycles, ramps)."""
+
+    def __init__(self, block_cycles: int, green_min_s: float, green_max_s: float, cycle_s: float, allow_dark: bool = True):
+        self.block_cycles, self.lo, self.hi, self.cycle_s, self.allow_dark = block_cycles, green_min_s, green_max_s, cycle_s, allow_dark
+        self.span = (green_max_s + (1.0 if allow_dark else 0.0)) - green_min_s
+
+    def greens(self, x: np.ndarray, n_cycles: int) -> np.ndarray:
+        """Greens (s) per cycle of the schedule ``x``; a whole cycle where the signal is dark."""
+        g = self.lo + np.asarray(x) * self.span
+        dark = g > self.hi + 0.5 if self.allow_dark else np.zeros(g.shape, bool)
+        g = np.where(dark, self.cycle_s, np.clip(g, self.lo, self.hi))
+        return np.repeat(g, self.block_cycles, axis=-2)[..., :n_cycles, :]
+
+    def schedule(self, green_s: np.ndarray) -> np.ndarray:
+        """The schedule closest to per-cycle greens (block means; dark blocks map to the top)."""
+        g = np.asarray(green_s, dtype=float)
+        n = g.shape[-2]
+        n_blocks = -(-n // self.block_cycles)
+        pad = n_blocks * self.block_cycles - n
+        if pad:
+            g = np.concatenate([g, np.repeat(g[..., -1:, :], pad, axis=-2)], axis=-2)
+        g = g.reshape(*g.shape[:-2], n_blocks, self.block_cycles, g.shape[-1])
+        dark = g >= self.cycle_s - 1e-9
+        x = (np.clip(g, self.lo, self.hi) - self.lo) / self.span
+        if self.allow_dark:
+            x = np.where(dark, 1.0, x)
+        return x.mean(axis=-2)
+
+
+class Rollout:
+    """Runs batches of per-cycle greens from snapshots in one simulator of ``problems x per_problem`` rows.
+
+    Rows ``[j * per_problem, (j + 1) * per_problem)`` belong to problem j and start from its
+    snapshot; :meth:`run` returns each row's objective over the run: TTS (veh h) plus
+    ``storage_penalty`` x veh h of ramp queue above storage.
+    """
+
+    def __init__(self, network: Network, scenario: Scenario, config: SimConfig, problems: int, per_problem: int,
+                 storage_penalty: float):
+        self.sim = Simulator(network, scenario, replace(config, metering=True), n=problems * per_problem)
+        self.problems, self.per_problem, self.storage_penalty = problems, per_problem, storage_penalty
+
+    def run(self, snapshots: Sequence[tuple], green_s: np.ndarray) -> np.ndarray:
+        """Objective (problems, per_problem) of greens (problems, per_problem, cycles, ramps) applied
+        from the snapshots (one per problem) for as many cycles as given or left in the horizon."""
+        sim, p = self.sim, self.per_problem
+        if len(snapshots) != self.problems or green_s.shape[:2] != (self.problems, p):
+            raise ValueError(f"rollout: expected {self.problems} snapshots and greens of shape ({self.problems}, {p}, ...)")
+        for j, snap in enumerate(snapshots):
+            sim.restore(snap, np.arange(j * p, (j + 1) * p))
+        start = sim.kpis.tts_vehh + self.storage_penalty * sim.kpis.excess_vehh
+        g = np.ascontiguousarray(green_s.reshape(sim.n, *green_s.shape[2:]))
+        for c in range(g.shape[1]):
+            active = ~sim.done
+            if not active.any():
+                break
+            sim.step(np.ascontiguousarray(g[:, c]), None if active.all() else active)
+        end = sim.kpis.tts_vehh + self.storage_penalty * sim.kpis.excess_vehh
+        return (end - start).reshape(self.problems, p)
