@@ -222,3 +222,22 @@ def test_demand_variation_is_seeded():
     both = scen.demand_days(net, 40.0, [np.random.default_rng(5), np.random.default_rng(6)])
     np.testing.assert_array_equal(both[0], a[0])
     np.testing.assert_array_equal(both[1], c[0])
+
+
+def test_nominal_scenario_meets_the_sizing_rule_stated_in_its_file():
+    from ramp_env.sizing import critical_merge, merge_sizing
+
+    net, scen = paper_network(), load_scenario("nominal")
+    m = critical_merge(net, scen)
+    assert m.segment == "S4" and m.ramp == "R2"
+    assert 1.05 <= m.peak15_ratio <= 1.10  # rule 1
+    assert 50.0 <= m.minutes_above_095 <= 75.0
+    assert m.ratio_with_upstream_ramps_at_min_green <= 0.90 + 1e-3 and m.ratio_with_own_ramp_at_min_green < 0.97  # rule 2
+    assert m.excess_above_095_veh <= m.usable_storage_upstream_veh  # rule 3
+    ramps = {r.name: r for r in net.onramps}
+    peak = {k: max(scen.demand.flows_vehph[k]) for k in ramps}
+    assert peak["R1"] - ramps["R1"].saturation_flow_vehph * 15.0 / 40.0 >= 300.0  # rule 4
+    assert all(peak[k] < ramps[k].saturation_flow_vehph * 29.0 / 40.0 for k in ramps)  # rule 5
+    assert merge_sizing(net, scen, "S1").peak15_ratio < 0.8 and merge_sizing(net, scen, "S7").peak15_ratio < 0.9
+    # the incident: S2 at 2 lanes is overloaded even with R1 at minimum green (no room to meter it away)
+    assert merge_sizing(net, load_scenario("lane-drop"), "S2").ratio_with_upstream_ramps_at_min_green > 1.0

@@ -1,0 +1,53 @@
+"""Print the demand/capacity arithmetic the shipped scenarios are sized by (Markdown).
+
+    python scripts/size_scenarios.py [--scenario nominal] [--demand-scale 1.0]
+
+For each bottleneck of the paper's network (the merges of R1, R2, R3 and, under an incident,
+the S2 lane drop): capacity, 15-min peak demand / capacity, minutes above 0.95 x capacity,
+vehicles above 0.95 x capacity over the day, the peak ratio with the bottleneck's own ramp and
+with every upstream ramp at minimum green, and the usable storage (before the queue override)
+of the upstream ramps; then each ramp's peak demand against its minimum- and maximum-green flows.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from ramp_env.network import paper_network
+from ramp_env.scenarios import load_scenario
+from ramp_env.sizing import CYCLE_S, GREEN_MAX_S, GREEN_MIN_S, merge_sizing
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--scenario", default="nominal,lane-drop", help="comma-separated scenario names or TOML files")
+    ap.add_argument("--demand-scale", type=float, default=1.0, help="multiply every demand profile")
+    args = ap.parse_args()
+    net = paper_network()
+    for name in args.scenario.split(","):
+        scen = load_scenario(name)
+        scen = scen.with_overrides(demand_scale=scen.demand_scale * args.demand_scale)
+        print(f"\n## {scen.name} (demand x {scen.demand_scale:g})\n")
+        print("| bottleneck | capacity (veh/h) | 15-min peak / capacity | min above 0.95 C | veh above 0.95 C | "
+              "peak / C, own ramp at min green | peak / C, upstream ramps at min green | usable upstream storage (veh) |")
+        print("|---|---|---|---|---|---|---|---|")
+        segments = [r.segment for r in net.onramps] + [lc.segment for lc in scen.lane_changes]
+        for seg in dict.fromkeys(segments):
+            m = merge_sizing(net, scen, seg)
+            g = net.segment_index(seg)
+            added = g > 0 and net.segments[g].lanes > net.segments[g - 1].lanes
+            label = f"{seg} ({m.ramp} merge{', added lane: no breakdown' if added else ''})" if m.ramp else f"{seg} (lane drop)"
+            print(f"| {label} | {m.capacity_vehph:.0f} | {m.peak15_ratio:.3f} | {m.minutes_above_095:.0f} | "
+                  f"{m.excess_above_095_veh:.0f} | {m.ratio_with_own_ramp_at_min_green:.3f} | "
+                  f"{m.ratio_with_upstream_ramps_at_min_green:.3f} | {m.usable_storage_upstream_veh:.0f} |")
+        print("\n| ramp | peak demand (veh/h) | minimum-green flow | maximum-green flow | storage (veh) |")
+        print("|---|---|---|---|---|")
+        for r in net.onramps:
+            peak = scen.demand_scale * max(scen.demand.flows_vehph[r.name])
+            sat = r.saturation_flow_vehph
+            print(f"| {r.name} | {peak:.0f} | {sat * GREEN_MIN_S / CYCLE_S:.0f} | {sat * GREEN_MAX_S / CYCLE_S:.0f} | "
+                  f"{r.storage_veh:.0f} |")
+
+
+if __name__ == "__main__":
+    main()
