@@ -15,27 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from baselines.base import Controller, ControllerContext, Measurements, QueueManagement
+from ramp_env.local_control import AdaptiveSetpoint, alinea_green_s
 
-
-@dataclass(frozen=True)
-class AdaptiveSetpoint:
-    """The paper's setpoint rule (after Abouaissa et al.): per cycle,
-    To*(k+1) = To*(k) + delta_plus if V > V_free - threshold_kmh, else To*(k) - delta_minus.
-
-    Starts at the critical occupancy of the measurement segment's diagram and is kept within
-    [low_fraction, high_fraction] x that critical occupancy.
-    """
-
-    delta_plus_pct: float = 0.15
-    delta_minus_pct: float = 0.3
-    threshold_kmh: float = 10.0
-    low_fraction: float = 0.5
-    high_fraction: float = 1.5
-
-    def update(self, setpoint: np.ndarray, speed_kmh: np.ndarray, ctx: ControllerContext) -> np.ndarray:
-        fluid = speed_kmh > ctx.free_speed_kmh - self.threshold_kmh
-        new = np.where(fluid, setpoint + self.delta_plus_pct, setpoint - self.delta_minus_pct)
-        return np.clip(new, self.low_fraction * ctx.critical_occupancy_pct, self.high_fraction * ctx.critical_occupancy_pct)
+__all__ = ["AdaptiveSetpoint", "Alinea", "AlineaParams", "PiAlinea", "PiAlineaParams", "SetpointController"]
 
 
 class SetpointController(Controller):
@@ -55,7 +37,8 @@ class SetpointController(Controller):
         """(setpoint used now, and the one for the next cycle); the state moves to the latter."""
         now = self.setpoint.copy()
         if self.adaptive is not None:
-            self.setpoint = self.adaptive.update(self.setpoint, m.speed_kmh, self.ctx)
+            ctx = self.ctx
+            self.setpoint = self.adaptive.update(self.setpoint, m.speed_kmh, ctx.free_speed_kmh, ctx.critical_occupancy_pct)
         return now, self.setpoint
 
 
@@ -81,7 +64,7 @@ class Alinea(SetpointController):
 
     def _greens(self, m: Measurements) -> np.ndarray:
         setpoint, _ = self._next_setpoint(m)
-        return m.effective_green_s(self.ctx) + self.params.k_i_s_per_pct * (setpoint - m.occupancy_pct)
+        return alinea_green_s(m.effective_green_s(self.ctx), setpoint, m.occupancy_pct, self.params.k_i_s_per_pct)
 
 
 @dataclass(frozen=True)

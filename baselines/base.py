@@ -18,7 +18,10 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ramp_env.task import SPEED_SCALE_KMH, MeteringTask, green_to_action
+from ramp_env.actions import ACTION_TYPES
+from ramp_env.local_control import effective_green_s
+from ramp_env.observations import SPEED_SCALE_KMH
+from ramp_env.task import MeteringTask
 
 
 @dataclass(frozen=True)
@@ -28,7 +31,8 @@ class ControllerContext:
     ``segment``: index of each ramp's measurement segment; ``critical_occupancy_pct`` and
     ``free_speed_kmh``: read off that segment's diagram; ``storage_veh``, ``saturation_vehph``: the
     ramp's; ``cycle_s``, ``green_min_s``, ``green_max_s``: the signal's; ``action``, ``n_segments``:
-    the env's action kind and segment count (to decode observations and encode actions).
+    the env's action kind and segment count; ``observation_layout``: the env's observation entry
+    names (to decode observations and encode actions); ``ramp_names``, ``segment_names``.
     """
 
     segment: np.ndarray
@@ -41,6 +45,9 @@ class ControllerContext:
     green_max_s: float
     action: str
     n_segments: int
+    observation_layout: tuple[str, ...] = ()
+    ramp_names: tuple[str, ...] = ()
+    segment_names: tuple[str, ...] = ()
 
     @property
     def n_ramps(self) -> int:
@@ -48,20 +55,21 @@ class ControllerContext:
 
     @classmethod
     def from_task(cls, task: MeteringTask) -> "ControllerContext":
-        net, cfg = task.sim.network, task.sim.config
-        seg = net.ramp_segment_index
-        diagrams = [net.segments[g].diagram for g in seg]
+        net = task.sim.network
         return cls(
-            segment=seg,
-            critical_occupancy_pct=np.array([d.critical_occupancy_pct for d in diagrams]),
-            free_speed_kmh=np.array([d.free_speed_kmh for d in diagrams]),
+            segment=task.ramp_segment,
+            critical_occupancy_pct=task.ramp_critical_pct,
+            free_speed_kmh=task.ramp_free_speed_kmh,
             storage_veh=net.storage_veh,
-            saturation_vehph=np.array([r.saturation_flow_vehph for r in net.onramps]),
-            cycle_s=cfg.cycle_s,
-            green_min_s=cfg.green_min_s,
-            green_max_s=cfg.green_max_s,
-            action=task.config.action,
+            saturation_vehph=task.ramp_saturation_vehph,
+            cycle_s=task.cycle_s,
+            green_min_s=task.green_min,
+            green_max_s=task.green_max,
+            action=task.config.action_kind,
             n_segments=len(net.segments),
+            observation_layout=tuple(task.observation_layout()),
+            ramp_names=net.ramp_names,
+            segment_names=net.segment_names,
         )
 
     @classmethod
@@ -71,8 +79,8 @@ class ControllerContext:
         return cls.from_task(base.task)
 
     def action_from_green(self, green_s: np.ndarray) -> np.ndarray:
-        """Env actions asking for ``green_s`` (s)."""
-        return green_to_action(green_s, self.action, self.green_min_s, self.green_max_s)
+        """Env actions asking for ``green_s`` (s) (ValueError for kinds that do not set greens)."""
+        return ACTION_TYPES[self.action].from_greens(green_s, self.green_min_s, self.green_max_s)
 
 
 @dataclass
@@ -93,8 +101,7 @@ class Measurements:
     def effective_green_s(self, ctx: "ControllerContext") -> np.ndarray:
         """The green the ramp actually used in the last cycle (s): measured flow / saturation flow x
         cycle, clipped to the green bounds. Below the commanded green when demand ran out."""
-        g = self.ramp_flow_vehph / ctx.saturation_vehph * ctx.cycle_s
-        return np.clip(g, ctx.green_min_s, ctx.green_max_s)
+        return effective_green_s(self.ramp_flow_vehph, ctx.saturation_vehph, ctx.cycle_s, ctx.green_min_s, ctx.green_max_s)
 
     @classmethod
     def from_info(cls, info: Mapping[str, Any], ctx: ControllerContext) -> "Measurements":
@@ -107,25 +114,32 @@ class Measurements:
 
     @classmethod
     def from_observation(cls, obs: np.ndarray, ctx: ControllerContext) -> "Measurements":
-        """From the env's ``rich`` observation (see ``MeteringTask.observation_layout``).
-
-        Values clipped to [0, 1] in the observation stay clipped (occupancy 100 %, queue at
-        storage, demand at saturation flow).
-        """
+        """From the env's ``rich`` observation, its entries found by name in ``ctx.observation_layout``
+        (the newest row of a history stack). Values clipped to [0, 1] in the observation stay
+        clipped (occupancy 100 %, queue at storage, demand at saturation flow)."""
         o = np.atleast_2d(np.asarray(obs, dtype=float))
-        ns, nr = ctx.n_segments, ctx.n_ramps
-        rich_dim = 3 * ns + 4 * nr + 1
-        if o.shape[1] != rich_dim:
-            raise ValueError(f"controllers read the 'rich' observation ({rich_dim} entries), got {o.shape[1]}: "
-                             "make the env with observation='rich', or use Measurements.from_info")
-        j = ns + 2 * nr + 1
+        layout = ctx.observation_layout
+        if o.shape[1] != len(layout):
+            raise ValueError(f"observation has {o.shape[1]} entries, the controller's env {len(layout)}: pass that env's "
+                             "observation (controllers read the 'rich' one)")
+        index = {name: i for i, name in enumerate(layout)}
+
+        def column(names: list[str]) -> np.ndarray:
+            try:
+                return o[:, [index[n] if n in index else index[f"{n} [t]"] for n in names]]
+            except KeyError:
+                raise ValueError("controllers read the 'rich' observation: make the env with observation='rich', "
+                                 "or use Measurements.from_info") from None
+
+        seg = [ctx.segment_names[g] for g in ctx.segment]
+        ramps = list(ctx.ramp_names)
         return cls(
-            occupancy_pct=100.0 * o[:, ctx.segment],
-            speed_kmh=SPEED_SCALE_KMH * o[:, j + ctx.segment],
-            queue_veh=o[:, ns : ns + nr] * ctx.storage_veh,
-            demand_vehph=o[:, j + 2 * ns : j + 2 * ns + nr] * ctx.saturation_vehph,
-            ramp_flow_vehph=o[:, j + 2 * ns + nr :] * ctx.saturation_vehph,
-            green_s=o[:, ns + nr : ns + 2 * nr] * ctx.cycle_s,
+            occupancy_pct=100.0 * column([f"occupancy/100 {s}" for s in seg]),
+            speed_kmh=SPEED_SCALE_KMH * column([f"speed/{SPEED_SCALE_KMH:g} {s}" for s in seg]),
+            queue_veh=column([f"queue/storage {r}" for r in ramps]) * ctx.storage_veh,
+            demand_vehph=column([f"demand/saturation {r}" for r in ramps]) * ctx.saturation_vehph,
+            ramp_flow_vehph=column([f"ramp flow/saturation {r}" for r in ramps]) * ctx.saturation_vehph,
+            green_s=column([f"green/cycle {r}" for r in ramps]) * ctx.cycle_s,
         )
 
 

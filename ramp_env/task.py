@@ -15,16 +15,15 @@ from typing import Any, Mapping
 import numpy as np
 from gymnasium import spaces
 
+from gymnasium.error import ResetNeeded
+
+from ramp_env.actions import parse_action
 from ramp_env.dynamics import SimConfig, Simulator
+from ramp_env.history import History
 from ramp_env.network import Network, load_network, paper_network
+from ramp_env.observations import OBSERVATION_TYPES, stacked_layout
 from ramp_env.rendering import space_time_image, text_summary
 from ramp_env.scenarios import Scenario, load_scenario
-
-OBSERVATIONS = ("default", "rich")
-ACTIONS = ("normalized", "seconds", "discrete")
-#: Scales of the rich observation's extra features.
-SPEED_SCALE_KMH = 150.0
-FLOW_SCALE_VEHPH_PER_LANE = 2500.0
 
 
 @dataclass(frozen=True)
@@ -39,9 +38,12 @@ class EnvConfig:
     breakdown_scale: the Weibull's shape and scale (fraction of capacity); see :mod:`ramp_env.dynamics`.
     capacity_drop: fraction in [0, 1) by which a broken bottleneck's discharge falls (default 0.1).
     sensor_noise: relative standard deviation of detector noise on occupancy, speed, flow (0 = none).
-    observation: ``"default"`` or ``"rich"`` (adds speeds, flows, ramp demands and ramp flows).
-    action: ``"normalized"`` (Box(-1, 1) mapped onto [15, 29] s), ``"seconds"`` (Box(15, 29)) or
-    ``"discrete"`` (MultiDiscrete, 1 s steps from 15 s).
+    observation: ``"default"`` or ``"rich"`` (adds speeds, flows, ramp demands and ramp flows);
+    see :mod:`ramp_env.observations`. history_cycles: stack the observations of the last k cycles.
+    action: ``"normalized"`` (Box(-1, 1) mapped onto [15, 29] s), ``"seconds"`` (Box(15, 29)),
+    ``"discrete"`` (MultiDiscrete, 1 s steps from 15 s), ``"setpoint"`` (occupancy setpoints for an
+    inner ALINEA) or ``"residual"`` (a correction of ALINEA's green), or a dict ``{"type": kind,
+    **params}``; see :mod:`ramp_env.actions`.
     metering: False = signals dark (no-metering reference; actions are validated, then ignored).
     reward_scale: reward = -reward_scale * TTS of the cycle (veh h) - storage_penalty * cost
     - congestion_penalty * congestion.
@@ -62,7 +64,8 @@ class EnvConfig:
     capacity_drop: float = 0.1
     sensor_noise: float = 0.0
     observation: str = "default"
-    action: str = "normalized"
+    history_cycles: int = 1
+    action: str | Mapping[str, Any] = "normalized"
     metering: bool = True
     reward_scale: float = 0.1
     storage_penalty: float = 0.0
@@ -83,16 +86,22 @@ class EnvConfig:
         return cls(**merged)
 
     def __post_init__(self) -> None:
-        if self.observation not in OBSERVATIONS:
-            raise ValueError(f"observation: unknown value {self.observation!r}; valid: {list(OBSERVATIONS)}")
-        if self.action not in ACTIONS:
-            raise ValueError(f"action: unknown value {self.action!r}; valid: {list(ACTIONS)}")
+        if self.observation not in OBSERVATION_TYPES:
+            raise ValueError(f"observation: unknown value {self.observation!r}; valid: {list(OBSERVATION_TYPES)}")
+        parse_action(self.action)
+        if not (isinstance(self.history_cycles, int) and 1 <= self.history_cycles <= 64):
+            raise ValueError(f"history_cycles must be an integer in [1, 64], got {self.history_cycles!r}")
         for name, high in (("sensor_noise", 1.0), ("reward_scale", 1e6), ("storage_penalty", 1e6), ("congestion_penalty", 1e6)):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and 0.0 <= v <= high):
                 raise ValueError(f"{name} must be a number in [0, {high:g}], got {v!r}")
         if not isinstance(self.metering, bool) or not isinstance(self.demand_variation, bool):
             raise ValueError("metering and demand_variation must be True or False")
+
+    @property
+    def action_kind(self) -> str:
+        """The name of the action kind (the ``action`` option's name or its ``type``)."""
+        return parse_action(self.action)[0].name
 
     def network_and_scenario(self) -> tuple[Network, Scenario]:
         """The network (with the cell length asked for) and the scenario (with ``demand_scale``)."""
@@ -124,17 +133,6 @@ class EnvConfig:
 RESET_OPTIONS = ("demand_seed", "nominal_day", "scenario")
 
 
-def green_to_action(green_s, kind: str, green_min_s: float, green_max_s: float) -> np.ndarray:
-    """The env action (of action kind ``kind``) that asks for ``green_s`` (s): the inverse of
-    :meth:`MeteringTask.greens`, for controllers that think in seconds."""
-    g = np.clip(np.asarray(green_s, dtype=float), green_min_s, green_max_s)
-    if kind == "normalized":
-        return (2.0 * (g - green_min_s) / (green_max_s - green_min_s) - 1.0).astype(np.float32)
-    if kind == "seconds":
-        return g.astype(np.float32)
-    return np.round(g - green_min_s).astype(np.int64)
-
-
 def sub_env_seeds(seed: int | list[int] | None, n: int) -> list[int | None]:
     """Integer seeds of ``n`` sub-envs: ``SeedSequence(seed).generate_state(n)`` for an int, the list
     itself for a list, None (fresh OS entropy) for None. ``RampMeteringEnv.reset(seed=seeds[i])``
@@ -158,19 +156,14 @@ class MeteringTask:
         self.n = n
         net, cfg = self.sim.network, self.sim.config
         self.n_seg, self.n_ramps = len(net.segments), len(net.onramps)
-        self.green_min, self.green_max = cfg.green_min_s, cfg.green_max_s
-        self.action_space = self._make_action_space()
-        span = self.green_max - self.green_min
-        # action -> green: clip to [low, high], then green = scale * action + offset (s)
-        self._action_map = {"normalized": (-1.0, 1.0, span / 2.0, self.green_min + span / 2.0),
-                            "seconds": (self.green_min, self.green_max, 1.0, 0.0),
-                            "discrete": (0.0, span, 1.0, self.green_min)}[config.action]
-        rich = config.observation == "rich"
-        self.obs_dim = self.n_seg + 2 * self.n_ramps + 1 + (2 * self.n_seg + 2 * self.n_ramps if rich else 0)
-        self.observation_space = spaces.Box(0.0, 1.0, (self.obs_dim,), np.float32)
+        self.green_min, self.green_max, self.cycle_s = cfg.green_min_s, cfg.green_max_s, cfg.cycle_s
+        # static facts of each ramp's measurement segment (the segment it merges into)
+        self.ramp_segment = net.ramp_segment_index
+        seg_diagrams = [net.segments[g].diagram for g in self.ramp_segment]
+        self.ramp_critical_pct = np.array([d.critical_occupancy_pct for d in seg_diagrams])
+        self.ramp_free_speed_kmh = np.array([d.free_speed_kmh for d in seg_diagrams])
+        self.ramp_saturation_vehph = np.array([r.saturation_flow_vehph for r in net.onramps])
         self._storage = net.storage_veh
-        self._seg_cap = np.array([s.lanes for s in net.segments], float) * FLOW_SCALE_VEHPH_PER_LANE
-        self._ramp_sat = np.array([r.saturation_flow_vehph for r in net.onramps])
         self._queue_m_per_veh = np.array([r.queue_length_m(1.0) for r in net.onramps])
         self._critical_pct = np.array([s.diagram.critical_occupancy_pct for s in net.segments])
         out = self.sim.out
@@ -180,7 +173,16 @@ class MeteringTask:
         self.occupancy = out.occupancy_pct.copy() if noisy else out.occupancy_pct
         self.speed = out.speed_kmh.copy() if noisy else out.speed_kmh
         self.flow = out.flow_vehph.copy() if noisy else out.flow_vehph
-        self._obs = np.zeros((n, self.obs_dim))
+        kind, params = parse_action(config.action)
+        self.action_type = kind(self, params)
+        self.action_space = self.action_type.space()
+        self.observation_type = OBSERVATION_TYPES[config.observation](self)
+        self._rows = np.zeros((n, self.observation_type.dim))
+        k = config.history_cycles
+        self.history = History(n, k, self.observation_type.dim) if k > 1 else None
+        self.obs_dim = k * self.observation_type.dim
+        self.observation_space = spaces.Box(0.0, 1.0, (self.obs_dim,), np.float32)
+        self.started = np.zeros(n, dtype=bool)
         self.returns = np.zeros(n)
         self.lengths = np.zeros(n, dtype=np.int64)
         # per-cycle history for rendering (only when asked: 38 MB at n = 1024)
@@ -189,21 +191,21 @@ class MeteringTask:
             self.history_occupancy = np.zeros((n, self.sim.n_cycles, net.n_cells), np.float32)
             self.history_queue = np.zeros((n, self.sim.n_cycles, self.n_ramps), np.float32)
 
-    def _make_action_space(self) -> spaces.Space:
-        kind = self.config.action
-        if kind == "normalized":
-            return spaces.Box(-1.0, 1.0, (self.n_ramps,), np.float32)
-        if kind == "seconds":
-            return spaces.Box(self.green_min, self.green_max, (self.n_ramps,), np.float32)
-        return spaces.MultiDiscrete(np.full(self.n_ramps, int(self.green_max - self.green_min) + 1))
+    @property
+    def horizon(self) -> int:
+        """Cycles in an episode (the scenario's horizon)."""
+        return self.sim.n_cycles
 
     # ------------------------------------------------------------------ actions
     def greens(self, actions: Any) -> np.ndarray:
         """Green times (s), shape (n, ramps), from a batch of actions; ValueError on bad input.
 
-        Box actions outside the bounds are clipped to them; NaN/inf, a wrong shape or a
-        non-numeric action raise before anything changes.
+        NaN/inf, a wrong shape, a non-numeric action or one the action kind rejects raise before
+        anything changes (Box actions outside their bounds are clipped). ``ResetNeeded`` before
+        the first ``reset()``.
         """
+        if not self.started.all():
+            raise ResetNeeded("call reset() before step()")
         a = np.asarray(actions)
         if a.dtype.kind not in "biuf":
             raise ValueError(f"action must be numeric, got {actions!r}")
@@ -213,14 +215,7 @@ class MeteringTask:
         a = a.reshape(expected).astype(float)
         if not np.isfinite(a).all():
             raise ValueError("action contains NaN or infinite values")
-        if self.config.action == "discrete" and (a != np.round(a)).any():
-            raise ValueError("a MultiDiscrete action must hold integers")
-        low, high, scale, offset = self._action_map
-        np.minimum(a, high, out=a)
-        np.maximum(a, low, out=a)
-        a *= scale
-        a += offset
-        return a
+        return self.action_type.greens(a)
 
     # ------------------------------------------------------------------ episodes
     def reset(self, idx: np.ndarray, rngs: list[np.random.Generator], options: Mapping[str, Any] | None = None) -> None:
@@ -246,9 +241,13 @@ class MeteringTask:
         self.last_green[idx] = self.sim.config.cycle_s if not self.sim.config.metering else self.green_max
         self.returns[idx] = 0.0
         self.lengths[idx] = 0
+        self.started[idx] = True
         if self.config.sensor_noise > 0.0:  # the noisy copies start from the simulator's readings
             out = self.sim.out
             self.occupancy[idx], self.speed[idx], self.flow[idx] = out.occupancy_pct[idx], out.speed_kmh[idx], out.flow_vehph[idx]
+        self.action_type.reset(idx)
+        if self.history is not None:
+            self.history.reset(idx, self._observation_rows()[idx])
 
     # ------------------------------------------------------------------ stepping
     def step(self, greens: np.ndarray, rngs: list[np.random.Generator],
@@ -256,6 +255,7 @@ class MeteringTask:
         """One cycle for all slots (or the ``active`` ones); returns (reward (n,), cost (n,)), 0 where
         inactive. ``rngs[i]`` draws slot i's sensor noise."""
         k = self.sim.k.copy() if self.record else None
+        self.action_type.commit()
         out = self.sim.step(greens, active)
         rows = slice(None) if active is None else active
         if self.record:
@@ -281,6 +281,8 @@ class MeteringTask:
             reward = np.where(active, reward, 0.0)
         self.returns += reward
         self.lengths[rows] += 1
+        if self.history is not None:
+            self.history.push(self._observation_rows(), active)
         return reward, cost
 
     def cycle_tts(self, active: np.ndarray | None = None) -> np.ndarray:
@@ -307,35 +309,21 @@ class MeteringTask:
         """True where the episode reached the end of the scenario's horizon."""
         return self.sim.done
 
+    def _observation_rows(self) -> np.ndarray:
+        """This cycle's observation rows (n, dim) of the observation type, clipped to [0, 1]."""
+        rows = self._rows
+        self.observation_type.fill(rows)
+        np.clip(rows, 0.0, 1.0, out=rows)
+        return rows
+
     def observations(self) -> np.ndarray:
         """Observations, shape (n, obs_dim), a new float32 array in [0, 1]; layout in :meth:`observation_layout`."""
-        sim, obs, ns, nr = self.sim, self._obs, self.n_seg, self.n_ramps
-        np.multiply(self.occupancy, 0.01, out=obs[:, :ns])
-        np.divide(sim.queue, self._storage, out=obs[:, ns : ns + nr])
-        np.multiply(self.last_green, 1.0 / sim.config.cycle_s, out=obs[:, ns + nr : ns + 2 * nr])
-        np.multiply(sim.k, 1.0 / sim.n_cycles, out=obs[:, ns + 2 * nr])
-        if self.config.observation == "rich":
-            j = ns + 2 * nr + 1
-            np.multiply(self.speed, 1.0 / SPEED_SCALE_KMH, out=obs[:, j : j + ns])
-            np.divide(self.flow, self._seg_cap, out=obs[:, j + ns : j + 2 * ns])
-            np.divide(sim.out.demand_vehph, self._ramp_sat, out=obs[:, j + 2 * ns : j + 2 * ns + nr])
-            np.divide(sim.out.ramp_flow_vehph, self._ramp_sat, out=obs[:, j + 2 * ns + nr :])
-        np.maximum(obs, 0.0, out=obs)
-        np.minimum(obs, 1.0, out=obs)
-        return obs.astype(np.float32)
+        rows = self.history.flat() if self.history is not None else self._observation_rows()
+        return rows.astype(np.float32)
 
     def observation_layout(self) -> list[str]:
         """Name of each observation entry."""
-        net = self.sim.network
-        names = [f"occupancy/100 {s}" for s in net.segment_names]
-        names += [f"queue/storage {r}" for r in net.ramp_names] + [f"green/cycle {r}" for r in net.ramp_names]
-        names += ["elapsed fraction of the horizon"]
-        if self.config.observation == "rich":
-            names += [f"speed/{SPEED_SCALE_KMH:g} {s}" for s in net.segment_names]
-            names += [f"flow/({FLOW_SCALE_VEHPH_PER_LANE:g} lanes) {s}" for s in net.segment_names]
-            names += [f"demand/saturation {r}" for r in net.ramp_names]
-            names += [f"ramp flow/saturation {r}" for r in net.ramp_names]
-        return names
+        return stacked_layout(self.observation_type.layout(), self.config.history_cycles)
 
     def _info_fields(self) -> tuple[tuple[str, np.ndarray], ...]:
         sim, out = self.sim, self.sim.out

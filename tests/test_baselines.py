@@ -113,9 +113,10 @@ def test_adaptive_setpoint_rule():
     ctx = toy_ctx()
     rule = AdaptiveSetpoint()
     sp = np.array([[12.0]])
-    assert rule.update(sp, np.array([[95.0]]), ctx)[0, 0] == pytest.approx(12.15)  # V > V_f - 10
-    assert rule.update(sp, np.array([[85.0]]), ctx)[0, 0] == pytest.approx(11.7)
-    assert rule.update(np.array([[17.9]]), np.array([[95.0]]), ctx)[0, 0] == pytest.approx(18.0)  # bounded
+    vf, crit = ctx.free_speed_kmh, ctx.critical_occupancy_pct
+    assert rule.update(sp, np.array([[95.0]]), vf, crit)[0, 0] == pytest.approx(12.15)  # V > V_f - 10
+    assert rule.update(sp, np.array([[85.0]]), vf, crit)[0, 0] == pytest.approx(11.7)
+    assert rule.update(np.array([[17.9]]), np.array([[95.0]]), vf, crit)[0, 0] == pytest.approx(18.0)  # bounded
 
 
 def test_queue_management_bound():

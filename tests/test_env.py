@@ -51,7 +51,7 @@ def test_make_with_module_prefix_and_options():
         ({"scenario": "rush-hour"}, r"unknown scenario 'rush-hour'.*\['nominal', 'lane-drop', 'lane-drop-all'\]"),
         ({"breakdown": "random"}, r"breakdown: unknown model 'random'"),
         ({"demand_scale": -1.0}, r"demand_scale must be in \(0, 3\]"),
-        ({"action": "continuous"}, r"action: unknown value 'continuous'; valid: \['normalized', 'seconds', 'discrete'\]"),
+        ({"action": "continuous"}, r"action: unknown value 'continuous'; valid: \['normalized', 'seconds', 'discrete', 'setpoint', 'residual'\]"),
         ({"capacity_drop": 1.5}, r"capacity_drop must be a fraction in \[0, 1\)"),
         ({"render_mode": "video"}, r"render_mode: unknown value .video."),
     ],

@@ -1,0 +1,88 @@
+"""Observation types: what the agent sees each cycle, one class per kind, every entry named.
+
+* ``default`` (14 entries on the paper's network): occupancy/100 of each segment's detector,
+  queue/storage and applied green/cycle of each ramp, the elapsed fraction of the horizon.
+* ``rich`` (34): the default, plus speed/150 km/h and flow/(2500 veh/h x lanes) of each segment,
+  measured arrivals/saturation flow and ramp flow/saturation flow of each ramp.
+
+Every entry is clipped to [0, 1]. The env option ``history_cycles`` (k) stacks the rows of the
+last k cycles, oldest first (:class:`ramp_env.history.History`), so a policy sees trends.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from ramp_env.task import MeteringTask
+
+#: Scales of the rich observation's extra features.
+SPEED_SCALE_KMH = 150.0
+FLOW_SCALE_VEHPH_PER_LANE = 2500.0
+
+
+class DefaultObservation:
+    """Occupancies, queues, greens and the time of day (see the module docstring)."""
+
+    name: ClassVar[str] = "default"
+
+    def __init__(self, task: "MeteringTask"):
+        self.task = task
+        net = task.sim.network
+        self.segments, self.ramps = net.segment_names, net.ramp_names
+        self.storage = net.storage_veh
+        self.dim = len(self.layout())
+
+    def layout(self) -> list[str]:
+        names = [f"occupancy/100 {s}" for s in self.segments]
+        names += [f"queue/storage {r}" for r in self.ramps] + [f"green/cycle {r}" for r in self.ramps]
+        return names + ["elapsed fraction of the horizon"]
+
+    def fill(self, out: np.ndarray) -> None:
+        """Write the unclipped entries into ``out`` (n, dim)."""
+        t, sim = self.task, self.task.sim
+        ns, nr = len(self.segments), len(self.ramps)
+        np.multiply(t.occupancy, 0.01, out=out[:, :ns])
+        np.divide(sim.queue, self.storage, out=out[:, ns : ns + nr])
+        np.multiply(t.last_green, 1.0 / t.cycle_s, out=out[:, ns + nr : ns + 2 * nr])
+        np.multiply(sim.k, 1.0 / sim.n_cycles, out=out[:, ns + 2 * nr])
+
+
+class RichObservation(DefaultObservation):
+    """The default plus speeds, flows, ramp arrivals and ramp flows (see the module docstring)."""
+
+    name = "rich"
+
+    def __init__(self, task: "MeteringTask"):
+        net = task.sim.network
+        self.flow_scale = np.array([s.lanes for s in net.segments], float) * FLOW_SCALE_VEHPH_PER_LANE
+        super().__init__(task)
+
+    def layout(self) -> list[str]:
+        names = super().layout()
+        names += [f"speed/{SPEED_SCALE_KMH:g} {s}" for s in self.segments]
+        names += [f"flow/({FLOW_SCALE_VEHPH_PER_LANE:g} lanes) {s}" for s in self.segments]
+        names += [f"demand/saturation {r}" for r in self.ramps] + [f"ramp flow/saturation {r}" for r in self.ramps]
+        return names
+
+    def fill(self, out: np.ndarray) -> None:
+        super().fill(out)
+        t = self.task
+        ns, nr = len(self.segments), len(self.ramps)
+        j = ns + 2 * nr + 1
+        np.multiply(t.speed, 1.0 / SPEED_SCALE_KMH, out=out[:, j : j + ns])
+        np.divide(t.flow, self.flow_scale, out=out[:, j + ns : j + 2 * ns])
+        np.divide(t.sim.out.demand_vehph, t.ramp_saturation_vehph, out=out[:, j + 2 * ns : j + 2 * ns + nr])
+        np.divide(t.sim.out.ramp_flow_vehph, t.ramp_saturation_vehph, out=out[:, j + 2 * ns + nr :])
+
+
+OBSERVATION_TYPES: dict[str, type[DefaultObservation]] = {c.name: c for c in (DefaultObservation, RichObservation)}
+
+
+def stacked_layout(names: list[str], k: int) -> list[str]:
+    """Names of a k-row history of ``names``, oldest first: ``"<name> [t-2]"``, ..., ``"<name> [t]"``."""
+    if k == 1:
+        return list(names)
+    return [f"{n} [t-{lag}]" if lag else f"{n} [t]" for lag in range(k - 1, -1, -1) for n in names]
