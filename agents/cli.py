@@ -1,20 +1,74 @@
-"""The ``ramp-env`` command line: compare, evaluate, train, plot, bench, simulate."""
+"""The ``ramp-env`` command line: compare, evaluate, map, train, plot, bench, simulate."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from agents import seeds as seed_ranges
 
 SCENARIOS = ("nominal", "lane-drop")
-DEFAULT_COMPARE_POLICIES = ("no-metering", "fixed-time", "alinea-critical", "alinea", "pi-alinea", "ip", "ppo")
+DEFAULT_COMPARE_POLICIES = ("no-metering", "fixed-time", "alinea-critical", "alinea", "pi-alinea", "ip", "mpc", "oracle",
+                            "ppo")
+#: The policies the per-day figures overlay by default (any other policy asked for is added).
+FIGURE_POLICIES = ("no-metering", "alinea", "ip", "mpc", "oracle", "ppo")
 
 
+# ------------------------------------------------------------------ argument types (argparse names the option)
+def _non_negative_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    return v
+
+
+def _positive_int(text: str) -> int:
+    v = _non_negative_int(text)
+    if v == 0:
+        raise argparse.ArgumentTypeError("expected an integer >= 1, got 0")
+    return v
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return v
+
+
+def _green_s(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a green time in s, got {text!r}") from None
+    if not (math.isfinite(v) and 15.0 <= v <= 29.0):
+        raise argparse.ArgumentTypeError(f"a green must be in [15, 29] s per 40 s cycle, got {text!r}")
+    return v
+
+
+def _fraction(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a fraction in [0, 1), got {text!r}") from None
+    if not (0.0 <= v < 1.0):
+        raise argparse.ArgumentTypeError(f"expected a fraction in [0, 1), got {text!r}")
+    return v
+
+
+# ------------------------------------------------------------------ helpers
 def _progress(iterable, total: int, desc: str, enabled: bool):
     if enabled:
         try:
@@ -26,76 +80,101 @@ def _progress(iterable, total: int, desc: str, enabled: bool):
     return iterable
 
 
-def _check_scenario(name: str) -> str:
-    from ramp_env.scenarios import load_scenario
-
-    load_scenario(name)  # raises ValueError naming the valid ones
-    return name
+def _plant(args: argparse.Namespace) -> dict[str, Any]:
+    """Env options every command shares: the network file, if given."""
+    return {"network": args.network} if getattr(args, "network", None) else {}
 
 
-def _run_all(policies, scenarios, seeds, progress: bool, trace: bool):
+def _check(scenario: str, overrides: dict[str, Any]) -> str:
+    """Fail fast, with the loaders' messages, on a scenario or network that does not load or fit."""
+    from ramp_env.dynamics import Simulator
+    from ramp_env.task import EnvConfig
+
+    cfg = EnvConfig(scenario=scenario, **overrides)
+    net, scen = cfg.network_and_scenario()
+    Simulator(net, scen, cfg.sim_config(), n=1)  # checks the fit (ramps, lane changes, horizon, CFL)
+    return scenario
+
+
+def _run_all(policies, scenarios, seeds, progress: bool, trace: bool, overrides: dict[str, Any]):
     from agents.evaluation import resolve_policy, run_policy
 
     jobs = [(s, p) for s in scenarios for p in policies]
     resolved = {(s, p): resolve_policy(p, s) for s, p in jobs}  # fail fast on bad names or paths
     records, traces = [], {}
     for scen, pol in _progress(jobs, len(jobs), "runs", progress):
-        recs, tr = run_policy(resolved[(scen, pol)], scen, seeds, trace=trace)
+        recs, tr = run_policy(resolved[(scen, pol)], scen, seeds, trace=trace, env_overrides=overrides)
         records += recs
         if tr is not None:
             traces[(scen, pol)] = tr
     return records, traces
 
 
-def _write_plots(summary, traces, out: Path) -> list[Path]:
-    from agents.plots import plot_comparison, plot_run
-    from ramp_env.network import paper_network
+def _write_day_figures(traces, seeds, day: int, overrides: dict[str, Any], out: Path) -> list[Path]:
+    """The per-day figures of every scenario, the figure policies overlaid."""
+    from agents.plots import plot_day
+    from ramp_env.task import EnvConfig
 
-    net = paper_network()
-    storage_m = [float(r.queue_length_m(r.storage_veh)) for r in net.onramps]
-    paths = [plot_comparison(summary, out / "comparison.png")]
-    for (scen, pol), tr in traces.items():
-        label = Path(pol).name  # a model folder's name, or the policy name
-        paths += plot_run(tr, 0, net.segment_names, net.ramp_names, storage_m, out / "figures", f"{Path(scen).stem}_{label}")
+    if day not in seeds:
+        raise ValueError(f"--day {day} is not among the seeds run ({seeds[0]}..{seeds[-1]})")
+    paths = []
+    for scen in dict.fromkeys(s for s, _ in traces):
+        net, scenario = EnvConfig(scenario=scen, **overrides).network_and_scenario()
+        chosen = {Path(p).name: tr for (s, p), tr in traces.items() if s == scen}
+        paths += plot_day(chosen, seeds.index(day), day, scenario.name, net, out / "figures", f"{scenario.name}_day{day}")
     return paths
 
 
+def _without_ppo_if_unavailable(policies, scenarios, overrides) -> list[str]:
+    from agents.evaluation import resolve_policy
+
+    if "ppo" not in policies:
+        return list(policies)
+    if overrides.get("network"):
+        print("ramp-env: note: the shipped PPO models are for the paper's motorway; comparing without 'ppo'", file=sys.stderr)
+        return [p for p in policies if p != "ppo"]
+    missing = []
+    for s in scenarios:
+        try:
+            resolve_policy("ppo", s)
+        except ValueError:
+            missing.append(s)
+    if missing:
+        print(f"ramp-env: note: no shipped PPO model for {missing}; comparing without 'ppo'", file=sys.stderr)
+        return [p for p in policies if p != "ppo"]
+    return list(policies)
+
+
+# ------------------------------------------------------------------ commands
 def cmd_compare(args: argparse.Namespace) -> int:
-    from agents.evaluation import markdown_table, resolve_policy, summarize, write_results
+    from agents.evaluation import markdown_table, summarize, write_results
+    from agents.plots import plot_comparison
 
     seeds = seed_ranges.parse_seeds(args.seeds)
-    scenarios = [_check_scenario(s) for s in args.scenarios.split(",")]
-    policies = args.policies.split(",")
-    if "ppo" in policies:
-        missing = [s for s in scenarios if not _ppo_available(s, resolve_policy)]
-        if missing:
-            print(f"ramp-env: note: no shipped PPO model for {missing}; comparing without 'ppo'", file=sys.stderr)
-            policies = [p for p in policies if p != "ppo"]
-    records, traces = _run_all(policies, scenarios, seeds, not args.no_progress, trace=True)
+    overrides = _plant(args)
+    scenarios = [_check(s, overrides) for s in args.scenarios.split(",")]
+    policies = _without_ppo_if_unavailable(args.policies.split(","), scenarios, overrides)
+    records, traces = _run_all(policies, scenarios, seeds, not args.no_progress, True, overrides)
     summary = summarize(records)
     out = Path(args.out)
     paths = write_results(records, summary, out)
     np.savez_compressed(out / "traces.npz", **{f"{s}|{p}|{k}": v for (s, p), tr in traces.items() for k, v in tr.items()})
-    plots = _write_plots(summary, {k: v for k, v in traces.items() if k[1] in ("no-metering", "alinea", "ip", "ppo")}, out)
+    figure_policies = set(FIGURE_POLICIES) | {p for p in policies if p not in DEFAULT_COMPARE_POLICIES}
+    shown = {k: v for k, v in traces.items() if Path(k[1]).name in figure_policies or k[1] in figure_policies}
+    plots = [plot_comparison(summary, out / "comparison.png", days=args.seeds)]
+    plots += _write_day_figures(shown, seeds, seeds[0] if args.day is None else args.day, overrides, out)
     print(markdown_table(summary))
     print(f"wrote {', '.join(str(p) for p in paths.values())}, {out / 'traces.npz'} and {len(plots)} figures", file=sys.stderr)
     return 0
-
-
-def _ppo_available(scenario: str, resolve) -> bool:
-    try:
-        resolve("ppo", scenario)
-        return True
-    except ValueError:
-        return False
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     from agents.evaluation import markdown_table, summarize, write_results
 
     seeds = seed_ranges.parse_seeds(args.seeds)
-    scenario = _check_scenario(args.scenario)
-    records, _ = _run_all(args.policy.split(","), [scenario], seeds, progress=not (args.json or args.no_progress), trace=False)
+    overrides = _plant(args)
+    scenario = _check(args.scenario, overrides)
+    records, _ = _run_all(args.policy.split(","), [scenario], seeds, not (args.json or args.no_progress), False, overrides)
     if args.json:
         print(json.dumps(records))
         return 0
@@ -106,11 +185,39 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_map(args: argparse.Namespace) -> int:
+    from agents.evaluation import write_results
+    from agents.plots import plot_regime_map
+    from agents.regime_map import map_table, run_map
+
+    seeds = seed_ranges.parse_seeds(args.seeds)
+    overrides = _plant(args)
+    scenario = _check(args.scenario, overrides)
+    try:
+        scales = [float(x) for x in args.scales.split(",")]
+    except ValueError:
+        raise ValueError(f"--scales: bad list {args.scales!r}: use e.g. 0.8,0.9,1.0") from None
+    if not all(math.isfinite(x) and 0.0 < x <= 3.0 for x in scales):
+        raise ValueError(f"--scales: demand scales must be in (0, 3], got {args.scales!r}")
+    policies = [p for p in args.policies.split(",") if p]
+    records, rows = run_map(scenario, scales, policies, seeds, env_overrides=overrides,
+                            progress=None if args.no_progress else (lambda msg: print(msg, file=sys.stderr)))
+    out = Path(args.out)
+    paths = write_results(records, rows, out, markdown=map_table(rows))
+    plot_regime_map(rows, out / "map.png", f"Where metering pays: {Path(scenario).stem}, days {args.seeds}")
+    print(map_table(rows))
+    print(f"wrote {', '.join(str(p) for p in paths.values())}, {out / 'map.png'}", file=sys.stderr)
+    return 0
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     from agents.training import train
 
-    _check_scenario(args.scenario)
-    env_options = {"action": args.action, "observation": args.observation, "congestion_penalty": args.congestion_penalty}
+    overrides = _plant(args)
+    _check(args.scenario, overrides)
+    action = json.loads(args.action) if args.action.startswith("{") else args.action
+    env_options = {"action": action, "observation": args.observation, "history_cycles": args.history,
+                   "congestion_penalty": args.congestion_penalty, **overrides}
     out = train(args.scenario, args.timesteps, args.preset, args.out, seed=args.seed, eval_every_steps=args.eval_every,
                 progress_bar=not args.no_progress, env_options=env_options)
     print(json.dumps(json.loads((out / "meta.json").read_text()), indent=2))
@@ -121,21 +228,23 @@ def cmd_plot(args: argparse.Namespace) -> int:
     from agents.plots import plot_comparison, plot_learning_curves
     from ramp_env.task import EnvConfig
 
-    res = Path(args.results)
+    res, out = Path(args.results), Path(args.out)
     written = []
     if (res / "runs.json").is_file():
-        summary = json.loads((res / "runs.json").read_text())["summary"]
-        written.append(plot_comparison(summary, res / "comparison.png"))
+        data = json.loads((res / "runs.json").read_text())
+        summary, records = data["summary"], data["records"]
+        written.append(plot_comparison(summary, out / "comparison.png"))
         if (res / "traces.npz").is_file():
-            data = np.load(res / "traces.npz")
             traces: dict = {}
-            for key in data.files:
-                scen, pol, k = key.split("|")
-                traces.setdefault((scen, pol), {})[k] = data[key]
-            written += _write_plots(summary, traces, res)
+            with np.load(res / "traces.npz") as npz:
+                for key in npz.files:
+                    scen, pol, k = key.split("|")
+                    traces.setdefault((scen, pol), {})[k] = npz[key]
+            seeds = sorted({r["seed"] for r in records})
+            written += _write_day_figures(traces, seeds, seeds[0] if args.day is None else args.day, _plant(args), out)
     curves = {p.parent.parent.name: p for p in sorted(res.glob("**/eval/evaluations.npz"))}
     if curves:
-        written.append(plot_learning_curves(curves, EnvConfig().reward_scale, res / "learning_curves.png"))
+        written.append(plot_learning_curves(curves, EnvConfig().reward_scale, out / "learning_curves.png"))
     if not written:
         raise ValueError(f"{res}: no runs.json (from compare/evaluate --out) or eval/evaluations.npz (from train) found")
     print("\n".join(str(p) for p in written))
@@ -150,17 +259,21 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from ramp_env.dynamics import SimConfig, Simulator
-    from ramp_env.network import load_network, paper_network
-    from ramp_env.scenarios import load_scenario
+    from agents.evaluation import controller_policy, resolve_policy, run_policy
+    from baselines import FixedTimeParams
 
-    net = load_network(args.network) if args.network else paper_network()
-    sim = Simulator(net, load_scenario(args.scenario), SimConfig(metering=args.green is not None, capacity_drop=args.capacity_drop))
-    sim.reset([np.random.default_rng(args.seed) if args.seed is not None else None])
-    green = np.full((1, len(net.onramps)), args.green if args.green is not None else 40.0)
-    while not sim.done[0]:
-        sim.step(green)
-    print(json.dumps({"scenario": args.scenario, "seed": args.seed, **sim.episode_kpis(0)}, indent=2))
+    overrides = {**_plant(args), "capacity_drop": args.capacity_drop, "breakdown": args.breakdown,
+                 "demand_variation": args.seed is not None}
+    scenario = _check(args.scenario, overrides)
+    if args.green is not None:
+        if args.policy not in (None, "fixed-time"):
+            raise ValueError(f"--green sets a fixed-time green; it cannot go with --policy {args.policy}")
+        policy = controller_policy("fixed-time", params=FixedTimeParams(args.green))
+    else:
+        policy = resolve_policy(args.policy or "no-metering", scenario)
+    record = run_policy(policy, scenario, [args.seed or 0], env_overrides=overrides)[0][0]
+    record["seed"] = args.seed  # None: the nominal day
+    print(json.dumps(record, indent=2))
     return 0
 
 
@@ -170,11 +283,15 @@ def build_parser() -> argparse.ArgumentParser:
                                  "alinea-critical, alinea, pi-alinea, ip, mpc (model-predictive, privileged), "
                                  "oracle (hindsight optimum, non-causal), ppo (shipped model) or a PPO model folder.")
     sub = ap.add_subparsers(dest="command", required=True)
+    scenario_help = "'nominal', 'lane-drop' (an S2 incident 07:30-08:30), 'lane-drop-all' or a scenario TOML file"
+    network_help = "network TOML file (default: the paper's motorway)"
 
-    p = sub.add_parser("compare", help="every controller and the shipped PPO models on both scenarios (the main job)")
+    p = sub.add_parser("compare", help="every policy on both scenarios, with tables and figures (the main job)")
     p.add_argument("--seeds", default="0-19", help="test demand-day seeds, e.g. 0-19 or 1,2,3 (default 0-19; test range 0-99)")
     p.add_argument("--scenarios", default=",".join(SCENARIOS), help="comma-separated scenario names or TOML files")
+    p.add_argument("--network", default=None, help=network_help)
     p.add_argument("--policies", default=",".join(DEFAULT_COMPARE_POLICIES), help="comma-separated policies")
+    p.add_argument("--day", type=_non_negative_int, default=None, help="demand day (seed) of the per-day figures (default: the first seed)")
     p.add_argument("--out", default="results", help="folder for runs.json, runs.csv, summary.md, figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_compare)
@@ -182,7 +299,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("evaluate", help="evaluate policies on one scenario over seeds")
     p.add_argument("--policy", required=True, help="comma-separated controller names, 'mpc', 'oracle', 'ppo', "
                    "or PPO model folders")
-    p.add_argument("--scenario", default="nominal", help="'nominal', 'lane-drop' or a scenario TOML file")
+    p.add_argument("--scenario", default="nominal", help=scenario_help)
+    p.add_argument("--network", default=None, help=network_help)
     p.add_argument("--seeds", default="0-9", help="demand-day seeds, e.g. 0-9 (test range 0-99)")
     p.add_argument("--json", action="store_true", help="print only a JSON list of run records "
                    "(tts veh h, ttd veh km, mean_speed km/h, queues veh, ...)")
@@ -190,16 +308,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_evaluate)
 
+    p = sub.add_parser("map", help="regime map: every policy's gain over no metering across demand scales")
+    p.add_argument("--scenario", default="nominal", help=scenario_help)
+    p.add_argument("--network", default=None, help=network_help)
+    p.add_argument("--scales", default="0.8,0.9,0.95,1.0,1.05,1.1,1.2", help="comma-separated demand scales")
+    p.add_argument("--policies", default="fixed-time,alinea-critical,alinea,pi-alinea,ip,mpc,oracle",
+                   help="comma-separated policies (no-metering is always run: it is the reference)")
+    p.add_argument("--seeds", default="0-19", help="demand-day seeds (default 0-19)")
+    p.add_argument("--out", default="results/map", help="folder for summary.md (the map table), map.png, runs.json, runs.csv")
+    p.add_argument("--no-progress", action="store_true", help="no progress messages")
+    p.set_defaults(func=cmd_map)
+
     p = sub.add_parser("train", help="train PPO (stable-baselines3) on a scenario")
-    p.add_argument("--scenario", default="nominal", help="'nominal', 'lane-drop' or a scenario TOML file")
-    p.add_argument("--timesteps", type=int, default=2_000_000, help="environment steps (40 s signal cycles)")
+    p.add_argument("--scenario", default="nominal", help=scenario_help)
+    p.add_argument("--network", default=None, help=network_help)
+    p.add_argument("--timesteps", type=_positive_int, default=2_000_000, help="environment steps (40 s signal cycles)")
     p.add_argument("--preset", default="fast", choices=("default", "fast"), help="SB3 defaults on 8 envs, or the batched preset")
     p.add_argument("--out", default="runs/ppo", help="output folder (model.zip, vecnormalize.pkl, meta.json, logs)")
-    p.add_argument("--seed", type=int, default=0, help="training seed (policy init and training demand days)")
-    p.add_argument("--eval-every", type=int, default=100_000, help="validation every this many timesteps")
-    p.add_argument("--action", default="normalized", choices=("normalized", "seconds", "discrete"),
-                   help="env action space: Box(-1, 1) onto [15, 29] s, Box(15, 29) s, or MultiDiscrete 1 s steps")
-    p.add_argument("--observation", default="default", choices=("default", "rich"), help="env observation variant")
+    p.add_argument("--seed", type=_non_negative_int, default=0, help="training seed (policy init and training demand days)")
+    p.add_argument("--eval-every", type=_positive_int, default=100_000, help="validation every this many timesteps")
+    p.add_argument("--action", default="normalized",
+                   help="env action kind: normalized, seconds, discrete, setpoint, residual, or a JSON dict "
+                        "such as '{\"type\": \"residual\", \"max_correction_s\": 5}'")
+    p.add_argument("--observation", default="default", choices=("default", "rich"), help="env observation kind")
+    p.add_argument("--history", type=_positive_int, default=1, help="stack the observations of this many cycles")
     p.add_argument("--congestion-penalty", type=float, default=0.0,
                    help="reward shaping: penalty per %% point of detector occupancy above critical, per cycle")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -207,19 +339,24 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("plot", help="figures from a results folder (compare/evaluate --out) or training folders")
     p.add_argument("results", help="folder with runs.json/traces.npz, or with training runs (eval/evaluations.npz)")
+    p.add_argument("--out", default="results/plots", help="folder for the figures (default results/plots)")
+    p.add_argument("--network", default=None, help="the network the results were run on (default: the paper's)")
+    p.add_argument("--day", type=_non_negative_int, default=None, help="demand day of the per-day figures")
     p.set_defaults(func=cmd_plot)
 
     p = sub.add_parser("bench", help="throughput benchmarks (JSON)")
-    p.add_argument("--seconds", type=float, default=2.0, help="measuring time per case (s)")
-    p.add_argument("--ppo-steps", type=int, default=0, help="also measure PPO training throughput with this many steps")
+    p.add_argument("--seconds", type=_positive_float, default=2.0, help="measuring time per case (s)")
+    p.add_argument("--ppo-steps", type=_non_negative_int, default=0, help="also measure PPO training throughput with this many steps")
     p.set_defaults(func=cmd_bench)
 
-    p = sub.add_parser("simulate", help="simulate one day with fixed greens or no metering; print KPIs (JSON)")
-    p.add_argument("--scenario", default="nominal", help="'nominal', 'lane-drop' or a scenario TOML file")
-    p.add_argument("--network", default=None, help="network TOML file (default: the paper's motorway)")
-    p.add_argument("--seed", type=int, default=None, help="demand-day seed (default: the nominal day)")
-    p.add_argument("--green", type=float, default=None, help="fixed green in s per 40 s cycle (default: no metering)")
-    p.add_argument("--capacity-drop", type=float, default=0.1, help="capacity drop, a fraction in [0, 1)")
+    p = sub.add_parser("simulate", help="simulate one day with any policy (default no metering); print its KPIs (JSON)")
+    p.add_argument("--scenario", default="nominal", help=scenario_help)
+    p.add_argument("--network", default=None, help=network_help)
+    p.add_argument("--policy", default=None, help="a policy name or PPO model folder (default: no-metering)")
+    p.add_argument("--seed", type=_non_negative_int, default=None, help="demand-day seed (default: the nominal day)")
+    p.add_argument("--green", type=_green_s, default=None, help="fixed-time green in s per 40 s cycle, in [15, 29]")
+    p.add_argument("--capacity-drop", type=_fraction, default=0.1, help="capacity drop, a fraction in [0, 1)")
+    p.add_argument("--breakdown", default="stochastic", choices=("stochastic", "deterministic"), help="breakdown model")
     p.set_defaults(func=cmd_simulate)
     return ap
 

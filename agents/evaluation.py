@@ -41,10 +41,11 @@ MODELS_DIR = Path(__file__).resolve().parent / "models"
 
 
 class ControllerActor:
-    """A classical controller acting from the env's info (field measurements)."""
+    """A classical controller acting from the env's info (field measurements); ``kwargs`` go to
+    :func:`baselines.make_controller` (e.g. ``params``)."""
 
-    def __init__(self, name: str, venv: RampMeteringVectorEnv):
-        self.controller = make_controller(name, ControllerContext.from_env(venv))
+    def __init__(self, name: str, venv: RampMeteringVectorEnv, **kwargs: Any):
+        self.controller = make_controller(name, ControllerContext.from_env(venv), **kwargs)
         self.controller.reset(venv.num_envs)
 
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
@@ -116,10 +117,15 @@ class Policy:
     causal: bool = True
 
 
+def controller_policy(name: str, **kwargs: Any) -> Policy:
+    """The classical controller ``name`` as a policy; ``kwargs`` go to its constructor (``params``, ...)."""
+    return Policy(name, env_options(name), lambda venv, seeds: ControllerActor(name, venv, **kwargs))
+
+
 def resolve_policy(name: str, scenario: str) -> Policy:
     """A controller by name, ``mpc``, ``oracle``, ``ppo`` (shipped model of ``scenario``) or a PPO model path."""
     if name in CONTROLLERS:
-        return Policy(name, env_options(name), lambda venv, seeds: ControllerActor(name, venv))
+        return controller_policy(name)
     if name == "mpc":
         return Policy(name, {}, lambda venv, seeds: MpcActor(venv), privileged=True)
     if name == "oracle":
@@ -199,14 +205,14 @@ def _record(policy: Policy, scenario: str, seed: int, ep: dict, i: int, venv: Ra
 
 
 def evaluate(policies: Iterable[str], scenarios: Iterable[str], seeds: Sequence[int],
-             progress: Callable[[str], None] | None = None) -> list[dict]:
-    """Every policy on every scenario and seed; one record per run."""
+             progress: Callable[[str], None] | None = None, env_overrides: dict[str, Any] | None = None) -> list[dict]:
+    """Every policy on every scenario and seed (env options ``env_overrides`` for all); one record per run."""
     records: list[dict] = []
     for scenario in scenarios:
         for name in policies:
             if progress:
                 progress(f"{name} on {scenario}")
-            records += run_policy(resolve_policy(name, scenario), scenario, seeds)[0]
+            records += run_policy(resolve_policy(name, scenario), scenario, seeds, env_overrides=env_overrides)[0]
     return records
 
 
@@ -256,12 +262,12 @@ def summarize(records: Sequence[dict], reference: str = REFERENCE) -> list[dict]
             d, ci, _, ref_mean = paired_difference(records, scenario, policy, reference)
             row.update({"tts_diff_vs_ref": d, "tts_diff_vs_ref_ci95": ci, "tts_diff_vs_ref_pct": 100.0 * d / ref_mean})
             if "oracle" in has:
-                row["share_of_oracle_gain"] = _share_of_oracle_gain(records, scenario, policy, reference)
+                row["share_of_oracle_gain"] = share_of_oracle_gain(records, scenario, policy, reference)
         rows.append(row)
     return rows
 
 
-def _share_of_oracle_gain(records: Sequence[dict], scenario: str, policy: str, reference: str) -> float:
+def share_of_oracle_gain(records: Sequence[dict], scenario: str, policy: str, reference: str) -> float:
     by = {(r["policy"], r["seed"]): r["tts"] for r in records if r["scenario"] == scenario}
     seeds = sorted({s for (p, s) in by if p == policy} & {s for (p, s) in by if p == reference}
                    & {s for (p, s) in by if p == "oracle"})
@@ -283,6 +289,11 @@ FOOTNOTES = {"‡": "‡ mpc: causal, privileged (reads the simulator state, for
              "†": "† oracle: non-causal hindsight optimum (knows the day's demand and breakdown flows in advance)."}
 
 
+def _pm(mean: float, ci: float, fmt: str = ".0f") -> str:
+    """``mean ± ci``, or the mean alone where the CI is undefined (a single day)."""
+    return f"{mean:{fmt}} ± {ci:{fmt.lstrip('+')}}" if math.isfinite(ci) else f"{mean:{fmt}}"
+
+
 def markdown_table(summary: Sequence[dict], reference: str = REFERENCE) -> str:
     """The summary as a Markdown table (mean +/- 95 % CI; paired TTS difference to ``reference``;
     the share of the oracle's gain where the oracle ran), with footnotes for the references."""
@@ -292,13 +303,13 @@ def markdown_table(summary: Sequence[dict], reference: str = REFERENCE) -> str:
     lines = [head, "|" + "---|" * (11 if share else 10)]
     marks = set()
     for r in summary:
-        diff = (f"{r['tts_diff_vs_ref']:+.0f} ± {r['tts_diff_vs_ref_ci95']:.0f}" if "tts_diff_vs_ref" in r else "—")
+        diff = _pm(r["tts_diff_vs_ref"], r["tts_diff_vs_ref_ci95"], "+.0f") if "tts_diff_vs_ref" in r else "—"
         pct = f"{r['tts_diff_vs_ref_pct']:+.1f}" if "tts_diff_vs_ref" in r else "—"
         mark = MARKS.get(r["policy"], "")
         marks.add(mark)
-        line = (f"| {r['scenario']} | {r['policy']}{' ' + mark if mark else ''} | {r['n']} | {r['tts']:.0f} ± {r['tts_ci95']:.0f} | "
-                f"{r['ttd']:.0f} ± {r['ttd_ci95']:.0f} | {r['mean_speed']:.1f} ± {r['mean_speed_ci95']:.1f} | "
-                f"{r['max_queue']:.0f} ± {r['max_queue_ci95']:.0f} | {r['time_above_storage']:.2f} | {diff} | {pct} |")
+        line = (f"| {r['scenario']} | {r['policy']}{' ' + mark if mark else ''} | {r['n']} | {_pm(r['tts'], r['tts_ci95'])} | "
+                f"{_pm(r['ttd'], r['ttd_ci95'])} | {_pm(r['mean_speed'], r['mean_speed_ci95'], '.1f')} | "
+                f"{_pm(r['max_queue'], r['max_queue_ci95'])} | {r['time_above_storage']:.2f} | {diff} | {pct} |")
         if share:
             line += f" {r['share_of_oracle_gain']:.2f} |" if "share_of_oracle_gain" in r else " — |"
         lines.append(line)
@@ -306,8 +317,9 @@ def markdown_table(summary: Sequence[dict], reference: str = REFERENCE) -> str:
     return "\n".join(lines) + "\n" + ("\n" + "\n".join(notes) + "\n" if notes else "")
 
 
-def write_results(records: Sequence[dict], summary: Sequence[dict], out_dir: Path) -> dict[str, Path]:
-    """Write ``runs.json`` (records and summary), ``runs.csv`` and ``summary.md`` into ``out_dir``."""
+def write_results(records: Sequence[dict], summary: Sequence[dict], out_dir: Path, markdown: str | None = None) -> dict[str, Path]:
+    """Write ``runs.json`` (records and summary), ``runs.csv`` and ``summary.md`` (``markdown``, by
+    default :func:`markdown_table` of the summary) into ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = {"json": out_dir / "runs.json", "csv": out_dir / "runs.csv", "markdown": out_dir / "summary.md"}
     paths["json"].write_text(json.dumps({"records": list(records), "summary": list(summary)}, indent=1))
@@ -316,5 +328,5 @@ def write_results(records: Sequence[dict], summary: Sequence[dict], out_dir: Pat
         w = csv.DictWriter(fh, fieldnames=fields_)
         w.writeheader()
         w.writerows(records)
-    paths["markdown"].write_text(markdown_table(summary))
+    paths["markdown"].write_text(markdown_table(summary) if markdown is None else markdown)
     return paths

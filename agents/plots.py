@@ -1,11 +1,25 @@
-"""Headless PNG figures (matplotlib, Agg): the paper's per-run figures, comparisons, learning curves."""
+"""Headless PNG figures (matplotlib, Agg) as a traffic paper prints them: titled with scenario,
+policies and day, units on every axis, shared scales where quantities are compared.
+
+* :func:`plot_comparison`: per scenario, the paired TTS change vs no metering (95 % CI) beside
+  absolute TTS bars from 0;
+* :func:`plot_day`: the paper's figures for one day with the policies overlaid (detector flow,
+  occupancy, speed per segment; green, queue, demand vs flow and setpoint per ramp) and space-time
+  occupancy maps in km with segment boundaries and ramps marked;
+* :func:`plot_learning_curves`: validation TTS against training steps, with reference levels;
+* :func:`plot_regime_map`: gains and queues against the critical merge's demand/capacity.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
+
+#: Line colours per policy, fixed so that every figure uses the same.
+COLOURS = {"no-metering": "black", "fixed-time": "tab:gray", "alinea-critical": "tab:olive", "alinea": "tab:blue",
+           "pi-alinea": "tab:cyan", "ip": "tab:orange", "mpc": "tab:brown", "oracle": "tab:pink", "ppo": "tab:green"}
 
 
 def _plt():
@@ -17,100 +31,204 @@ def _plt():
     return plt
 
 
-def plot_run(trace: dict[str, np.ndarray], i: int, segment_names: Sequence[str], ramp_names: Sequence[str],
-             storage_m: Sequence[float], out_dir: Path, prefix: str) -> list[Path]:
-    """The paper's figures for run ``i`` of a trace (arrays (cycles, runs, ...)): per segment flow,
-    occupancy and speed; setpoints; greens; queue lengths (m); ramp demand against flow; and a
-    space-time occupancy heatmap. Returns the written paths."""
-    plt = _plt()
-    out_dir.mkdir(parents=True, exist_ok=True)
-    t = trace["time_h"][:, i]
-    paths = []
-
-    fig, axes = plt.subplots(len(segment_names), 3, figsize=(12, 2.0 * len(segment_names)), sharex=True)
-    for g, name in enumerate(segment_names):
-        for col, (key, label) in enumerate((("flow_vehph", "flow (veh/h)"), ("occupancy_pct", "occupancy (%)"),
-                                            ("speed_kmh", "speed (km/h)"))):
-            ax = axes[g, col]
-            ax.plot(t, trace[key][:, i, g], lw=1)
-            ax.set_ylabel(f"{name} {label}", fontsize=7)
-    for ax in axes[-1]:
-        ax.set_xlabel("time of day (h)")
-    fig.suptitle(f"{prefix}: detector measurements per segment")
-    paths.append(_save(fig, out_dir / f"{prefix}_segments.png"))
-
-    panels = [("green_s", "green (s per 40 s cycle)"), ("queue_m", "queue length (m)")]
-    if "setpoint_pct" in trace:
-        panels.insert(0, ("setpoint_pct", "setpoint To* (%)"))
-    for key, label in panels:
-        fig, axes = plt.subplots(1, len(ramp_names), figsize=(4 * len(ramp_names), 3), sharey=True)
-        for r, name in enumerate(ramp_names):
-            axes[r].plot(t, trace[key][:, i, r], lw=1)
-            if key == "queue_m":
-                axes[r].axhline(storage_m[r], color="red", lw=0.8, ls=":", label="storage")
-                axes[r].legend(fontsize=7)
-            axes[r].set_title(name)
-            axes[r].set_xlabel("time of day (h)")
-        axes[0].set_ylabel(label)
-        paths.append(_save(fig, out_dir / f"{prefix}_{key.split('_')[0]}.png"))
-
-    fig, axes = plt.subplots(1, len(ramp_names), figsize=(4 * len(ramp_names), 3), sharey=True)
-    for r, name in enumerate(ramp_names):
-        axes[r].plot(t, trace["ramp_demand_vehph"][:, i, r], "--", lw=1, label="demand")
-        axes[r].plot(t, trace["ramp_flow_vehph"][:, i, r], lw=1, label="flow")
-        axes[r].set_title(name)
-        axes[r].set_xlabel("time of day (h)")
-    axes[0].set_ylabel("veh/h")
-    axes[0].legend(fontsize=7)
-    paths.append(_save(fig, out_dir / f"{prefix}_ramp_flows.png"))
-
-    fig, ax = plt.subplots(figsize=(8, 4))
-    im = ax.imshow(trace["cell_occupancy_pct"][:, i, :].T, aspect="auto", origin="lower", cmap="RdYlGn_r",
-                   extent=(t[0], t[-1], 0, trace["cell_occupancy_pct"].shape[2]), vmin=0, vmax=40)
-    ax.set_xlabel("time of day (h)")
-    ax.set_ylabel("cell (upstream -> downstream)")
-    fig.colorbar(im, label="occupancy (%)")
-    ax.set_title(f"{prefix}: space-time occupancy")
-    paths.append(_save(fig, out_dir / f"{prefix}_spacetime.png"))
-    return paths
+def _colour(name: str, k: int) -> str:
+    return COLOURS.get(name, f"C{k % 10}")
 
 
-def plot_comparison(summary: Sequence[dict], out: Path) -> Path:
-    """TTS, TTD and mean speed per policy and scenario, with 95 % confidence intervals."""
+def _label(name: str) -> str:
+    return {"oracle": "oracle (hindsight)", "mpc": "mpc (privileged)"}.get(name, name)
+
+
+def plot_comparison(summary: Sequence[dict], out: Path, reference: str = "no-metering", days: str = "") -> Path:
+    """Per scenario: paired TTS change vs ``reference`` (% of its mean TTS, 95 % CI; negative = less
+    time spent) beside the mean TTS (veh h, 95 % CI across days, axis from 0)."""
     plt = _plt()
     scenarios = list(dict.fromkeys(r["scenario"] for r in summary))
-    metrics = (("tts", "TTS (veh h)"), ("ttd", "TTD (veh km)"), ("mean_speed", "mean speed (km/h)"))
-    fig, axes = plt.subplots(len(scenarios), 3, figsize=(14, 3.5 * len(scenarios)), squeeze=False)
+    fig, axes = plt.subplots(len(scenarios), 2, figsize=(13, 0.45 * max(len(summary), 8) + 1.5), squeeze=False)
     for s, scen in enumerate(scenarios):
         rows = [r for r in summary if r["scenario"] == scen]
         names = [r["policy"] for r in rows]
-        for m, (key, label) in enumerate(metrics):
-            ax = axes[s, m]
-            ax.bar(range(len(rows)), [r[key] for r in rows], yerr=[r[f"{key}_ci95"] for r in rows], capsize=3)
-            ax.set_xticks(range(len(rows)), names, rotation=30, ha="right", fontsize=8)
-            ax.set_title(f"{scen}: {label}", fontsize=9)
-            lo = min(r[key] - r[f"{key}_ci95"] for r in rows)
-            ax.set_ylim(bottom=max(0.0, lo * 0.9))
+        y = np.arange(len(rows))[::-1]
+        colours = [_colour(n, k) for k, n in enumerate(names)]
+        ax = axes[s, 0]
+        ref_tts = next((r["tts"] for r in rows if r["policy"] == reference), None)
+        pct = [r.get("tts_diff_vs_ref_pct", 0.0) for r in rows]
+        ci = [100.0 * r["tts_diff_vs_ref_ci95"] / ref_tts if "tts_diff_vs_ref" in r and ref_tts else 0.0 for r in rows]
+        ax.barh(y, pct, xerr=ci, color=colours, capsize=3, alpha=0.85)
+        ax.axvline(0.0, color="black", lw=0.8)
+        ax.set_yticks(y, [_label(n) for n in names], fontsize=8)
+        ax.set_xlabel(f"TTS change vs {reference} (%, paired, 95 % CI)")
+        ax.set_title(f"{scen}: paired change in total time spent", fontsize=10)
+        ax.grid(axis="x", alpha=0.3)
+        ax = axes[s, 1]
+        ax.barh(y, [r["tts"] for r in rows], xerr=[r["tts_ci95"] for r in rows], color=colours, capsize=3, alpha=0.85)
+        ax.set_xlim(left=0.0)
+        ax.set_yticks(y, [_label(n) for n in names], fontsize=8)
+        ax.set_xlabel("total time spent (veh h, mean and 95 % CI across days)")
+        ax.set_title(f"{scen}: total time spent", fontsize=10)
+        ax.grid(axis="x", alpha=0.3)
+    fig.suptitle(f"Policies against no metering{f', test days {days}' if days else ''}")
     return _save(fig, out)
 
 
-def plot_learning_curves(curves: dict[str, Path], reward_scale: float, out: Path) -> Path:
-    """Validation TTS (veh h, = -return / reward_scale) against training timesteps, from SB3
-    ``EvalCallback`` logs (``evaluations.npz``), one line per label."""
+def plot_day(traces: Mapping[str, dict[str, np.ndarray]], i: int, seed: int, scenario: str, network, out_dir: Path,
+             prefix: str) -> list[Path]:
+    """The paper's figures for run ``i`` (demand day ``seed``) of every policy's trace (arrays
+    (cycles, runs, ...)), the policies overlaid; returns the written paths."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for label, path in curves.items():
+    out_dir.mkdir(parents=True, exist_ok=True)
+    names = list(traces)
+    who = f"{scenario}, day {seed}"
+    seg_names, ramp_names = network.segment_names, network.ramp_names
+    paths = []
+    # per segment: flow, occupancy, speed (one column per quantity, one scale per column)
+    quantities = (("flow_vehph", "flow (veh/h)"), ("occupancy_pct", "occupancy (%)"), ("speed_kmh", "speed (km/h)"))
+    fig, axes = plt.subplots(len(seg_names), 3, figsize=(13, 1.7 * len(seg_names) + 1), sharex=True, sharey="col")
+    for k, name in enumerate(names):
+        tr = traces[name]
+        t = tr["time_h"][:, i]
+        for g in range(len(seg_names)):
+            for col, (key, _) in enumerate(quantities):
+                axes[g, col].plot(t, tr[key][:, i, g], lw=0.9, color=_colour(name, k), label=_label(name))
+    for g, seg in enumerate(seg_names):
+        axes[g, 0].set_ylabel(seg, rotation=0, labelpad=15, fontsize=9)
+    for col, (_, label) in enumerate(quantities):
+        axes[0, col].set_title(label, fontsize=10)
+        axes[-1, col].set_xlabel("time of day (h)")
+        for g in range(len(seg_names)):
+            axes[g, col].grid(alpha=0.3)
+    _legend_on_top(fig, axes[0, 0], len(names))
+    fig.suptitle(f"Detector measurements per segment (entry of each segment): {who}", y=1.045)
+    paths.append(_save(fig, out_dir / f"{prefix}_segments.png"))
+    # per ramp: green, queue, demand vs flow, setpoint
+    panels = [("green_s", "green (s per 40 s cycle)"), ("queue_veh", "queue (veh)"), ("ramp_flow_vehph", "ramp flow (veh/h)")]
+    if any("setpoint_pct" in tr for tr in traces.values()):
+        panels.append(("setpoint_pct", "setpoint To* (%)"))
+    fig, axes = plt.subplots(len(panels), len(ramp_names), figsize=(4.3 * len(ramp_names), 2.6 * len(panels) + 0.8),
+                             sharex=True, sharey="row", squeeze=False)
+    for k, name in enumerate(names):
+        tr = traces[name]
+        t = tr["time_h"][:, i]
+        for p, (key, _) in enumerate(panels):
+            if key not in tr:
+                continue
+            for r in range(len(ramp_names)):
+                axes[p, r].plot(t, tr[key][:, i, r], lw=0.9, color=_colour(name, k), label=_label(name))
+    t = next(iter(traces.values()))["time_h"][:, i]
+    demand = next(iter(traces.values()))["ramp_demand_vehph"][:, i]
+    for r, ramp in enumerate(network.onramps):
+        axes[0, r].set_title(f"{ramp.name} (merges into {ramp.segment})", fontsize=10)
+        q = [key for key, _ in panels].index("queue_veh")
+        axes[q, r].axhline(ramp.storage_veh, color="red", lw=0.8, ls=":", label="storage")
+        f = [key for key, _ in panels].index("ramp_flow_vehph")
+        axes[f, r].plot(t, demand[:, r], color="gray", lw=0.8, ls="--", label="demand (arrivals)")
+        axes[-1, r].set_xlabel("time of day (h)")
+        for p in range(len(panels)):
+            axes[p, r].grid(alpha=0.3)
+    for p, (_, label) in enumerate(panels):
+        axes[p, 0].set_ylabel(label, fontsize=9)
+    handles, labels = [], []
+    for ax in (axes[0, 0], axes[1, 0], axes[2, 0]):
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 5), fontsize=8, bbox_to_anchor=(0.5, 1.0))
+    fig.suptitle(f"Ramp signals, queues and flows: {who}", y=1.065)
+    paths.append(_save(fig, out_dir / f"{prefix}_ramps.png"))
+    paths.append(plot_space_time(traces, i, who, network, out_dir / f"{prefix}_spacetime.png"))
+    return paths
+
+
+def plot_space_time(traces: Mapping[str, dict[str, np.ndarray]], i: int, who: str, network, out: Path) -> Path:
+    """Space-time occupancy of run ``i``, one panel per policy, one colour scale: distance in km
+    from the upstream end, segment boundaries (dotted) and on-ramp merges (arrows) marked."""
+    plt = _plt()
+    names = list(traces)
+    edges = np.concatenate([[0.0], np.cumsum(network.cell_length_km_array)])
+    seg_start = edges[network.first_cell]
+    fig, axes = plt.subplots(1, len(names), figsize=(3.6 * len(names) + 1.5, 4.8), sharey=True, squeeze=False)
+    im = None
+    for k, name in enumerate(names):
+        tr, ax = traces[name], axes[0, k]
+        t = tr["time_h"][:, i]
+        t_edges = np.concatenate([t - (t[1] - t[0]), t[-1:]]) if t.size > 1 else np.array([t[0] - 0.01, t[0]])
+        im = ax.pcolormesh(t_edges, edges, tr["cell_occupancy_pct"][:, i, :].T, cmap="RdYlGn_r", vmin=0.0, vmax=40.0,
+                           shading="flat")
+        for x, seg in zip(seg_start, network.segment_names):
+            ax.axhline(x, color="white", lw=0.6, ls=":")
+            if k == 0:
+                ax.text(t_edges[0], x + 0.05, seg, color="white", fontsize=7, va="bottom")
+        for ramp in network.onramps:
+            x = seg_start[network.segment_index(ramp.segment)]
+            ax.annotate(ramp.name, xy=(t_edges[-1], x), xytext=(t_edges[-1] + 0.12, x), fontsize=7, va="center",
+                        arrowprops={"arrowstyle": "->", "lw": 0.8}, annotation_clip=False)
+        ax.set_title(_label(name), fontsize=10)
+        ax.set_xlabel("time of day (h)")
+    axes[0, 0].set_ylabel("distance from the upstream end (km), traffic upwards")
+    fig.colorbar(im, ax=axes[0, :].tolist(), label="occupancy (%)", pad=0.05)
+    fig.suptitle(f"Space-time occupancy: {who}")
+    return _save(fig, out, tight=False)
+
+
+def plot_learning_curves(curves: Mapping[str, Path], reward_scale: float, out: Path,
+                         references: Mapping[str, float] | None = None, title: str = "") -> Path:
+    """Validation TTS (veh h, = -return / reward_scale, mean and sd over the validation days)
+    against training timesteps, from SB3 ``EvalCallback`` logs, one line per label; ``references``:
+    name -> mean TTS of a policy on the same validation days, drawn as horizontal lines."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    for k, (label, path) in enumerate(curves.items()):
         d = np.load(path)
         tts = -d["results"] / reward_scale
-        ax.errorbar(d["timesteps"], tts.mean(axis=1), yerr=tts.std(axis=1), capsize=2, label=label)
-    ax.set_xlabel("training timesteps")
-    ax.set_ylabel("validation TTS (veh h)")
-    ax.legend()
+        ax.errorbar(d["timesteps"], tts.mean(axis=1), yerr=tts.std(axis=1), capsize=2, label=label, color=f"C{k + 2}")
+    for k, (name, level) in enumerate((references or {}).items()):
+        ax.axhline(level, color=_colour(name, k), ls="--", lw=1.0, label=f"{_label(name)}: {level:.0f}")
+    ax.set_xlabel("training timesteps (40 s cycles)")
+    ax.set_ylabel("validation TTS (veh h per day)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title or "PPO learning curves on validation days")
     return _save(fig, out)
 
 
-def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
+def plot_regime_map(rows: Sequence[dict], out: Path, title: str) -> Path:
+    """Paired TTS gain over no metering (%, mean and 95 % CI) and the largest ramp queue (veh)
+    against the critical merge's 15-min peak demand / capacity, one line per policy."""
+    plt = _plt()
+    policies = list(dict.fromkeys(r["policy"] for r in rows))
+    fig, (ax_gain, ax_queue) = plt.subplots(1, 2, figsize=(12, 4.5), sharex=True)
+    for k, name in enumerate(policies):
+        rs = sorted((r for r in rows if r["policy"] == name), key=lambda r: r["peak_ratio"])
+        x = np.array([r["peak_ratio"] for r in rs]) + (k - (len(policies) - 1) / 2) * 0.002  # dodge the bars
+        style = {"ls": "--"} if name in ("oracle", "mpc") else {}
+        kw = {"capsize": 3, "marker": "o", "ms": 4, "label": _label(name), "color": _colour(name, k), **style}
+        ax_gain.errorbar(x, [r["gain_pct"] for r in rs], yerr=[r["gain_pct_ci95"] for r in rs], **kw)
+        ax_queue.errorbar(x, [r["max_queue"] for r in rs], yerr=[r["max_queue_ci95"] for r in rs], **kw)
+    ax_gain.axhline(0.0, color="black", lw=0.8)
+    ax_gain.set_ylabel("TTS gain over no metering (%)")
+    ax_gain.set_title("paired gain, mean and 95 % CI", fontsize=10)
+    ax_queue.set_ylabel("largest ramp queue of the day (veh)")
+    ax_queue.set_title("queues needed", fontsize=10)
+    ax_queue.set_ylim(bottom=0.0)
+    merge = rows[0]["merge"] if rows else ""
+    for ax in (ax_gain, ax_queue):
+        ax.set_xlabel(f"15-min peak demand / capacity at the {merge} merge (nominal day)")
+        ax.grid(alpha=0.3)
+    ax_gain.legend(fontsize=8)
+    fig.suptitle(title)
+    return _save(fig, out)
+
+
+def _legend_on_top(fig, ax, n: int) -> None:
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(n, 6), fontsize=8, bbox_to_anchor=(0.5, 0.985))
+
+
+def _save(fig, path: Path, tight: bool = True) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if tight:
+        fig.tight_layout()
+    fig.savefig(path, dpi=90, bbox_inches="tight")
     _plt().close(fig)
     return path

@@ -9,15 +9,21 @@ VALIDATION = range(100, 200)
 TRAIN = range(1_000, 1_000_000_000)
 
 
-def parse_seeds(text: str) -> list[int]:
-    """``"0-9"`` or ``"3,5,8"`` or ``"0-4,10"`` -> list of ints (ranges inclusive)."""
+def parse_seeds(text: str, option: str = "--seeds") -> list[int]:
+    """``"0-9"`` or ``"3,5,8"`` or ``"0-4,10"`` -> sorted list of distinct non-negative ints (ranges
+    inclusive); ValueError naming ``option`` for a malformed, reversed, negative or repeated entry."""
     seeds: list[int] = []
-    try:
-        for part in text.split(","):
-            lo, sep, hi = part.strip().partition("-")
-            seeds.extend(range(int(lo), int(hi) + 1) if sep else [int(lo)])
-    except ValueError:
-        raise ValueError(f"bad seed list {text!r}: use e.g. 0-9 or 1,2,3") from None
-    if not seeds:
-        raise ValueError("empty seed list")
+    for part in str(text).split(","):
+        lo, sep, hi = part.strip().partition("-")
+        try:
+            a = int(lo)
+            b = int(hi) if sep else a
+        except ValueError:
+            raise ValueError(f"{option}: bad seed list {text!r}: use non-negative integers, e.g. 0-9 or 1,2,3") from None
+        if b < a:
+            raise ValueError(f"{option}: range {part.strip()!r} runs backwards; write it low-high, e.g. {b}-{a}")
+        seeds.extend(range(a, b + 1))
+    repeated = sorted({s for s in seeds if seeds.count(s) > 1})
+    if repeated:
+        raise ValueError(f"{option}: seed(s) {repeated} given more than once in {text!r}")
     return seeds

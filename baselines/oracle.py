@@ -39,7 +39,7 @@ class OracleParams:
     green_max_s: float = 29.0
     allow_dark: bool = True
     popsize: int = 32
-    generations: int = 40
+    generations: int = 80
     runs: int = 2
     sigma0: float = 0.25
     storage_penalty: float = 10.0

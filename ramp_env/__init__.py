@@ -12,12 +12,13 @@ __version__ = "0.2.0"
 #: Cycles in the default 06:00-10:00 horizon (40 s cycles).
 HORIZON_CYCLES = 360
 
+# No max_episode_steps: every face ends its episodes itself at its scenario's horizon (360 cycles
+# for the registered scenarios, whatever a custom scenario has), so no TimeLimit cuts a longer one.
 for _id, _scenario in (("ramp_env/RampMetering-v1", "nominal"), ("ramp_env/RampMeteringLaneDrop-v1", "lane-drop")):
     if _id not in registry:
         register(
             id=_id,
             entry_point="ramp_env.env:RampMeteringEnv",
             vector_entry_point="ramp_env.vector_env:RampMeteringVectorEnv",
-            max_episode_steps=HORIZON_CYCLES,
             kwargs={"scenario": _scenario},
         )

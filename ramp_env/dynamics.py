@@ -106,8 +106,10 @@ class SimConfig:
             raise ValueError(f"merge: unknown rule {self.merge!r}; valid: {list(MERGE_RULES)}")
         if self.ramp_priority is not None:
             _range("ramp_priority", self.ramp_priority, 0.0, 1.0)
-        if self.override_fraction is not None:
-            _range("override_fraction", self.override_fraction, 0.0, 10.0)
+        if self.override_fraction is not None and not (
+                isinstance(self.override_fraction, (int, float)) and 0.0 < self.override_fraction <= 1.0):
+            raise ValueError(f"override_fraction must be a fraction of storage in (0, 1] (or None: no override), "
+                             f"got {self.override_fraction!r}")
 
     @property
     def substeps(self) -> int:

@@ -58,10 +58,11 @@ class RampMeteringEnv(gym.Env):
     reproduces an episode bit for bit.
 
     ## Episode end
-    At the scenario's horizon (10:00, 360 cycles). The time of day is in the observation and the
-    objective is the TTS of the horizon, so the end is a true terminal state: ``terminated=True``
-    (no bootstrapping). ``truncated`` is only set by an outer TimeLimit (``max_episode_steps`` is
-    the horizon, so it coincides with termination).
+    At the scenario's horizon (10:00, 360 cycles, for the registered ids; a custom scenario's own
+    horizon otherwise). The time of day is in the observation and the objective is the TTS of the
+    horizon, so the end is a true terminal state: ``terminated=True`` (no bootstrapping). The ids
+    are registered without ``max_episode_steps``, so no TimeLimit cuts a longer scenario;
+    ``truncated`` is only set by a TimeLimit the user adds.
 
     ## Info
     A new dict every call: ``time_h``; per segment ``occupancy_pct``, ``speed_kmh``, ``flow_vehph``

@@ -1,6 +1,6 @@
 """Print the demand/capacity arithmetic the shipped scenarios are sized by (Markdown).
 
-    python scripts/size_scenarios.py [--scenario nominal] [--demand-scale 1.0]
+    python scripts/size_scenarios.py [--scenario nominal,lane-drop] [--network FILE] [--demand-scale 1.0]
 
 For each bottleneck of the paper's network (the merges of R1, R2, R3 and, under an incident,
 the S2 lane drop): capacity, 15-min peak demand / capacity, minutes above 0.95 x capacity,
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import argparse
 
-from ramp_env.network import paper_network
+from ramp_env.network import load_network, paper_network
 from ramp_env.scenarios import load_scenario
 from ramp_env.sizing import CYCLE_S, GREEN_MAX_S, GREEN_MIN_S, merge_sizing
 
@@ -21,9 +21,10 @@ from ramp_env.sizing import CYCLE_S, GREEN_MAX_S, GREEN_MIN_S, merge_sizing
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenario", default="nominal,lane-drop", help="comma-separated scenario names or TOML files")
+    ap.add_argument("--network", default=None, help="network TOML file (default: the paper's motorway)")
     ap.add_argument("--demand-scale", type=float, default=1.0, help="multiply every demand profile")
     args = ap.parse_args()
-    net = paper_network()
+    net = load_network(args.network) if args.network else paper_network()
     for name in args.scenario.split(","):
         scen = load_scenario(name)
         scen = scen.with_overrides(demand_scale=scen.demand_scale * args.demand_scale)

@@ -105,15 +105,17 @@ def test_cli_compare_plot_and_simulate(tmp_path, tiny_model, capsys):
                      "--scenarios", "nominal", "--out", str(out), "--no-progress"]) == 0
     for name in ("runs.json", "runs.csv", "summary.md", "comparison.png", "traces.npz"):
         assert (out / name).is_file(), name
-    assert (out / "figures" / "nominal_alinea_segments.png").is_file()
-    assert (out / "figures" / "nominal_ip_setpoint.png").is_file()
+    for kind in ("segments", "ramps", "spacetime"):
+        assert (out / "figures" / f"nominal_day0_{kind}.png").is_file(), kind
     assert "| nominal | alinea |" in capsys.readouterr().out
-    assert cli.main(["plot", str(out)]) == 0
-    assert cli.main(["plot", str(tiny_model.parent)]) == 0
-    assert (tiny_model.parent / "learning_curves.png").is_file()
+    assert cli.main(["plot", str(out), "--out", str(tmp_path / "p1"), "--day", "1"]) == 0
+    assert (tmp_path / "p1" / "figures" / "nominal_day1_spacetime.png").is_file()
+    assert cli.main(["plot", str(tiny_model.parent), "--out", str(tmp_path / "p2")]) == 0
+    assert (tmp_path / "p2" / "learning_curves.png").is_file()
     capsys.readouterr()
-    assert cli.main(["simulate", "--scenario", "nominal"]) == 0
-    assert json.loads(capsys.readouterr().out)["tts_vehh"] > 0
+    assert cli.main(["simulate", "--scenario", "nominal", "--policy", "ip"]) == 0
+    rec = json.loads(capsys.readouterr().out)
+    assert rec["policy"] == "ip" and rec["seed"] is None and rec["tts"] > 0
 
 
 def test_cli_train_and_bench(tmp_path, capsys):

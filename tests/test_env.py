@@ -38,7 +38,8 @@ def test_sb3_checker_passes_without_warnings(env_id):
 
 def test_make_with_module_prefix_and_options():
     env = gym.make("ramp_env:ramp_env/RampMetering-v1", capacity_drop=0.0, action="seconds", observation="rich")
-    assert env.spec.max_episode_steps == ramp_env.HORIZON_CYCLES
+    assert env.spec.max_episode_steps is None  # the env ends episodes at its scenario's horizon itself
+    assert env.unwrapped.task.horizon == ramp_env.HORIZON_CYCLES
     assert env.action_space == gym.spaces.Box(15.0, 29.0, (3,), np.float32)
     assert env.observation_space.shape == (34,)
     assert len(env.unwrapped.task.observation_layout()) == 34
@@ -253,6 +254,26 @@ def test_single_native_vector_and_sb3_faces_agree():
     n_obs, n_rew, n_term, n_trunc, _ = native.step(acts[horizon])
     assert not n_term.any() and not n_trunc.any() and np.all(n_rew == 0.0)
     assert np.all(n_obs[:, -1] == 0.0)  # elapsed fraction of the new episode
+
+
+def test_a_longer_custom_scenario_runs_to_its_own_horizon(tmp_path):
+    from ramp_env.scenarios import load_scenario
+
+    scen = load_scenario("nominal").with_overrides(name="long", end_h=11.0)  # 5 h: 450 cycles
+    env = gym.make("ramp_env/RampMetering-v1", scenario=scen)
+    env.reset(seed=0)
+    steps = 0
+    while True:
+        *_, term, trunc, info = env.step(env.action_space.sample())
+        steps += 1
+        if term or trunc:
+            break
+    assert steps == 450 and term and not trunc and info["episode"]["cycles"] == 450
+    venv = gym.make_vec("ramp_env/RampMetering-v1", num_envs=2, vectorization_mode="vector_entry_point", scenario=scen)
+    venv.reset(seed=0)
+    for _ in range(450):
+        _, _, term, trunc, info = venv.step(venv.action_space.sample())
+    assert term.all() and not trunc.any() and info["episode"]["cycles"].tolist() == [450, 450]
 
 
 def test_native_vector_env_truncates_at_max_episode_steps():

@@ -1,0 +1,72 @@
+"""The regime map: where metering pays, where it cannot, and why.
+
+Every policy runs on a scenario at several demand scales (the env's ``demand_scale``); for each
+scale the map gives the paired TTS gain of each policy over no metering on the same days (mean
+and 95 % CI, % of no metering's mean TTS), the queues it needed, the share of the oracle's gain,
+and, as the x axis, the critical merge's 15-min peak demand / capacity on the nominal day
+(:mod:`ramp_env.sizing`).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from agents.evaluation import REFERENCE, share_of_oracle_gain, mean_ci, paired_difference, resolve_policy, run_policy
+from ramp_env.task import EnvConfig
+from ramp_env.sizing import critical_merge
+
+DEFAULT_SCALES = (0.8, 0.9, 0.95, 1.0, 1.05, 1.1, 1.2)
+
+
+def run_map(scenario: str, scales: Sequence[float], policies: Sequence[str], seeds: Sequence[int],
+            progress: Callable[[str], None] | None = None,
+            env_overrides: dict[str, Any] | None = None) -> tuple[list[dict], list[dict]]:
+    """(records with ``demand_scale`` and ``peak_ratio``, one summary row per scale and policy);
+    ``env_overrides``: env options for every run (e.g. a ``network`` file)."""
+    policies = list(dict.fromkeys([REFERENCE, *policies]))
+    records, rows = [], []
+    for scale in scales:
+        options = {**(env_overrides or {}), "demand_scale": float(scale)}
+        net, scen = EnvConfig(scenario=scenario, **options).network_and_scenario()
+        merge = critical_merge(net, scen)
+        key = f"{scenario}@{scale:g}"
+        recs = []
+        for name in policies:
+            if progress:
+                progress(f"{name} on {scenario} x {scale:g}")
+            runs, _ = run_policy(resolve_policy(name, scenario), scenario, seeds, env_overrides=options)
+            for r in runs:
+                r.update(scenario=key, demand_scale=float(scale), peak_ratio=merge.peak15_ratio, merge=merge.segment)
+            recs += runs
+        records += recs
+        for name in policies:
+            if name == REFERENCE:
+                continue
+            d, ci, _, ref = paired_difference(recs, key, name, REFERENCE)
+            queue, queue_ci = mean_ci([r["max_queue"] for r in recs if r["policy"] == name])
+            row = {"scenario": scenario, "demand_scale": float(scale), "peak_ratio": merge.peak15_ratio, "merge": merge.segment,
+                   "policy": name, "n": len(seeds), "no_metering_tts": ref, "gain_pct": -100.0 * d / ref,
+                   "gain_pct_ci95": 100.0 * ci / ref, "max_queue": queue, "max_queue_ci95": queue_ci,
+                   "time_above_storage": float(np.mean([r["time_above_storage"] for r in recs if r["policy"] == name]))}
+            if "oracle" in policies:
+                row["share_of_oracle_gain"] = share_of_oracle_gain(recs, key, name, REFERENCE)
+            rows.append(row)
+    return records, rows
+
+
+def map_table(rows: Sequence[dict]) -> str:
+    """The map as a Markdown table: one line per scale, one column per policy (gain % ± CI, max queue)."""
+    policies = list(dict.fromkeys(r["policy"] for r in rows))
+    scales = sorted({(r["demand_scale"], r["peak_ratio"], r["merge"]) for r in rows})
+    head = "| demand scale | peak / capacity (merge) | no-metering TTS (veh h) | " + " | ".join(policies) + " |"
+    lines = [head, "|" + "---|" * (3 + len(policies)),]
+    for scale, ratio, merge in scales:
+        cells = {r["policy"]: r for r in rows if r["demand_scale"] == scale}
+        ref = next(iter(cells.values()))["no_metering_tts"]
+        parts = [f"{cells[p]['gain_pct']:+.1f} ± {cells[p]['gain_pct_ci95']:.1f} % ({cells[p]['max_queue']:.0f} veh)"
+                 if p in cells else "—" for p in policies]
+        lines.append(f"| {scale:g} | {ratio:.2f} ({merge}) | {ref:.0f} | " + " | ".join(parts) + " |")
+    return "\n".join(lines) + "\n\nCells: paired TTS gain over no metering on the same days, mean ± 95 % CI " \
+        "(% of no metering's mean TTS; positive = less time spent), and the mean of the largest ramp queue (veh).\n"
