@@ -61,7 +61,7 @@ def train(scenario: str = "nominal", timesteps: int = 2_000_000, preset: str = "
     venv.seed(seed)
     venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=gamma)
     eval_days = list(seed_ranges.VALIDATION[:eval_episodes])
-    eval_options = {**options, "congestion_penalty": 0.0, "storage_penalty": 0.0}  # the curve shows -0.1 TTS
+    eval_options = {**options, "congestion_penalty": 0.0, "storage_penalty": 0.0, "reward_baseline": None}  # -0.1 TTS
     eval_env = VecNormalize(RampMeteringVecEnv(len(eval_days), step_infos=False, demand_seeds=eval_days, **eval_options),
                             training=False, norm_reward=False)
     eval_freq = max(1, eval_every_steps // n_envs)

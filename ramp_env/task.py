@@ -8,7 +8,7 @@ so they produce the same numbers for the same seeds.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -24,6 +24,9 @@ from ramp_env.network import Network, load_network, paper_network
 from ramp_env.observations import OBSERVATION_TYPES, stacked_layout
 from ramp_env.rendering import space_time_image, text_summary
 from ramp_env.scenarios import Scenario, load_scenario
+
+
+REWARD_BASELINES = (None, "no-metering")
 
 
 @dataclass(frozen=True)
@@ -50,6 +53,11 @@ class EnvConfig:
     storage_penalty: weight of the storage cost (veh h of queue above storage in the cycle).
     congestion_penalty: weight of a shaping term, the sum over segments of the detector occupancy
     above the segment's critical occupancy (% points); 0 (default) leaves the reward the TTS.
+    reward_baseline: ``"no-metering"`` subtracts, each cycle, the TTS of the same day (same demand
+    and breakdown draws) run without metering in a shadow simulator: the reward becomes
+    -reward_scale x (TTS - TTS_no-metering). The subtracted term does not depend on the actions, so
+    the optimal policy is unchanged; it removes most of the day-to-day variance (a training aid;
+    the KPIs in ``info["episode"]`` are unchanged). None (default): the plain reward.
     demand_variation: False = the nominal demand day on every reset.
     cell_length_km: target cell length (km; 0: one cell per segment; None: the network file's own,
     0.5 km for the paper's motorway). dt_s, override_fraction: internal step and queue override.
@@ -70,6 +78,7 @@ class EnvConfig:
     reward_scale: float = 0.1
     storage_penalty: float = 0.0
     congestion_penalty: float = 0.0
+    reward_baseline: str | None = None
     demand_variation: bool = True
     cell_length_km: float | None = None
     dt_s: float = 8.0
@@ -89,6 +98,8 @@ class EnvConfig:
         if self.observation not in OBSERVATION_TYPES:
             raise ValueError(f"observation: unknown value {self.observation!r}; valid: {list(OBSERVATION_TYPES)}")
         parse_action(self.action)
+        if self.reward_baseline not in REWARD_BASELINES:
+            raise ValueError(f"reward_baseline: unknown value {self.reward_baseline!r}; valid: {list(REWARD_BASELINES)}")
         if not (isinstance(self.history_cycles, int) and 1 <= self.history_cycles <= 64):
             raise ValueError(f"history_cycles must be an integer in [1, 64], got {self.history_cycles!r}")
         for name, high in (("sensor_noise", 1.0), ("reward_scale", 1e6), ("storage_penalty", 1e6), ("congestion_penalty", 1e6)):
@@ -183,6 +194,11 @@ class MeteringTask:
         self.obs_dim = k * self.observation_type.dim
         self.observation_space = spaces.Box(0.0, 1.0, (self.obs_dim,), np.float32)
         self.started = np.zeros(n, dtype=bool)
+        # the same days without metering, for the reward baseline (action-independent)
+        self.shadow = None
+        if config.reward_baseline == "no-metering":
+            self.shadow = Simulator(net, self.sim.scenario, replace(cfg, metering=False), n=n)
+            self._dark = np.zeros((n, self.n_ramps))
         self.returns = np.zeros(n)
         self.lengths = np.zeros(n, dtype=np.int64)
         # per-cycle history for rendering (only when asked: 38 MB at n = 1024)
@@ -238,6 +254,9 @@ class MeteringTask:
             scen = self.sim.scenario.with_overrides(**dict(options["scenario"]))
             scenarios = [scen] * len(idx)
         self.sim.reset(day_rngs, idx, scenarios)
+        if self.shadow is not None:
+            for i in idx:
+                self.shadow.restore(self.sim.snapshot(int(i)), [int(i)])
         self.last_green[idx] = self.sim.config.cycle_s if not self.sim.config.metering else self.green_max
         self.returns[idx] = 0.0
         self.lengths[idx] = 0
@@ -271,6 +290,8 @@ class MeteringTask:
                 self.flow[i] = np.clip(out.flow_vehph[i] * z[2], 0.0, None)
         cost = out.excess_vehh.copy()
         reward = out.tts_total_vehh * -self.config.reward_scale
+        if self.shadow is not None:
+            reward += self.shadow.step(self._dark, active).tts_total_vehh * self.config.reward_scale
         if self.config.storage_penalty > 0.0:
             reward -= self.config.storage_penalty * cost
         if self.config.congestion_penalty > 0.0:

@@ -167,3 +167,34 @@ def test_unknown_action_parameters_are_named():
     ctx = ControllerContext.from_env(RampMeteringEnv(action="setpoint"))
     with pytest.raises(ValueError, match="does not set greens directly"):
         ctx.action_from_green(np.full((1, 3), 20.0))
+
+
+def test_reward_baseline_subtracts_the_same_day_without_metering_on_every_face():
+    """-0.1 (TTS - TTS of the same day without metering): the episode return is the paired
+    difference; the subtracted term does not depend on the actions."""
+    a, b = RampMeteringEnv(reward_baseline="no-metering"), RampMeteringEnv(metering=False)
+    a.reset(seed=4)
+    b.reset(seed=4)
+    ret = 0.0
+    acts = np.random.default_rng(2).uniform(-1, 1, (360, 3)).astype(np.float32)
+    for act in acts:
+        _, r, _, _, info = a.step(act)
+        _, _, _, _, dark = b.step(act)
+        ret += r
+    assert ret == pytest.approx(-0.1 * (info["episode"]["tts_vehh"] - dark["episode"]["tts_vehh"]), rel=1e-9)
+    venv = RampMeteringVectorEnv(2, reward_baseline="no-metering")
+    venv.reset(seed=[4, 5])
+    total = np.zeros(2)
+    for k in range(361):  # across the autoreset
+        _, r, term, _, info = venv.step(np.zeros((2, 3), np.float32))
+        total += r
+        if k == 359:
+            assert term.all()
+            tts = info["episode"]["tts_vehh"]
+    single = RampMeteringEnv(reward_baseline="no-metering")
+    single.reset(seed=5)
+    for _ in range(360):
+        _, r, *_ = single.step(np.zeros(3, np.float32))
+    assert single.task.returns[0] == pytest.approx(total[1], rel=1e-12) and tts[1] > 0
+    with pytest.raises(ValueError, match="reward_baseline: unknown value 'alinea'"):
+        RampMeteringEnv(reward_baseline="alinea")
