@@ -1,4 +1,4 @@
-"""The ``ramp-env`` command line: compare, evaluate, map, train, plot, bench, simulate."""
+"""The ``ramp-env`` command line: compare, evaluate, sweep, map, train, plot, bench, simulate."""
 
 from __future__ import annotations
 
@@ -185,6 +185,47 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from agents.evaluation import markdown_table, summarize, write_results
+    from agents.sweeps import Grid, grid_from_toml, run_ray, run_serial
+
+    if args.grid:
+        grid = grid_from_toml(args.grid)
+    else:
+        if not args.policy:
+            raise ValueError("give --policy (and --scenario, --seeds), or a --grid file")
+        try:
+            scales = tuple(float(x) for x in args.demand_scales.split(","))
+        except ValueError:
+            raise ValueError(f"--demand-scales: bad list {args.demand_scales!r}: use e.g. 0.9,1.0,1.1") from None
+        grid = Grid(tuple(args.policy.split(",")), tuple(args.scenario.split(",")),
+                    tuple(seed_ranges.parse_seeds(args.seeds)), scales, _plant(args))
+    for scen in grid.scenarios:
+        _check(scen, grid.env_overrides)
+    if args.serial:
+        records = run_serial(grid)
+    else:
+        bar = None
+        if not (args.json or args.no_progress):
+            bar = _progress(None, len(grid.jobs()), "sweep", True)
+
+        def progress(done: int, total: int) -> None:
+            if bar is not None and hasattr(bar, "update"):
+                bar.update(done - bar.n)
+
+        records = run_ray(grid, num_cpus=args.num_cpus, address=args.address, progress=progress)
+        if bar is not None and hasattr(bar, "close"):
+            bar.close()
+    if args.json:
+        print(json.dumps(records))
+        return 0
+    summary = summarize(records)
+    if args.out:
+        write_results(records, summary, Path(args.out))
+    print(markdown_table(summary))
+    return 0
+
+
 def cmd_map(args: argparse.Namespace) -> int:
     from agents.evaluation import write_results
     from agents.plots import plot_regime_map
@@ -307,6 +348,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="also write runs.json, runs.csv, summary.md here")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("sweep", help="a grid of evaluations as Ray tasks, locally or on a cluster (needs the ray extra)")
+    p.add_argument("--policy", default=None, help="comma-separated policies (as evaluate)")
+    p.add_argument("--scenario", default="nominal", help="comma-separated scenarios: " + scenario_help)
+    p.add_argument("--network", default=None, help=network_help)
+    p.add_argument("--seeds", default="0-9", help="demand-day seeds, e.g. 0-9")
+    p.add_argument("--demand-scales", default="1.0", help="comma-separated demand scales (default 1.0)")
+    p.add_argument("--grid", default=None, help="a grid TOML file instead of the options above (see agents/sweeps.py)")
+    p.add_argument("--num-cpus", type=_positive_int, default=None, help="CPUs of the local Ray (default: all)")
+    p.add_argument("--address", default=None, help="address of a running Ray cluster (e.g. auto)")
+    p.add_argument("--serial", action="store_true", help="run the grid without Ray, one job after the other")
+    p.add_argument("--json", action="store_true", help="print only the JSON records (as evaluate --json)")
+    p.add_argument("--out", default=None, help="also write runs.json, runs.csv, summary.md here")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("map", help="regime map: every policy's gain over no metering across demand scales")
     p.add_argument("--scenario", default="nominal", help=scenario_help)

@@ -3,7 +3,9 @@
 A trained model folder holds ``model.zip`` (the PPO policy), ``vecnormalize.pkl`` (observation
 statistics) and ``meta.json`` (scenario, env options, preset, timesteps, seed, wall time), plus
 ``checkpoints/``, ``eval/evaluations.npz`` (validation learning curve) and TensorBoard logs under
-``tb/`` when tensorboard is installed.
+``tb/`` when tensorboard is installed. With ``select="best"`` (default) ``model.zip`` is the
+checkpoint with the lowest validation TTS (model selection on validation days, never test days)
+and its observation statistics; ``last_model.zip`` is where training ended.
 
 Seeds: training episodes draw their demand days from ``agents.seeds.TRAIN`` (one new day per
 episode), the evaluation callback uses the first days of ``agents.seeds.VALIDATION``; test
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import shutil
 import time
 from pathlib import Path
 from typing import Any, Callable
@@ -33,16 +36,33 @@ PRESETS: dict[str, dict[str, Any]] = {
 TRAIN_ENV_OPTIONS: dict[str, Any] = {"observation": "default", "action": "normalized"}
 
 
+SELECTIONS = ("best", "last")
+
+
 def train(scenario: str = "nominal", timesteps: int = 2_000_000, preset: str = "fast", out_dir: str | Path = "runs/ppo",
-          seed: int = 0, eval_episodes: int = 10, eval_every_steps: int = 100_000, progress_bar: bool = True,
-          env_options: dict[str, Any] | None = None, ppo_overrides: dict[str, Any] | None = None, verbose: int = 0) -> Path:
+          seed: int = 0, eval_episodes: int = 20, eval_every_steps: int = 100_000, progress_bar: bool = True,
+          env_options: dict[str, Any] | None = None, ppo_overrides: dict[str, Any] | None = None, verbose: int = 0,
+          select: str = "best") -> Path:
     """Train PPO on ``scenario``; returns the output folder (see the module docstring).
 
-    ``env_options`` and ``ppo_overrides`` replace entries of :data:`TRAIN_ENV_OPTIONS` and of the preset.
+    ``env_options`` and ``ppo_overrides`` replace entries of :data:`TRAIN_ENV_OPTIONS` and of the
+    preset; ``select``: ship the ``best`` validation checkpoint or the ``last`` model.
     """
     from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+    from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
     from stable_baselines3.common.vec_env import VecNormalize
+
+    class SaveNormalization(BaseCallback):
+        """Saves the training env's observation statistics next to each new best model."""
+
+        def __init__(self, path: Path):
+            super().__init__()
+            self.path = path
+
+        def _on_step(self) -> bool:
+            self.model.get_vec_normalize_env().save(str(self.path))
+            self.best_step = self.num_timesteps
+            return True
 
     from ramp_env.sb3_vec_env import RampMeteringVecEnv
 
@@ -50,6 +70,8 @@ def train(scenario: str = "nominal", timesteps: int = 2_000_000, preset: str = "
         raise ValueError(f"unknown preset {preset!r}; valid: {list(PRESETS)}")
     if timesteps < 1:
         raise ValueError(f"timesteps must be >= 1, got {timesteps}")
+    if select not in SELECTIONS:
+        raise ValueError(f"select: unknown value {select!r}; valid: {list(SELECTIONS)}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     cfg = PRESETS[preset]
@@ -65,22 +87,35 @@ def train(scenario: str = "nominal", timesteps: int = 2_000_000, preset: str = "
     eval_env = VecNormalize(RampMeteringVecEnv(len(eval_days), step_infos=False, demand_seeds=eval_days, **eval_options),
                             training=False, norm_reward=False)
     eval_freq = max(1, eval_every_steps // n_envs)
+    best_dir = out / "best"
+    best_dir.mkdir(exist_ok=True)
+    on_best = SaveNormalization(best_dir / "vecnormalize.pkl")
+    evaluation = EvalCallback(eval_env, n_eval_episodes=len(eval_days), eval_freq=eval_freq, log_path=str(out / "eval"),
+                              best_model_save_path=str(best_dir), callback_on_new_best=on_best, deterministic=True,
+                              verbose=verbose)
     callbacks = [
         CheckpointCallback(save_freq=max(1, 5 * eval_every_steps // n_envs), save_path=str(out / "checkpoints"),
                            name_prefix="ppo", save_vecnormalize=True),
-        EvalCallback(eval_env, n_eval_episodes=len(eval_days), eval_freq=eval_freq, log_path=str(out / "eval"),
-                     best_model_save_path=None, deterministic=True, verbose=verbose),
+        evaluation,
     ]
     tb = str(out / "tb") if importlib.util.find_spec("tensorboard") else None
     model = PPO("MlpPolicy", venv, seed=seed, device="cpu", tensorboard_log=tb, verbose=verbose, **ppo_kwargs)
     t0 = time.perf_counter()
     model.learn(total_timesteps=timesteps, callback=callbacks, progress_bar=progress_bar and _has_progress_bar())
     wall = time.perf_counter() - t0
-    model.save(out / "model.zip")
+    model.save(out / "last_model.zip")
     venv.save(str(out / "vecnormalize.pkl"))
+    selected = {"model": "last", "timestep": int(model.num_timesteps)}
+    if select == "best" and (best_dir / "best_model.zip").is_file():
+        shutil.copyfile(best_dir / "best_model.zip", out / "model.zip")
+        shutil.copyfile(best_dir / "vecnormalize.pkl", out / "vecnormalize.pkl")
+        selected = {"model": "best on validation", "timestep": int(on_best.best_step),
+                    "validation_tts_vehh": round(-float(evaluation.best_mean_reward) / options.get("reward_scale", 0.1), 1)}
+    else:
+        shutil.copyfile(out / "last_model.zip", out / "model.zip")
     meta = {"scenario": scenario, "env_options": options, "preset": preset, "timesteps": int(model.num_timesteps),
             "seed": seed, "n_envs": n_envs, "ppo": ppo_kwargs, "wall_time_s": round(wall, 1),
-            "train_seeds": f"{start}..", "validation_seeds": eval_days}
+            "train_seeds": f"{start}..", "validation_seeds": eval_days, "selected": selected}
     (out / "meta.json").write_text(json.dumps(meta, indent=2))
     return out
 

@@ -104,6 +104,13 @@ def test_readme_quickstart_and_controller_example_run_as_written(capsys):
     assert "total_timesteps" in out  # SB3's progress table was printed
 
 
+def test_readme_multi_agent_example_runs_as_written():
+    pytest.importorskip("supersuit")
+    scope: dict = {}
+    exec(compile(readme_block("marl-example"), "README:marl-example", "exec"), scope)
+    assert scope["model"].num_timesteps >= 5_000 and scope["venv"].num_envs == 12
+
+
 def test_readme_your_own_motorway_walkthrough(tmp_path, monkeypatch, capsys):
     """Every line of the walkthrough, as the README writes it (outputs under a temporary folder)."""
     monkeypatch.chdir(ROOT)
