@@ -47,13 +47,16 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numba import get_num_threads, njit, prange
 
+from ramp_env.cycle import begin_cycle, end_cycle, queue_step
 from ramp_env.diagrams import GRID_PCT, GRID_STEP_PCT
 from ramp_env.kpis import EpisodeKPIs
+from ramp_env.metanet import MetanetParams, MetanetSegment, metanet_parallel, metanet_serial
 from ramp_env.network import Network
 from ramp_env.units import SECONDS_PER_HOUR, VEHICLE_LENGTH_KM, occupancy_pct
 
 MERGE_RULES = ("priority", "proportional")
 BREAKDOWN_MODELS = ("stochastic", "deterministic")
+MODELS = ("ctm", "metanet")
 
 
 @dataclass(frozen=True)
@@ -67,9 +70,13 @@ class SimConfig:
     this fraction of its storage (``None``: no override). ``ramp_priority``: Daganzo's priority
     share of the ramp at a congested merge (``None``: lanes-proportional). ``breakdown``,
     ``breakdown_shape``, ``breakdown_scale`` (fraction of capacity), ``breakdown_window_s`` (whole
-    cycles) and ``capacity_drop`` (eps): the breakdown model of the module docstring.
+    cycles) and ``capacity_drop`` (eps): the breakdown model of the module docstring (CTM only).
+    ``model``: the plant, ``"ctm"`` (this module) or ``"metanet"`` (:mod:`ramp_env.metanet`, with
+    ``metanet`` its parameters).
     """
 
+    model: str = "ctm"
+    metanet: MetanetParams = MetanetParams()
     dt_s: float = 8.0
     cycle_s: float = 40.0
     green_min_s: float = 15.0
@@ -85,6 +92,8 @@ class SimConfig:
     metering: bool = True
 
     def __post_init__(self) -> None:
+        if self.model not in MODELS:
+            raise ValueError(f"model: unknown plant {self.model!r}; valid: {list(MODELS)}")
         _range("dt_s", self.dt_s, 0.1, 60.0)
         _range("cycle_s", self.cycle_s, 10.0, 600.0)
         n_sub = self.cycle_s / self.dt_s
@@ -146,7 +155,7 @@ def _range(name: str, value, low: float, high: float) -> None:
 @njit(cache=True, nogil=True, error_model="numpy")
 def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragma: no cover - compiled by numba
     """Advance scenario ``s`` by one signal cycle (see the module docstring); writes ``outs``, adds to ``kpi``."""
-    rho, queue, origin_queue, counters, k, broken, inflow_hist = state
+    rho, queue, origin_queue, counters, k, broken, inflow_hist = state[:7]
     demand_days, green, lanes_sched, bd_frac = inputs
     kc = k[s]
     demand = demand_days[s, kc]  # [origin, ramps...] veh/h this cycle
@@ -154,13 +163,9 @@ def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragm
     (length, table, crit_cell, cap_lane, vfree, ramp_at, split,
      cell_seg, det_w, ramp_sat, ramp_p, override_veh, storage) = static
     metering, cycle_s, n_sub, green_min, green_max, eps, stochastic, inv_step, occ_per_rho = params
-    (occupancy, flow, speed, cell_occ, window_in, ramp_demand, ramp_flow, queue_out, queue_max, above_s, green_applied,
-     override, origin_out, tts, tts_total, ttd, excess) = outs
-    (kpi_main, kpi_origin, kpi_ramps, kpi_ttd, kpi_qmax, kpi_qsum, kpi_above, kpi_excess, kpi_cycles, kpi_breakdowns,
-     kpi_broken) = kpi
+    window_in, kpi_breakdowns, kpi_broken = outs[4], kpi[9], kpi[10]
     n_cells = rho.shape[1]
     n_ramps = queue.shape[1]
-    n_seg = occupancy.shape[1]
     n_intervals = table.shape[1]
     n_window = inflow_hist.shape[2]
     dt_s = cycle_s / n_sub
@@ -168,21 +173,8 @@ def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragm
     inv_dt_h = 1.0 / dt_h
     big = 1e30  # "no supply limit" at the network exit
     rate, acc_r, occ_fac, len_fac, acc_rho, acc_q, acc_in, cap_out, dens = work
-    for r in range(n_ramps):
-        acc_r[r] = 0.0
-        g = cycle_s
-        ov = False
-        if metering and green[s, r] < cycle_s:  # a green of a whole cycle: the signal is dark
-            g = min(max(green[s, r], green_min), green_max)
-            if queue[s, r] >= override_veh[r]:
-                ov = True
-                g = cycle_s
-        green_applied[s, r] = g
-        override[s, r] = ov
-        rate[r] = ramp_sat[r] * g / cycle_s
-        queue_max[s, r] = queue[s, r]
-        above_s[s, r] = 0.0
-        tts[s, 2 + r] = 0.0
+    tts = outs[13]
+    begin_cycle(s, queue, green, metering, cycle_s, green_min, green_max, override_veh, ramp_sat, rate, acc_r, outs)
     for c in range(n_cells):
         occ_fac[c] = occ_per_rho / lanes[c]
         len_fac[c] = dt_h / length[c]
@@ -269,44 +261,13 @@ def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragm
             in_prev = fm + fr
             dem_prev = dem_i
             cong_prev = cong_i
-        for r in range(n_ramps):
-            if queue[s, r] > queue_max[s, r]:
-                queue_max[s, r] = queue[s, r]
-            if queue[s, r] > storage[r]:
-                above_s[s, r] += dt_s
-                excess_s += dt_h * (queue[s, r] - storage[r])
-    arrivals = demand[0]
-    origin_out[s] = origin_queue[s]
-    excess[s] = excess_s
-    kpi_excess[s] += excess_s
-    for r in range(n_ramps):
-        arrivals += demand[1 + r]
-        ramp_flow[s, r] = acc_r[r] / n_sub
-        ramp_demand[s, r] = demand[1 + r]
-        queue_out[s, r] = queue[s, r]
-        kpi_ramps[s, r] += tts[s, 2 + r]
-        kpi_qmax[s, r] = max(kpi_qmax[s, r], queue_max[s, r])
-        kpi_qsum[s, r] += queue[s, r]
-        kpi_above[s, r] += above_s[s, r]
-    counters[s, 0] += cycle_s / 3600.0 * arrivals
-    counters[s, 1] += exited
-    tts_main = 0.0
-    ttd_s = 0.0
-    for g in range(n_seg):
-        dens[g] = 0.0
-        occupancy[s, g] = 0.0
-        flow[s, g] = 0.0
+        excess_s += queue_step(s, queue, storage, dt_s, outs)
+    end_cycle(s, demand, queue, origin_queue, counters, exited, excess_s, tts_origin, acc_r, acc_rho, acc_q, occ_fac,
+              length, cell_seg, det_w, vfree, n_sub, cycle_s, outs, kpi, dens)
+    # breakdown state of bottleneck cells: the inflow over the last n_window cycles
     pos = kc % n_window
+    cell_occ = outs[3]
     for c in range(n_cells):
-        tts_main += dt_h * length[c] * acc_rho[c]
-        ttd_s += 0.5 * dt_h * length[c] * acc_q[c]
-        mean_rho = acc_rho[c] / n_sub
-        cell_occ[s, c] = mean_rho * occ_fac[c]
-        g = cell_seg[c]
-        occupancy[s, g] += det_w[c] * cell_occ[s, c]
-        flow[s, g] += det_w[c] * 0.5 * acc_q[c] / n_sub
-        dens[g] += det_w[c] * mean_rho
-        # breakdown state of bottleneck cells: the inflow over the last n_window cycles
         inflow_hist[s, c, pos] = acc_in[c] / n_sub
         w_in = 0.0
         for h in range(n_window):
@@ -327,20 +288,7 @@ def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragm
             broken[s, c] = False
         if broken[s, c]:
             kpi_broken[s] += cycle_s
-    tts[s, 0] = tts_main
-    tts[s, 1] = tts_origin
-    ttd[s] = ttd_s
-    total = tts_main + tts_origin
-    for r in range(n_ramps):
-        total += tts[s, 2 + r]
-    tts_total[s] = total
-    kpi_main[s] += tts_main
-    kpi_origin[s] += tts_origin
-    kpi_ttd[s] += ttd_s
-    kpi_cycles[s] += 1
     k[s] += 1
-    for g in range(n_seg):
-        speed[s, g] = flow[s, g] / dens[g] if dens[g] > 1e-6 else vfree[g]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -457,7 +405,17 @@ class Simulator:
             np.array([r.saturation_flow_vehph for r in network.onramps], float), ramp_p, override, network.storage_veh,
         )
         self._cell_ramp = cell_ramp
+        self.fd = tuple(seg.metanet or MetanetSegment.fit(seg.diagram) for seg in network.segments)  # METANET's diagrams
+        if config.model == "metanet":
+            m, cs = config.metanet, network.cell_segment
+            self._static = (
+                network.cell_length_km_array.astype(float), np.array([self.fd[g].v_free_kmh for g in cs]),
+                np.array([self.fd[g].critical_density_vehpkmpl for g in cs]), np.array([self.fd[g].a for g in cs]),
+                cell_ramp.astype(np.int64), network.offramp_split[:-1].copy(), cs.astype(np.int64), network.detector_weights,
+                np.array([f.v_free_kmh for f in self.fd]), self._static[9], override, network.storage_veh,
+            )
         self.rho = np.zeros((self.n, nc))
+        self.speed = np.zeros((self.n, nc))  # METANET's speeds (km/h); unused by the CTM plant
         self.queue = np.zeros((self.n, nr))
         self.origin_queue = np.zeros(self.n)
         self.counters = np.zeros((self.n, 2))
@@ -475,10 +433,19 @@ class Simulator:
         self._cycle_h = config.cycle_s / SECONDS_PER_HOUR
         self._all_active = np.ones(self.n, dtype=np.bool_)
         # argument tuples of the kernel, built once (the arrays are updated in place)
-        self._state = (self.rho, self.queue, self.origin_queue, self.counters, self.k, self.broken, self.inflow_hist)
-        self._params = (bool(config.metering), float(config.cycle_s), config.substeps, float(config.green_min_s),
-                        float(config.green_max_s), float(config.capacity_drop), config.breakdown == "stochastic",
-                        1.0 / GRID_STEP_PCT, 100.0 * VEHICLE_LENGTH_KM)
+        self._state = (self.rho, self.queue, self.origin_queue, self.counters, self.k, self.broken, self.inflow_hist,
+                       self.speed)
+        signal = (bool(config.metering), float(config.cycle_s), config.substeps, float(config.green_min_s),
+                  float(config.green_max_s))
+        if config.model == "metanet":
+            m = config.metanet
+            self._params = (*signal, m.tau_s / SECONDS_PER_HOUR, float(m.nu_km2ph), float(m.kappa_vehpkmpl), float(m.delta),
+                            float(m.phi), float(m.rho_max_vehpkmpl), 100.0 * VEHICLE_LENGTH_KM)
+            self._kernels = (metanet_serial, metanet_parallel)
+        else:
+            self._params = (*signal, float(config.capacity_drop), config.breakdown == "stochastic", 1.0 / GRID_STEP_PCT,
+                            100.0 * VEHICLE_LENGTH_KM)
+            self._kernels = (_cycle_serial, _cycle_parallel)
         self._outs = self.out.arrays()
         self._kpi = self.kpis.kernel_arrays()
         self._n_chunks = min(self.n, 4 * get_num_threads())
@@ -512,6 +479,12 @@ class Simulator:
         nc = self.network.n_cells
         self.breakdown_fraction[idx] = np.stack([self.config.breakdown_fractions(rng, nc) for rng in rngs])
         rho, q_in = self.free_flow_state(self.demand_days[idx, 0], self.lanes_schedules[idx, 0])
+        if self.config.model == "metanet":  # METANET's own equilibrium carrying the same flows
+            lanes = self.lanes_schedules[idx, 0]
+            for c, g in enumerate(self.network.cell_segment):
+                rho_l = self.fd[g].free_density(q_in[:, c] / lanes[:, c])
+                rho[:, c] = rho_l * lanes[:, c]
+                self.speed[idx, c] = self.fd[g].speed(rho_l)
         self.rho[idx] = rho
         self.inflow_hist[idx] = q_in[:, :, None]
         self.broken[idx] = False
@@ -595,7 +568,7 @@ class Simulator:
         if self.k.max() >= self.n_cycles and np.any(self.done & act):
             raise RuntimeError("step() on a scenario past its horizon: reset it first")
         green = green_s if green_s.dtype == np.float64 and green_s.flags.c_contiguous else np.ascontiguousarray(green_s, float)
-        kernel = _cycle_parallel if self.n >= PARALLEL_MIN_BATCH else _cycle_serial
+        kernel = self._kernels[1] if self.n >= PARALLEL_MIN_BATCH else self._kernels[0]
         kernel(self._state, (self.demand_days, green, self.lanes_schedules, self.breakdown_fraction), self._static,
                self._params, self._outs, self._kpi, act, self._n_chunks)
         return self.out
@@ -603,7 +576,7 @@ class Simulator:
     # ------------------------------------------------------------------ planners
     def _row_arrays(self) -> dict[str, np.ndarray]:
         """Every array with one row per scenario, by name: state, inputs, KPI sums, outputs."""
-        state = ("rho", "queue", "origin_queue", "counters", "k", "broken", "inflow_hist")
+        state = ("rho", "queue", "origin_queue", "counters", "k", "broken", "inflow_hist", "speed")
         inputs = ("initial_vehicles", "demand_days", "lanes_schedules", "breakdown_fraction")
         arrays = {name: getattr(self, name) for name in (*state, *inputs)}
         arrays.update({f"kpis.{f.name}": a for f, a in zip(fields(self.kpis)[2:], self._kpi)})

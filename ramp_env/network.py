@@ -14,6 +14,8 @@ TOML schema (all keys except the marked ones are optional)::
     length_km = 4.7           # required, > 0
     lanes = 3                 # required, integer >= 1
     diagram = "synthetic:S1"  # or {law = "may", ...}, {csv = "f.csv"}, {pems = "f.txt"}
+    metanet = {v_free_kmh = 102, critical_density_vehpkmpl = 33.5, a = 1.867}  # optional:
+                              # METANET's curve for model="metanet" (default: fitted to the diagram)
 
     [[onramps]]               # merge at the upstream end of `segment`
     name = "R1"               # required, unique
@@ -41,6 +43,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ramp_env.diagrams import Diagram, diagram_from_spec
+from ramp_env.metanet import MetanetSegment
 from ramp_env.units import M_PER_KM, VEHICLE_LENGTH_KM
 
 DETECTORS = ("entry", "mean")
@@ -48,12 +51,14 @@ DETECTORS = ("entry", "mean")
 
 @dataclass(frozen=True)
 class Segment:
-    """A motorway segment: ``length_km`` (km), ``lanes``, and its speed-occupancy diagram."""
+    """A motorway segment: ``length_km`` (km), ``lanes``, its speed-occupancy diagram, and
+    optionally its METANET fundamental diagram (else fitted to ``diagram``, see :mod:`ramp_env.metanet`)."""
 
     name: str
     length_km: float
     lanes: int
     diagram: Diagram
+    metanet: MetanetSegment | None = None
 
     @property
     def capacity_vehph(self) -> float:
@@ -264,7 +269,7 @@ def _in_range(field_name: str, value: Any, low: float, high: float) -> None:
         raise ValueError(f"{field_name} must be in [{low}, {high}], got {value!r}")
 
 
-_SEGMENT_KEYS = {"name", "length_km", "lanes", "diagram"}
+_SEGMENT_KEYS = {"name", "length_km", "lanes", "diagram", "metanet"}
 _ONRAMP_KEYS = {"name", "segment", "lanes", "storage_veh", "storage_m", "saturation_flow_vehph_per_lane"}
 _OFFRAMP_KEYS = {"name", "segment", "split"}
 _TOP_KEYS = {"cell_length_km", "detector", "detector_span_km", "segments", "onramps", "offramps"}
@@ -280,7 +285,14 @@ def network_from_dict(data: Mapping[str, Any], base_dir: Path | None = None) -> 
             if key not in s:
                 raise ValueError(f"segments[{i}].{key} is required")
         diagram = diagram_from_spec(s.get("diagram", f"synthetic:{s['name']}"), base_dir, f"segments[{i}].diagram")
-        segs.append(Segment(s["name"], s["length_km"], s["lanes"], diagram))
+        fd = None
+        if "metanet" in s:
+            keys = {"v_free_kmh", "critical_density_vehpkmpl", "a"}
+            _no_unknown_keys(f"segments[{i}].metanet", s["metanet"], keys)
+            if set(s["metanet"]) != keys:
+                raise ValueError(f"segments[{i}].metanet needs {sorted(keys)}")
+            fd = MetanetSegment(**s["metanet"])
+        segs.append(Segment(s["name"], s["length_km"], s["lanes"], diagram, fd))
     ramps = []
     for i, r in enumerate(data.get("onramps", [])):
         _no_unknown_keys(f"onramps[{i}]", r, _ONRAMP_KEYS)

@@ -3,6 +3,7 @@
 Scenario TOML schema::
 
     name = "nominal"
+    network = "net.toml"     # optional: the network file it runs on (relative to this file)
     start_h = 6.0            # time of day at the start of the episode (h)
     end_h = 10.0             # ... and at its end (h); the horizon is whole 40 s cycles
     demand_scale = 1.0       # optional: every profile multiplied by this factor
@@ -39,7 +40,7 @@ from numba import njit
 from ramp_env.network import Network, _no_unknown_keys
 
 ORIGIN = "origin"
-BUILTIN_SCENARIOS = ("nominal", "lane-drop", "lane-drop-all")
+BUILTIN_SCENARIOS = ("nominal", "lane-drop", "lane-drop-all", "hegyi2005")
 
 
 @dataclass(frozen=True)
@@ -109,6 +110,7 @@ class Scenario:
     variation: DemandVariation = field(default_factory=DemandVariation)
     lane_changes: tuple[LaneChange, ...] = ()
     demand_scale: float = 1.0
+    network: str | None = None
 
     def __post_init__(self) -> None:
         if not (0.0 <= self.start_h < self.end_h <= 48.0):
@@ -199,7 +201,8 @@ def _ar1(eps: np.ndarray, c: float) -> np.ndarray:
 
 def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None) -> Scenario:
     """Build and validate a scenario from a parsed TOML document."""
-    _no_unknown_keys("scenario", data, {"name", "start_h", "end_h", "demand_scale", "demand", "variation", "lane_changes"})
+    _no_unknown_keys("scenario", data, {"name", "network", "start_h", "end_h", "demand_scale", "demand", "variation",
+                                        "lane_changes"})
     for key in ("name", "start_h", "end_h", "demand"):
         if key not in data:
             raise ValueError(f"scenario.{key} is required")
@@ -217,8 +220,9 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None) ->
     for i, lc in enumerate(data.get("lane_changes", [])):
         _no_unknown_keys(f"lane_changes[{i}]", lc, set(LaneChange.__dataclass_fields__))
         lcs.append(LaneChange(**lc))
+    network = str((base_dir or Path(".")) / data["network"]) if "network" in data else None
     return Scenario(data["name"], float(data["start_h"]), float(data["end_h"]), profile, variation, tuple(lcs),
-                    float(data.get("demand_scale", 1.0)))
+                    float(data.get("demand_scale", 1.0)), network)
 
 
 def _demand_csv(path: Path) -> dict[str, list[float]]:
@@ -239,8 +243,13 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     ``nominal``: the default morning peak (``data/scenario_nominal.toml``, sized by the rule in
     that file). ``lane-drop``: the same day with an incident, the paper's sudden change, S2 at
     2 lanes instead of 3 from 07:30 to 08:30; ``lane-drop-all``: S2 at 2 lanes all morning (the
-    paper's setting). ``python scripts/size_scenarios.py`` prints the demand/capacity arithmetic.
+    paper's setting). ``hegyi2005``: the METANET benchmark of Hegyi et al. (2005) on its own
+    network (``data/hegyi2005_*.toml``). ``python scripts/size_scenarios.py`` prints the
+    demand/capacity arithmetic.
     """
+    if str(name_or_path) == "hegyi2005":
+        data = resources.files("ramp_env.data")
+        return scenario_from_dict(tomllib.loads(data.joinpath("hegyi2005_scenario.toml").read_text()), Path(str(data)))
     if str(name_or_path) in BUILTIN_SCENARIOS:
         text = resources.files("ramp_env.data").joinpath("scenario_nominal.toml").read_text()
         nominal = scenario_from_dict(tomllib.loads(text))

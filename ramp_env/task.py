@@ -20,6 +20,7 @@ from gymnasium.error import ResetNeeded
 from ramp_env.actions import parse_action
 from ramp_env.dynamics import SimConfig, Simulator
 from ramp_env.history import History
+from ramp_env.metanet import MetanetParams
 from ramp_env.network import Network, load_network, paper_network
 from ramp_env.observations import OBSERVATION_TYPES, stacked_layout
 from ramp_env.rendering import space_time_image, text_summary
@@ -35,7 +36,11 @@ class EnvConfig:
 
     scenario: ``"nominal"``, ``"lane-drop"``, ``"lane-drop-all"``, a scenario TOML path, or a
     :class:`Scenario`. demand_scale: every demand profile multiplied by this factor (default 1).
-    network: a network TOML path or :class:`Network` (default: the paper's motorway).
+    network: a network TOML path or :class:`Network` (default: the scenario's own network if its
+    file names one, else the paper's motorway).
+    model: the plant, ``"ctm"`` (default: Godunov LWR with stochastic breakdown) or ``"metanet"``
+    (second-order METANET, :mod:`ramp_env.metanet`; the breakdown options do not apply);
+    metanet: a dict of :class:`ramp_env.metanet.MetanetParams` fields (tau_s, nu_km2ph, ...).
     breakdown: ``"stochastic"`` (default; Weibull breakdown flows, hysteresis) or ``"deterministic"``
     (ramp-env 0.1: the drop fires as soon as a merge is overloaded); breakdown_shape,
     breakdown_scale: the Weibull's shape and scale (fraction of capacity); see :mod:`ramp_env.dynamics`.
@@ -65,6 +70,8 @@ class EnvConfig:
 
     scenario: str | Path | Scenario = "nominal"
     network: str | Path | Network | None = None
+    model: str = "ctm"
+    metanet: Mapping[str, float] | None = None
     demand_scale: float = 1.0
     breakdown: str = "stochastic"
     breakdown_shape: float = 12.0
@@ -116,22 +123,28 @@ class EnvConfig:
 
     def network_and_scenario(self) -> tuple[Network, Scenario]:
         """The network (with the cell length asked for) and the scenario (with ``demand_scale``)."""
+        scen = self.scenario if isinstance(self.scenario, Scenario) else load_scenario(self.scenario)
         if isinstance(self.network, Network):
             net = self.network
-        elif self.network is None:
-            net = paper_network()
-        else:
+        elif self.network is not None:
             net = load_network(self.network)
+        elif scen.network is not None:  # the scenario names the network it runs on
+            net = load_network(scen.network)
+        else:
+            net = paper_network()
         if self.cell_length_km is not None:
             net = net.with_cells(self.cell_length_km)
-        scen = self.scenario if isinstance(self.scenario, Scenario) else load_scenario(self.scenario)
         if self.demand_scale != 1.0:
             scen = scen.with_overrides(demand_scale=scen.demand_scale * self.demand_scale)
         return net, scen
 
     def sim_config(self) -> SimConfig:
         """The simulator configuration these options describe."""
-        return SimConfig(dt_s=self.dt_s, capacity_drop=self.capacity_drop, breakdown=self.breakdown,
+        valid = [f.name for f in fields(MetanetParams)]
+        unknown = sorted(set(self.metanet or {}) - set(valid))
+        if unknown:
+            raise ValueError(f"metanet: unknown parameter(s) {unknown}; valid: {valid}")
+        return SimConfig(model=self.model, metanet=MetanetParams(**dict(self.metanet or {})), dt_s=self.dt_s, capacity_drop=self.capacity_drop, breakdown=self.breakdown,
                          breakdown_shape=self.breakdown_shape, breakdown_scale=self.breakdown_scale,
                          override_fraction=self.override_fraction, metering=self.metering)
 

@@ -49,7 +49,7 @@ def test_make_with_module_prefix_and_options():
     ("kwargs", "message"),
     [
         ({"colour": "red"}, r"unknown option\(s\) \['colour'\]; valid: \['scenario'"),
-        ({"scenario": "rush-hour"}, r"unknown scenario 'rush-hour'.*\['nominal', 'lane-drop', 'lane-drop-all'\]"),
+        ({"scenario": "rush-hour"}, r"unknown scenario 'rush-hour'.*\['nominal', 'lane-drop', 'lane-drop-all', 'hegyi2005'\]"),
         ({"breakdown": "random"}, r"breakdown: unknown model 'random'"),
         ({"demand_scale": -1.0}, r"demand_scale must be in \(0, 3\]"),
         ({"action": "continuous"}, r"action: unknown value 'continuous'; valid: \['normalized', 'seconds', 'discrete', 'setpoint', 'residual'\]"),

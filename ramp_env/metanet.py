@@ -1,0 +1,209 @@
+"""METANET, the second-order macroscopic plant (``SimConfig(model="metanet")``, env option ``model``).
+
+Messmer & Papageorgiou (1990), in the formulation of Kotsialos et al. (2002) and Hegyi et al.
+(2005), as sym-metanet implements it (its equation numbers: Hegyi 2004, Ch. 3). Every cell of
+the network is a METANET segment (length L km, lanes λ); densities ρ are per lane inside the
+equations (the simulator's state keeps veh/km over all lanes, as the CTM plant does), T is the
+internal step:
+
+* flow q_i = λ_i ρ_i v_i (Eq. 3.1); density ρ_i(k+1) = ρ_i + T/(L_i λ_i) (q_up,i - q_i) (Eq. 3.2),
+  q_up the upstream cell's flow (less an off-ramp's share) plus the on-ramp flow merging there;
+* speed (Eqs. 3.3, 3.7, 3.8): v_i(k+1) = v_i + T/τ (V(ρ_i) - v_i) + T/L_i v_i (v_(i-1) - v_i)
+  - ν T / (τ L_i) (ρ_(i+1) - ρ_i) / (ρ_i + κ) - δ T r_i v_i / (L_i λ_i (ρ_i + κ)) [an on-ramp
+  merging into the cell] - φ T Δλ ρ_i v_i^2 / (L_i λ_i ρ_crit) [the last cell before a lane
+  drop of Δλ lanes], kept >= 0; V(ρ) = v_free exp(-(1/a) (ρ/ρ_crit)^a) (Eq. 3.4);
+* the first cell's upstream speed is its own; past the last cell the density is min(ρ_N, ρ_crit)
+  (a destination free of congestion);
+* mainline origin (Hegyi's mainstream origin): q_o = min(d_o + w_o/T, q_lim), q_lim the flow the
+  first cell's speed admits (its capacity when it flows faster than at critical density);
+* metered on-ramp (sym-metanet's ``flow_eq_type="in"``): r = min(d + w/T, C min(g/cycle,
+  (ρ_max - ρ_i)/(ρ_max - ρ_crit))), C the saturation flow, g the green (a whole cycle when dark).
+
+Queues, the override, storage, KPIs and detector outputs are the CTM plant's (:mod:`ramp_env.cycle`);
+there is no stochastic breakdown (METANET's speed dynamics make its own capacity drop).
+
+**The fundamental diagram**, per segment: ``v_free`` and ρ_crit from the segment's data-derived
+diagram (free-flow speed, critical occupancy x 1 / vehicle length), and a from its speed at
+capacity, a = -1 / ln(v(To_c) / v_free), so V matches the diagram's free-flow speed, critical
+density and capacity; or given explicitly per segment in the network TOML
+(``metanet = {v_free_kmh, critical_density_vehpkmpl, a}``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+from ramp_env.cycle import begin_cycle, end_cycle, queue_step
+from ramp_env.units import VEHICLE_LENGTH_KM
+
+
+@dataclass(frozen=True)
+class MetanetParams:
+    """Model parameters (Hegyi et al. 2005's benchmark values): relaxation ``tau_s`` (s),
+    anticipation ``nu_km2ph`` (η, km²/h), ``kappa_vehpkmpl`` (veh/km/lane), merging ``delta``,
+    lane drop ``phi``, and the jam density of the ramp-flow limit ``rho_max_vehpkmpl``
+    (default: 1 / the vehicle length)."""
+
+    tau_s: float = 18.0
+    nu_km2ph: float = 60.0
+    kappa_vehpkmpl: float = 40.0
+    delta: float = 0.0122
+    phi: float = 2.98
+    rho_max_vehpkmpl: float = 1.0 / VEHICLE_LENGTH_KM
+
+    def __post_init__(self) -> None:
+        for name in ("tau_s", "nu_km2ph", "kappa_vehpkmpl", "rho_max_vehpkmpl"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"metanet.{name} must be a finite number > 0, got {v!r}")
+        for name in ("delta", "phi"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"metanet.{name} must be a finite number >= 0, got {v!r}")
+
+
+@dataclass(frozen=True)
+class MetanetSegment:
+    """A segment's METANET fundamental diagram: free-flow speed (km/h), critical density
+    (veh/km/lane) and exponent a."""
+
+    v_free_kmh: float
+    critical_density_vehpkmpl: float
+    a: float
+
+    def __post_init__(self) -> None:
+        for name in ("v_free_kmh", "critical_density_vehpkmpl", "a"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"metanet.{name} must be a finite number > 0, got {v!r}")
+
+    @classmethod
+    def fit(cls, diagram) -> "MetanetSegment":
+        """The METANET curve with the diagram's free-flow speed, critical density and capacity."""
+        v_free = diagram.free_speed_kmh
+        oc = diagram.critical_occupancy_pct
+        ratio = float(diagram.speed(oc)) / v_free
+        return cls(v_free, oc / 100.0 / VEHICLE_LENGTH_KM, -1.0 / math.log(min(max(ratio, 1e-6), 1.0 - 1e-9)))
+
+    def speed(self, rho_vehpkmpl) -> np.ndarray:
+        """Equilibrium speed V(ρ) (km/h) at per-lane density ρ."""
+        return self.v_free_kmh * np.exp(-((np.asarray(rho_vehpkmpl) / self.critical_density_vehpkmpl) ** self.a) / self.a)
+
+    def free_density(self, q_vehph_per_lane) -> np.ndarray:
+        """The free-branch density (veh/km/lane) carrying ``q`` (capped at the critical density)."""
+        q = np.asarray(q_vehph_per_lane, dtype=float)
+        lo, hi = np.zeros_like(q), np.full_like(q, self.critical_density_vehpkmpl)
+        for _ in range(60):  # bisection: rho V(rho) rises on [0, rho_crit]
+            mid = 0.5 * (lo + hi)
+            below = mid * self.speed(mid) < q
+            lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+        return 0.5 * (lo + hi)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _metanet_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragma: no cover - compiled by numba
+    """Advance scenario ``s`` by one signal cycle of METANET (see the module docstring)."""
+    rho, queue, origin_queue, counters, k, speed = state[0], state[1], state[2], state[3], state[4], state[7]
+    demand_days, green, lanes_sched = inputs[0], inputs[1], inputs[2]
+    (length, vfree, rho_c, a_exp, ramp_at, split, cell_seg, det_w, vfree_seg, ramp_sat, override_veh, storage) = static
+    metering, cycle_s, n_sub, green_min, green_max, tau_h, nu, kappa, delta, phi, rho_max, occ_per_rho = params
+    kc = k[s]
+    demand = demand_days[s, kc]
+    lanes = lanes_sched[s, kc]
+    n_cells, n_ramps = rho.shape[1], queue.shape[1]
+    dt_s = cycle_s / n_sub
+    dt_h = dt_s / 3600.0
+    inv_dt_h = 1.0 / dt_h
+    rate, acc_r, occ_fac, acc_rho, acc_q, q, q_in, v_new, dens = work
+    tts = outs[13]
+    begin_cycle(s, queue, green, metering, cycle_s, green_min, green_max, override_veh, ramp_sat, rate, acc_r, outs)
+    for c in range(n_cells):
+        occ_fac[c] = occ_per_rho / lanes[c]
+        acc_rho[c] = 0.0
+        acc_q[c] = 0.0
+    tts_origin = 0.0
+    exited = 0.0
+    excess_s = 0.0
+    for _ in range(n_sub):
+        tts_origin += dt_h * origin_queue[s]
+        for r in range(n_ramps):
+            tts[s, 2 + r] += dt_h * queue[s, r]
+        for c in range(n_cells):
+            q[c] = rho[s, c] * speed[s, c]  # lanes x rho per lane x v
+            q_in[c] = 0.0 if c == 0 else q[c - 1] * (1.0 - split[c])
+        # mainline origin: what the first cell's speed admits
+        v1 = speed[s, 0]
+        v_crit = vfree[0] * math.exp(-1.0 / a_exp[0])
+        if v1 < v_crit:
+            q_lim = lanes[0] * v1 * rho_c[0] * (-a_exp[0] * math.log(max(v1, 1e-9) / vfree[0])) ** (1.0 / a_exp[0])
+        else:
+            q_lim = lanes[0] * v_crit * rho_c[0]
+        q_o = min(demand[0] + origin_queue[s] * inv_dt_h, q_lim)
+        q_in[0] = q_o
+        origin_queue[s] += dt_h * (demand[0] - q_o)
+        if origin_queue[s] < 0.0:
+            origin_queue[s] = 0.0
+        for c in range(n_cells):
+            r = ramp_at[c]
+            rho_l = rho[s, c] / lanes[c]
+            v = speed[s, c]
+            q_ramp = 0.0
+            if r >= 0:
+                room = (rho_max - rho_l) / (rho_max - rho_c[c])
+                q_ramp = min(demand[1 + r] + queue[s, r] * inv_dt_h, ramp_sat[r] * min(rate[r] / ramp_sat[r], max(room, 0.0)))
+                queue[s, r] += dt_h * (demand[1 + r] - q_ramp)
+                if queue[s, r] < 0.0:
+                    queue[s, r] = 0.0
+                acc_r[r] += q_ramp
+                q_in[c] += q_ramp
+            v_up = speed[s, c - 1] if c > 0 else v
+            rho_down = rho[s, c + 1] / lanes[c + 1] if c < n_cells - 1 else min(rho_l, rho_c[c])
+            v_eq = vfree[c] * math.exp(-((rho_l / rho_c[c]) ** a_exp[c]) / a_exp[c])
+            vn = (v + dt_h / tau_h * (v_eq - v) + dt_h / length[c] * v * (v_up - v)
+                  - nu * dt_h / (tau_h * length[c]) * (rho_down - rho_l) / (rho_l + kappa))
+            if r >= 0:
+                vn -= delta * dt_h * q_ramp * v / (length[c] * lanes[c] * (rho_l + kappa))
+            if c < n_cells - 1 and lanes[c] > lanes[c + 1]:
+                vn -= phi * dt_h * (lanes[c] - lanes[c + 1]) * rho_l * v * v / (length[c] * lanes[c] * rho_c[c])
+            v_new[c] = vn if vn > 0.0 else 0.0
+        for c in range(n_cells):
+            acc_rho[c] += rho[s, c]
+            acc_q[c] += q_in[c] + q[c]
+            if c + 1 < n_cells:
+                exited += dt_h * split[c + 1] * q[c]
+            else:
+                exited += dt_h * q[c]
+            rho[s, c] += dt_h / length[c] * (q_in[c] - q[c])
+            speed[s, c] = v_new[c]
+        excess_s += queue_step(s, queue, storage, dt_s, outs)
+    end_cycle(s, demand, queue, origin_queue, counters, exited, excess_s, tts_origin, acc_r, acc_rho, acc_q, occ_fac,
+              length, cell_seg, det_w, vfree_seg, n_sub, cycle_s, outs, kpi, dens)
+    k[s] += 1
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _work_buffers(n_cells, n_ramps, n_seg):  # pragma: no cover - compiled by numba
+    e = np.empty
+    return e(n_ramps), e(n_ramps), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_seg)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def metanet_serial(state, inputs, static, params, outs, kpi, active, n_chunks):  # pragma: no cover - compiled by numba
+    work = _work_buffers(state[0].shape[1], state[1].shape[1], outs[0].shape[1])
+    for s in range(state[0].shape[0]):
+        if active[s]:
+            _metanet_cycle(s, state, inputs, static, params, outs, kpi, work)
+
+
+@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
+def metanet_parallel(state, inputs, static, params, outs, kpi, active, n_chunks):  # pragma: no cover - compiled by numba
+    n = state[0].shape[0]
+    for ch in prange(n_chunks):
+        work = _work_buffers(state[0].shape[1], state[1].shape[1], outs[0].shape[1])
+        for s in range(ch * n // n_chunks, (ch + 1) * n // n_chunks):
+            if active[s]:
+                _metanet_cycle(s, state, inputs, static, params, outs, kpi, work)
