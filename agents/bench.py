@@ -71,9 +71,28 @@ def ppo_timesteps_per_s(make_venv, n_envs: int, total: int, **ppo_kwargs) -> flo
 
 
 def simulator_report(seconds: float) -> dict:
-    out = {f"batch_{n}_scenario_cycles_per_s": round(simulator_cycles_per_s(n, seconds)) for n in (1, 64, 1024)}
-    out["targets"] = {"batch_1_scenario_cycles_per_s": 20000, "batch_1024_scenario_cycles_per_s": 1000000}
+    out = {f"batch_{n}_scenario_cycles_per_s": round(simulator_cycles_per_s(n, seconds)) for n in (1, 64, 256, 1024)}
+    out["targets"] = {"batch_1024_scenario_cycles_per_s": 2_500_000}
     return out
+
+
+def oracle_report(days: int = 4, scenario: str = "nominal") -> dict:
+    """Wall seconds per day of the oracle at its default budget, ``days`` test days in one batch
+    (warm starts included), and its mean gain over no metering on them."""
+    from agents.evaluation import OracleActor
+    from ramp_env.vector_env import RampMeteringVectorEnv
+
+    seeds = list(range(days))
+    venv = RampMeteringVectorEnv(days, scenario=scenario)
+    venv.reset(seed=seeds)
+    t0 = time.perf_counter()
+    actor = OracleActor(venv, seeds)
+    wall = time.perf_counter() - t0
+    res = actor.result
+    nm = res.warm_objective["no-metering"]
+    return {"days": days, "seconds_per_day": round(wall / days, 2), "planning_seconds_per_day": round(res.wall_s / days, 2),
+            "evaluations_per_day": res.evaluations, "mean_gain_pct": round(float(100 * np.mean((nm - res.objective) / nm)), 2),
+            "target_seconds_per_day": 8.0}
 
 
 def env_report(seconds: float, ppo_steps: int = 0) -> dict:
@@ -88,7 +107,7 @@ def env_report(seconds: float, ppo_steps: int = 0) -> dict:
         lambda n: gym.make_vec("CartPole-v1", num_envs=n, vectorization_mode="vector_entry_point"), 1024, seconds))
     vec["sync_vector_env_N64_env_steps_per_s"] = round(vector_steps_per_s(
         lambda n: gym.make_vec(ID, num_envs=n, vectorization_mode="sync"), 64, seconds))
-    vec["target_native_N1024"] = 1_000_000
+    vec["target_native_N1024"] = 2_000_000
     out["vector"] = vec
     if ppo_steps > 0:
         from stable_baselines3.common.env_util import make_vec_env

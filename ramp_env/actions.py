@@ -115,7 +115,8 @@ class _LinearGreen(ActionType):
 
     def greens(self, actions: np.ndarray) -> np.ndarray:
         low, high, scale, offset = self._map(self.lo, self.hi)
-        a = np.clip(actions, low, high)
+        a = np.minimum(actions, high)
+        np.maximum(a, low, out=a)
         a *= scale
         a += offset
         return a

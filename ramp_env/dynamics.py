@@ -172,11 +172,12 @@ def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragm
     dt_h = dt_s / 3600.0
     inv_dt_h = 1.0 / dt_h
     big = 1e30  # "no supply limit" at the network exit
-    rate, acc_r, occ_fac, len_fac, acc_rho, acc_q, acc_in, cap_out, dens = work
+    rate, acc_r, occ_fac, x_fac, len_fac, acc_rho, acc_q, acc_in, cap_out, dens = work
     tts = outs[13]
     begin_cycle(s, queue, green, metering, cycle_s, green_min, green_max, override_veh, ramp_sat, rate, acc_r, outs)
     for c in range(n_cells):
         occ_fac[c] = occ_per_rho / lanes[c]
+        x_fac[c] = occ_fac[c] * inv_step  # density -> occupancy in grid steps
         len_fac[c] = dt_h / length[c]
         acc_rho[c] = 0.0
         acc_q[c] = 0.0
@@ -201,8 +202,8 @@ def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragm
             if i < n_cells:
                 rc = rho[s, i]
                 acc_rho[i] += rc
-                x = rc * occ_fac[i] * inv_step  # occupancy in grid steps
-                cong_i = x > crit_cell[i]
+                x = rc * x_fac[i]  # occupancy in grid steps
+                cong_i = not stochastic and x > crit_cell[i]  # only the deterministic model needs it
                 if x > x_max:
                     x = x_max
                 j = int(x)
@@ -294,7 +295,8 @@ def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragm
 @njit(cache=True, nogil=True, error_model="numpy")
 def _work_buffers(n_cells, n_ramps, n_seg):  # pragma: no cover - compiled by numba
     e = np.empty
-    return e(n_ramps), e(n_ramps), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_seg)
+    return (e(n_ramps), e(n_ramps), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_cells),
+            e(n_seg))
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -564,7 +566,7 @@ class Simulator:
         Scenarios at the end of their horizon must be reset first. Rows of the output that
         were not active keep their previous values.
         """
-        act = self._all_active if active is None else np.asarray(active, dtype=np.bool_)
+        act = self._all_active if active is None else np.ascontiguousarray(active, dtype=np.bool_)
         if self.k.max() >= self.n_cycles and np.any(self.done & act):
             raise RuntimeError("step() on a scenario past its horizon: reset it first")
         green = green_s if green_s.dtype == np.float64 and green_s.flags.c_contiguous else np.ascontiguousarray(green_s, float)

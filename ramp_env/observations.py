@@ -14,6 +14,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
+from numba import njit
 
 if TYPE_CHECKING:
     from ramp_env.task import MeteringTask
@@ -41,13 +42,9 @@ class DefaultObservation:
         return names + ["elapsed fraction of the horizon"]
 
     def fill(self, out: np.ndarray) -> None:
-        """Write the unclipped entries into ``out`` (n, dim)."""
+        """Write the entries into ``out`` (n, dim), clipped to [0, 1]."""
         t, sim = self.task, self.task.sim
-        ns, nr = len(self.segments), len(self.ramps)
-        np.multiply(t.occupancy, 0.01, out=out[:, :ns])
-        np.divide(sim.queue, self.storage, out=out[:, ns : ns + nr])
-        np.multiply(t.last_green, 1.0 / t.cycle_s, out=out[:, ns + nr : ns + 2 * nr])
-        np.multiply(sim.k, 1.0 / sim.n_cycles, out=out[:, ns + 2 * nr])
+        _fill_default(out, t.occupancy, sim.queue, self.storage, t.last_green, sim.k, 1.0 / t.cycle_s, 1.0 / sim.n_cycles)
 
 
 class RichObservation(DefaultObservation):
@@ -70,12 +67,37 @@ class RichObservation(DefaultObservation):
     def fill(self, out: np.ndarray) -> None:
         super().fill(out)
         t = self.task
-        ns, nr = len(self.segments), len(self.ramps)
-        j = ns + 2 * nr + 1
-        np.multiply(t.speed, 1.0 / SPEED_SCALE_KMH, out=out[:, j : j + ns])
-        np.divide(t.flow, self.flow_scale, out=out[:, j + ns : j + 2 * ns])
-        np.divide(t.sim.out.demand_vehph, t.ramp_saturation_vehph, out=out[:, j + 2 * ns : j + 2 * ns + nr])
-        np.divide(t.sim.out.ramp_flow_vehph, t.ramp_saturation_vehph, out=out[:, j + 2 * ns + nr :])
+        _fill_rich(out, len(self.segments) + 2 * len(self.ramps) + 1, t.speed, 1.0 / SPEED_SCALE_KMH, t.flow,
+                   self.flow_scale, t.sim.out.demand_vehph, t.sim.out.ramp_flow_vehph, t.ramp_saturation_vehph)
+
+
+@njit(cache=True, nogil=True)
+def _clip01(x: float) -> float:  # pragma: no cover - compiled by numba
+    return 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
+
+
+@njit(cache=True, nogil=True)
+def _fill_default(out, occupancy, queue, storage, green, k, inv_cycle, inv_horizon):  # pragma: no cover - compiled by numba
+    ns, nr = occupancy.shape[1], queue.shape[1]
+    for i in range(out.shape[0]):
+        for g in range(ns):
+            out[i, g] = _clip01(0.01 * occupancy[i, g])
+        for r in range(nr):
+            out[i, ns + r] = _clip01(queue[i, r] / storage[r])
+            out[i, ns + nr + r] = _clip01(green[i, r] * inv_cycle)
+        out[i, ns + 2 * nr] = _clip01(k[i] * inv_horizon)
+
+
+@njit(cache=True, nogil=True)
+def _fill_rich(out, j, speed, inv_speed, flow, flow_scale, demand, ramp_flow, saturation):  # pragma: no cover - compiled by numba
+    ns, nr = speed.shape[1], demand.shape[1]
+    for i in range(out.shape[0]):
+        for g in range(ns):
+            out[i, j + g] = _clip01(speed[i, g] * inv_speed)
+            out[i, j + ns + g] = _clip01(flow[i, g] / flow_scale[g])
+        for r in range(nr):
+            out[i, j + 2 * ns + r] = _clip01(demand[i, r] / saturation[r])
+            out[i, j + 2 * ns + nr + r] = _clip01(ramp_flow[i, r] / saturation[r])
 
 
 OBSERVATION_TYPES: dict[str, type[DefaultObservation]] = {c.name: c for c in (DefaultObservation, RichObservation)}

@@ -148,18 +148,19 @@ class Scenario:
         """
         names = (ORIGIN, *network.ramp_names)
         t_mid = self.cycle_start_h(cycle_s) + cycle_s / 7200.0
-        n, shape = len(rngs), (t_mid.size, len(names))
+        n, n_t, n_s = len(rngs), t_mid.size, len(names)
         v = self.variation
-        scale, shift_h, eps = np.ones(n), np.zeros(n), np.zeros((n, *shape))
+        z = np.zeros((n, 2 + n_t * n_s))
+        drawn = np.zeros(n, dtype=np.bool_)
         for j, rng in enumerate(rngs):
             if rng is not None:
-                z = rng.standard_normal(2 + shape[0] * shape[1])
-                scale[j] = max(0.0, 1.0 + v.scale_sd * z[0])
-                shift_h[j] = v.shift_sd_min / 60.0 * z[1]
-                eps[j] = z[2:].reshape(shape)
-        base = self.demand_scale * self.demand.at((t_mid[None, :] - shift_h[:, None]).ravel(), names).reshape(n, *shape)
-        noise = _ar1(eps.transpose(1, 0, 2), v.noise_corr).transpose(1, 0, 2)
-        return np.clip(base * scale[:, None, None] * (1.0 + v.noise_sd * noise), 0.0, None)
+                rng.standard_normal(out=z[j])
+                drawn[j] = True
+        knots = np.array([self.demand.flows_vehph[name] for name in names], dtype=float)
+        out = np.empty((n, n_t, n_s))
+        _demand_days(np.asarray(self.demand.times_h, dtype=float), knots, t_mid, z, drawn, v.scale_sd, v.shift_sd_min / 60.0,
+                     v.noise_sd, v.noise_corr, self.demand_scale, out)
+        return out
 
     def lanes_schedule(self, network: Network, cycle_s: float) -> np.ndarray:
         """Lanes in use per cycle and cell, shape (n_cycles, n_cells)."""
@@ -186,17 +187,34 @@ class Scenario:
 
 
 @njit(cache=True)
-def _ar1_filter(a: np.ndarray, c: float) -> None:  # pragma: no cover - compiled by numba
-    for k in range(1, a.shape[0]):
-        a[k] = c * a[k - 1] + a[k]
-
-
-def _ar1(eps: np.ndarray, c: float) -> np.ndarray:
-    """Stationary unit-variance AR(1) along axis 0: x_0 = e_0, x_k = c x_(k-1) + sqrt(1 - c^2) e_k."""
-    x = np.ascontiguousarray(eps * math.sqrt(1.0 - c * c))
-    x[0] = eps[0]
-    _ar1_filter(x.reshape(x.shape[0], -1), float(c))
-    return x
+def _demand_days(times_h, knots, t_mid, z, drawn, scale_sd, shift_sd_h, noise_sd, corr, demand_scale, out):  # pragma: no cover
+    """Demand days from the standard normals ``z`` (n, 2 + cycles x streams) of each drawn day: the
+    day's scale (z[0]), peak shift (z[1]) and a stationary unit-variance AR(1) noise per stream,
+    x_0 = e_0, x_k = c x_(k-1) + sqrt(1 - c^2) e_k; undrawn days are the nominal profile. The
+    profile is linear between knots (``times_h``) and held constant outside them."""
+    n, n_t, n_s = out.shape
+    root = np.sqrt(1.0 - corr * corr)
+    last = times_h.size - 1
+    x = np.zeros(n_s)
+    for j in range(n):
+        scale = max(0.0, 1.0 + scale_sd * z[j, 0]) if drawn[j] else 1.0
+        shift = shift_sd_h * z[j, 1] if drawn[j] else 0.0
+        m = 0  # knot interval of the current time (times increase)
+        for k in range(n_t):
+            t = t_mid[k] - shift
+            while m < last and times_h[m + 1] <= t:
+                m += 1
+            for c in range(n_s):
+                e = z[j, 2 + k * n_s + c]
+                x[c] = e if k == 0 else corr * x[c] + root * e
+                if t <= times_h[0]:
+                    base = knots[c, 0]
+                elif m >= last:
+                    base = knots[c, last]
+                else:
+                    base = (knots[c, m + 1] - knots[c, m]) / (times_h[m + 1] - times_h[m]) * (t - times_h[m]) + knots[c, m]
+                d = demand_scale * base * scale * (1.0 + noise_sd * x[c])
+                out[j, k, c] = d if d > 0.0 else 0.0
 
 
 def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None) -> Scenario:

@@ -189,6 +189,7 @@ class MeteringTask:
         self.ramp_saturation_vehph = np.array([r.saturation_flow_vehph for r in net.onramps])
         self._storage = net.storage_veh
         self._queue_m_per_veh = np.array([r.queue_length_m(1.0) for r in net.onramps])
+        self._cell_length = net.cell_length_km_array
         self._critical_pct = np.array([s.diagram.critical_occupancy_pct for s in net.segments])
         out = self.sim.out
         self.last_green = out.green_s  # the applied greens of the last cycle (aliases the simulator output)
@@ -207,6 +208,7 @@ class MeteringTask:
         self.obs_dim = k * self.observation_type.dim
         self.observation_space = spaces.Box(0.0, 1.0, (self.obs_dim,), np.float32)
         self.started = np.zeros(n, dtype=bool)
+        self._ready = False  # every slot has been reset once
         # the same days without metering, for the reward baseline (action-independent)
         self.shadow = None
         if config.reward_baseline == "no-metering":
@@ -233,16 +235,18 @@ class MeteringTask:
         anything changes (Box actions outside their bounds are clipped). ``ResetNeeded`` before
         the first ``reset()``.
         """
-        if not self.started.all():
-            raise ResetNeeded("call reset() before step()")
+        if not self._ready:
+            if not self.started.all():
+                raise ResetNeeded("call reset() before step()")
+            self._ready = True
         a = np.asarray(actions)
         if a.dtype.kind not in "biuf":
             raise ValueError(f"action must be numeric, got {actions!r}")
         expected = (self.n, self.n_ramps)
         if a.shape != expected and not (self.n == 1 and a.shape == (self.n_ramps,)):
             raise ValueError(f"action has shape {a.shape}; expected {(self.n_ramps,) if self.n == 1 else expected}")
-        a = a.reshape(expected).astype(float)
-        if not np.isfinite(a).all():
+        a = a.reshape(expected).astype(np.float64)
+        if not math.isfinite(a.sum()) and not np.isfinite(a).all():  # the sum: a cheap first look
             raise ValueError("action contains NaN or infinite values")
         return self.action_type.greens(a)
 
@@ -347,7 +351,6 @@ class MeteringTask:
         """This cycle's observation rows (n, dim) of the observation type, clipped to [0, 1]."""
         rows = self._rows
         self.observation_type.fill(rows)
-        np.clip(rows, 0.0, 1.0, out=rows)
         return rows
 
     def observations(self) -> np.ndarray:
@@ -387,8 +390,26 @@ class MeteringTask:
         return info
 
     def info_row(self, i: int, tts: float | None = None, cost: float | None = None) -> dict[str, Any]:
-        """Slot ``i``'s info: a new dict, vectors as new arrays, scalars as Python numbers."""
-        info = {k: (v[i].copy() if v.ndim > 1 else v[i].item()) for k, v in self._info_fields()}
+        """Slot ``i``'s info: a new dict, vectors as new arrays, scalars as Python numbers (the entries
+        of :meth:`info_arrays`, read for one slot only)."""
+        sim, out = self.sim, self.sim.out
+        queue = sim.queue[i].copy()
+        info = {
+            "time_h": float(sim.k[i]) * self.cycle_s / 3600.0 + sim.scenario.start_h,
+            "occupancy_pct": self.occupancy[i].copy(),
+            "speed_kmh": self.speed[i].copy(),
+            "flow_vehph": self.flow[i].copy(),
+            "ramp_demand_vehph": out.demand_vehph[i].copy(),
+            "ramp_flow_vehph": out.ramp_flow_vehph[i].copy(),
+            "queue_veh": queue,
+            "queue_m": queue * self._queue_m_per_veh,
+            "green_s": self.last_green[i].copy(),
+            "override": out.override[i].copy(),
+            "origin_queue_veh": float(sim.origin_queue[i]),
+            "vehicles": float(sim.rho[i].dot(self._cell_length) + queue.sum() + sim.origin_queue[i]),
+            "entered": float(sim.counters[i, 0]),
+            "exited": float(sim.counters[i, 1]),
+        }
         if tts is not None:
             info["tts"] = tts
             info["cost"] = cost

@@ -2,7 +2,8 @@
 
     python scripts/tune_ppo.py [--scenario nominal] [--timesteps 3000000] [--out docs/ppo_search.md]
 
-One-at-a-time ablation around a base setting: each trial trains PPO (``agents.training.train``,
+One-at-a-time ablation around a base setting (then the changes that helped, together): each
+trial trains PPO (``agents.training.train``,
 the ``fast`` preset with the trial's overrides) for ``--timesteps`` steps, evaluating on validation
 days 100-119 every 250 000 steps; the table reports the best and the last validation TTS (veh h,
 mean over the 20 days; the references on the same days beside) and the wall time. Budget: the
@@ -36,6 +37,8 @@ TRIALS = [
     ("project's fast preset (n_steps 90, 5 epochs, gamma 0.995)", {"ppo": {"n_steps": 90, "batch_size": 1440, "n_epochs": 5,
                                                                           "gamma": 0.995, "gae_lambda": 0.95}}),
     ("learning rate 1e-4", {"ppo": {"learning_rate": 1e-4}}),
+    # round 2: the two changes that helped, together
+    ("learning rate 1e-4, no history", {"env": {"history_cycles": 1}, "ppo": {"learning_rate": 1e-4}}),
 ]
 
 
