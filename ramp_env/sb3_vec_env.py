@@ -21,8 +21,9 @@ class RampMeteringVecEnv(VecEnv):
     observation; the info holds ``terminal_observation``, ``TimeLimit.truncated`` (True only for a
     ``max_episode_steps`` cut, never at the horizon, which is a true terminal) and ``episode``.
     ``seed(s)`` seeds sub-env i with ``sub_env_seeds(s, num_envs)[i]``, as the native vector env
-    does; options set by ``set_options`` are honoured at the next reset. ``step_infos=False``
-    keeps only ``tts`` and ``cost`` in the per-step infos (faster with many envs).
+    does (``seed([s0, s1, ...])``: one seed per sub-env); options set by ``set_options`` are
+    honoured at the next reset. ``step_infos=False`` keeps only ``tts`` and ``cost`` in the
+    per-step infos (faster with many envs).
     ``demand_seeds``: if given, every new episode (reset or autoreset, sub-env by sub-env) draws its
     demand day from ``default_rng`` of the next seed of this sequence, restarting at each
     ``reset()``: training and evaluation then use documented, disjoint day sets.
@@ -44,7 +45,9 @@ class RampMeteringVecEnv(VecEnv):
         super().__init__(num_envs, self.task.observation_space, self.task.action_space)
 
     # ------------------------------------------------------------------ episodes
-    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+    def seed(self, seed: int | Sequence[int] | None = None) -> Sequence[int | None]:
+        """Seeds of the sub-envs for the next :meth:`reset`: from one int (a SeedSequence, as the
+        native vector env does), or one int per sub-env."""
         if seed is None:
             seed = int(np.random.SeedSequence().generate_state(1)[0])
         self._seeds = sub_env_seeds(seed, self.num_envs)

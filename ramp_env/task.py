@@ -362,54 +362,38 @@ class MeteringTask:
         """Name of each observation entry."""
         return stacked_layout(self.observation_type.layout(), self.config.history_cycles)
 
-    def _info_fields(self) -> tuple[tuple[str, np.ndarray], ...]:
+    def _info_fields(self, rows: int | slice) -> tuple[tuple[str, Any], ...]:
+        """The info entries of ``rows`` (one slot, or a slice of slots), as views or fresh values."""
         sim, out = self.sim, self.sim.out
+        queue = sim.queue[rows]
         return (
-            ("time_h", sim.time_of_day_h()),
-            ("occupancy_pct", self.occupancy),
-            ("speed_kmh", self.speed),
-            ("flow_vehph", self.flow),
-            ("ramp_demand_vehph", out.demand_vehph),
-            ("ramp_flow_vehph", out.ramp_flow_vehph),
-            ("queue_veh", sim.queue),
-            ("queue_m", sim.queue * self._queue_m_per_veh),
-            ("green_s", self.last_green),
-            ("override", out.override),
-            ("origin_queue_veh", sim.origin_queue),
-            ("vehicles", sim.vehicles()),
-            ("entered", sim.counters[:, 0]),
-            ("exited", sim.counters[:, 1]),
+            ("time_h", sim.k[rows] * (self.cycle_s / 3600.0) + sim.scenario.start_h),
+            ("occupancy_pct", self.occupancy[rows]),
+            ("speed_kmh", self.speed[rows]),
+            ("flow_vehph", self.flow[rows]),
+            ("ramp_demand_vehph", out.demand_vehph[rows]),
+            ("ramp_flow_vehph", out.ramp_flow_vehph[rows]),
+            ("queue_veh", queue),
+            ("queue_m", queue * self._queue_m_per_veh),
+            ("green_s", self.last_green[rows]),
+            ("override", out.override[rows]),
+            ("origin_queue_veh", sim.origin_queue[rows]),
+            ("vehicles", sim.rho[rows].dot(self._cell_length) + queue.sum(axis=-1) + sim.origin_queue[rows]),
+            ("entered", sim.counters[rows, 0]),
+            ("exited", sim.counters[rows, 1]),
         )
 
     def info_arrays(self, tts: np.ndarray | None = None, cost: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """The cycle's measurements and counters as new arrays over slots (see the env docstring)."""
-        info = {k: np.array(v) for k, v in self._info_fields()}
+        info = {k: np.array(v) for k, v in self._info_fields(slice(None))}
         if tts is not None:
             info["tts"] = tts
             info["cost"] = cost
         return info
 
     def info_row(self, i: int, tts: float | None = None, cost: float | None = None) -> dict[str, Any]:
-        """Slot ``i``'s info: a new dict, vectors as new arrays, scalars as Python numbers (the entries
-        of :meth:`info_arrays`, read for one slot only)."""
-        sim, out = self.sim, self.sim.out
-        queue = sim.queue[i].copy()
-        info = {
-            "time_h": float(sim.k[i]) * self.cycle_s / 3600.0 + sim.scenario.start_h,
-            "occupancy_pct": self.occupancy[i].copy(),
-            "speed_kmh": self.speed[i].copy(),
-            "flow_vehph": self.flow[i].copy(),
-            "ramp_demand_vehph": out.demand_vehph[i].copy(),
-            "ramp_flow_vehph": out.ramp_flow_vehph[i].copy(),
-            "queue_veh": queue,
-            "queue_m": queue * self._queue_m_per_veh,
-            "green_s": self.last_green[i].copy(),
-            "override": out.override[i].copy(),
-            "origin_queue_veh": float(sim.origin_queue[i]),
-            "vehicles": float(sim.rho[i].dot(self._cell_length) + queue.sum() + sim.origin_queue[i]),
-            "entered": float(sim.counters[i, 0]),
-            "exited": float(sim.counters[i, 1]),
-        }
+        """Slot ``i``'s info: a new dict, vectors as new arrays, scalars as Python numbers."""
+        info = {k: (v.copy() if v.ndim else v.item()) for k, v in self._info_fields(int(i))}
         if tts is not None:
             info["tts"] = tts
             info["cost"] = cost

@@ -116,16 +116,26 @@ def test_metanet_env_passes_the_checkers_and_faces_agree():
     import gymnasium as gym
     from gymnasium.utils.env_checker import check_env
 
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    from ramp_env.sb3_vec_env import RampMeteringVecEnv
     from ramp_env.vector_env import RampMeteringVectorEnv
 
     check_env(gym.make("ramp_env/RampMetering-v1", model="metanet").unwrapped)
+    sb3_check_env(gym.make("ramp_env/RampMetering-v1", model="metanet"))
     single = RampMeteringEnv(model="metanet")
     single.reset(seed=3)
     venv = RampMeteringVectorEnv(2, model="metanet")
     venv.reset(seed=[3, 4])  # sub-env 0 draws the day of seed 3
+    sb3 = RampMeteringVecEnv(2, model="metanet")
+    sb3.seed([3, 4])  # the same days as the native vector env
+    sb3.reset()
     acts = np.random.default_rng(1).uniform(-1, 1, (100, 3)).astype(np.float32)
     for a in acts:
         o1, r1, *_ = single.step(a)
         o2, r2, *_ = venv.step(np.stack([a, a]))
+        sb3.step_async(np.stack([a, a]))
+        obs_b, r3, _, _ = sb3.step_wait()
         np.testing.assert_array_equal(o1, o2[0])
-        assert r1 == r2[0]
+        np.testing.assert_array_equal(o2, obs_b)
+        assert r1 == r2[0] and np.float32(r1) == r3[0]
