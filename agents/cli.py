@@ -81,8 +81,11 @@ def _progress(iterable, total: int, desc: str, enabled: bool):
 
 
 def _plant(args: argparse.Namespace) -> dict[str, Any]:
-    """Env options every command shares: the network file, if given."""
-    return {"network": args.network} if getattr(args, "network", None) else {}
+    """Env options every command shares: the network file and the plant model, if given."""
+    out: dict[str, Any] = {"network": args.network} if getattr(args, "network", None) else {}
+    if getattr(args, "model", None):
+        out["model"] = args.model
+    return out
 
 
 def _check(scenario: str, overrides: dict[str, Any]) -> str:
@@ -169,12 +172,17 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    from agents.evaluation import markdown_table, summarize, write_results
-
     seeds = seed_ranges.parse_seeds(args.seeds)
     overrides = _plant(args)
     scenario = _check(args.scenario, overrides)
     records, _ = _run_all(args.policy.split(","), [scenario], seeds, not (args.json or args.no_progress), False, overrides)
+    return _report(records, args)
+
+
+def _report(records: list[dict], args: argparse.Namespace) -> int:
+    """Print the records as JSON (``--json``) or the summary table, and write them to ``--out``."""
+    from agents.evaluation import markdown_table, summarize, write_results
+
     if args.json:
         print(json.dumps(records))
         return 0
@@ -185,8 +193,18 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _floats(text: str, option: str) -> list[float]:
+    """A comma-separated list of demand scales in (0, 3]; ValueError naming ``option``."""
+    try:
+        values = [float(x) for x in text.split(",")]
+    except ValueError:
+        raise ValueError(f"{option}: bad list {text!r}: use e.g. 0.9,1.0,1.1") from None
+    if not all(math.isfinite(x) and 0.0 < x <= 3.0 for x in values):
+        raise ValueError(f"{option}: demand scales must be in (0, 3], got {text!r}")
+    return values
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from agents.evaluation import markdown_table, summarize, write_results
     from agents.sweeps import Grid, grid_from_toml, run_ray, run_serial
 
     if args.grid:
@@ -194,12 +212,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     else:
         if not args.policy:
             raise ValueError("give --policy (and --scenario, --seeds), or a --grid file")
-        try:
-            scales = tuple(float(x) for x in args.demand_scales.split(","))
-        except ValueError:
-            raise ValueError(f"--demand-scales: bad list {args.demand_scales!r}: use e.g. 0.9,1.0,1.1") from None
         grid = Grid(tuple(args.policy.split(",")), tuple(args.scenario.split(",")),
-                    tuple(seed_ranges.parse_seeds(args.seeds)), scales, _plant(args))
+                    tuple(seed_ranges.parse_seeds(args.seeds)), tuple(_floats(args.demand_scales, "--demand-scales")),
+                    _plant(args))
     for scen in grid.scenarios:
         _check(scen, grid.env_overrides)
     if args.serial:
@@ -216,14 +231,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         records = run_ray(grid, num_cpus=args.num_cpus, address=args.address, progress=progress)
         if bar is not None and hasattr(bar, "close"):
             bar.close()
-    if args.json:
-        print(json.dumps(records))
-        return 0
-    summary = summarize(records)
-    if args.out:
-        write_results(records, summary, Path(args.out))
-    print(markdown_table(summary))
-    return 0
+    return _report(records, args)
 
 
 def cmd_map(args: argparse.Namespace) -> int:
@@ -234,12 +242,7 @@ def cmd_map(args: argparse.Namespace) -> int:
     seeds = seed_ranges.parse_seeds(args.seeds)
     overrides = _plant(args)
     scenario = _check(args.scenario, overrides)
-    try:
-        scales = [float(x) for x in args.scales.split(",")]
-    except ValueError:
-        raise ValueError(f"--scales: bad list {args.scales!r}: use e.g. 0.8,0.9,1.0") from None
-    if not all(math.isfinite(x) and 0.0 < x <= 3.0 for x in scales):
-        raise ValueError(f"--scales: demand scales must be in (0, 3], got {args.scales!r}")
+    scales = _floats(args.scales, "--scales")
     policies = [p for p in args.policies.split(",") if p]
     records, rows = run_map(scenario, scales, policies, seeds, env_overrides=overrides,
                             progress=None if args.no_progress else (lambda msg: print(msg, file=sys.stderr)))
@@ -256,18 +259,21 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     overrides = _plant(args)
     _check(args.scenario, overrides)
-    action = json.loads(args.action) if args.action.startswith("{") else args.action
-    env_options = {"action": action, "observation": args.observation, "history_cycles": args.history,
-                   "congestion_penalty": args.congestion_penalty, **overrides}
+    env_options = dict(overrides)  # only what was asked for: the rest comes from the preset
+    if args.action is not None:
+        env_options["action"] = json.loads(args.action) if args.action.startswith("{") else args.action
+    for key, value in (("observation", args.observation), ("history_cycles", args.history),
+                       ("congestion_penalty", args.congestion_penalty)):
+        if value is not None:
+            env_options[key] = value
     out = train(args.scenario, args.timesteps, args.preset, args.out, seed=args.seed, eval_every_steps=args.eval_every,
-                progress_bar=not args.no_progress, env_options=env_options)
+                progress_bar=not args.no_progress, env_options=env_options, command=" ".join(["ramp-env", *args.argv]))
     print(json.dumps(json.loads((out / "meta.json").read_text()), indent=2))
     return 0
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from agents.plots import plot_comparison, plot_learning_curves
-    from ramp_env.task import EnvConfig
+    from agents.plots import plot_comparison
 
     res, out = Path(args.results), Path(args.out)
     written = []
@@ -283,13 +289,37 @@ def cmd_plot(args: argparse.Namespace) -> int:
                     traces.setdefault((scen, pol), {})[k] = npz[key]
             seeds = sorted({r["seed"] for r in records})
             written += _write_day_figures(traces, seeds, seeds[0] if args.day is None else args.day, _plant(args), out)
-    curves = {p.parent.parent.name: p for p in sorted(res.glob("**/eval/evaluations.npz"))}
-    if curves:
-        written.append(plot_learning_curves(curves, EnvConfig().reward_scale, out / "learning_curves.png"))
+    written += _learning_curve_figures(res, out, [p for p in args.references.split(",") if p])
     if not written:
         raise ValueError(f"{res}: no runs.json (from compare/evaluate --out) or eval/evaluations.npz (from train) found")
     print("\n".join(str(p) for p in written))
     return 0
+
+
+def _learning_curve_figures(res: Path, out: Path, references: list[str]) -> list[Path]:
+    """One figure per scenario of the training runs under ``res``, with the mean validation TTS of
+    the ``references`` on the same validation days drawn as levels."""
+    from agents.evaluation import evaluate
+    from agents.plots import plot_learning_curves
+    from ramp_env.task import EnvConfig
+
+    runs: dict[tuple[str, tuple[int, ...]], dict[str, Path]] = {}
+    for npz in sorted(res.glob("**/eval/evaluations.npz")):
+        meta_path = npz.parent.parent / "meta.json"
+        meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
+        key = (str(meta.get("scenario", "nominal")), tuple(meta.get("validation_seeds", [])))
+        runs.setdefault(key, {})[npz.parent.parent.name] = npz
+    paths = []
+    for (scenario, days), curves in runs.items():
+        levels = {}
+        if references and days:
+            for r in evaluate(references, [scenario], list(days)):
+                levels.setdefault(r["policy"], []).append(r["tts"])
+        levels = {k: float(np.mean(v)) for k, v in levels.items()}
+        stem = Path(scenario).stem
+        title = f"PPO on {stem}: validation days {days[0]}-{days[-1]}" if days else f"PPO on {stem}"
+        paths.append(plot_learning_curves(curves, EnvConfig().reward_scale, out / f"learning_curves_{stem}.png", levels, title))
+    return paths
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -326,11 +356,13 @@ def build_parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True)
     scenario_help = "'nominal', 'lane-drop' (an S2 incident 07:30-08:30), 'lane-drop-all' or a scenario TOML file"
     network_help = "network TOML file (default: the paper's motorway)"
+    model_help = "plant: ctm (Godunov LWR with stochastic breakdown, default) or metanet (second order)"
 
     p = sub.add_parser("compare", help="every policy on both scenarios, with tables and figures (the main job)")
     p.add_argument("--seeds", default="0-19", help="test demand-day seeds, e.g. 0-19 or 1,2,3 (default 0-19; test range 0-99)")
     p.add_argument("--scenarios", default=",".join(SCENARIOS), help="comma-separated scenario names or TOML files")
     p.add_argument("--network", default=None, help=network_help)
+    p.add_argument("--model", default=None, choices=("ctm", "metanet"), help=model_help)
     p.add_argument("--policies", default=",".join(DEFAULT_COMPARE_POLICIES), help="comma-separated policies")
     p.add_argument("--day", type=_non_negative_int, default=None, help="demand day (seed) of the per-day figures (default: the first seed)")
     p.add_argument("--out", default="results", help="folder for runs.json, runs.csv, summary.md, figures")
@@ -342,6 +374,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "or PPO model folders")
     p.add_argument("--scenario", default="nominal", help=scenario_help)
     p.add_argument("--network", default=None, help=network_help)
+    p.add_argument("--model", default=None, choices=("ctm", "metanet"), help=model_help)
     p.add_argument("--seeds", default="0-9", help="demand-day seeds, e.g. 0-9 (test range 0-99)")
     p.add_argument("--json", action="store_true", help="print only a JSON list of run records "
                    "(tts veh h, ttd veh km, mean_speed km/h, queues veh, ...)")
@@ -353,6 +386,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--policy", default=None, help="comma-separated policies (as evaluate)")
     p.add_argument("--scenario", default="nominal", help="comma-separated scenarios: " + scenario_help)
     p.add_argument("--network", default=None, help=network_help)
+    p.add_argument("--model", default=None, choices=("ctm", "metanet"), help=model_help)
     p.add_argument("--seeds", default="0-9", help="demand-day seeds, e.g. 0-9")
     p.add_argument("--demand-scales", default="1.0", help="comma-separated demand scales (default 1.0)")
     p.add_argument("--grid", default=None, help="a grid TOML file instead of the options above (see agents/sweeps.py)")
@@ -367,6 +401,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("map", help="regime map: every policy's gain over no metering across demand scales")
     p.add_argument("--scenario", default="nominal", help=scenario_help)
     p.add_argument("--network", default=None, help=network_help)
+    p.add_argument("--model", default=None, choices=("ctm", "metanet"), help=model_help)
     p.add_argument("--scales", default="0.8,0.9,0.95,1.0,1.05,1.1,1.2", help="comma-separated demand scales")
     p.add_argument("--policies", default="fixed-time,alinea-critical,alinea,pi-alinea,ip,mpc,oracle",
                    help="comma-separated policies (no-metering is always run: it is the reference)")
@@ -378,17 +413,19 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("train", help="train PPO (stable-baselines3) on a scenario")
     p.add_argument("--scenario", default="nominal", help=scenario_help)
     p.add_argument("--network", default=None, help=network_help)
-    p.add_argument("--timesteps", type=_positive_int, default=2_000_000, help="environment steps (40 s signal cycles)")
-    p.add_argument("--preset", default="fast", choices=("default", "fast"), help="SB3 defaults on 8 envs, or the batched preset")
+    p.add_argument("--model", default=None, choices=("ctm", "metanet"), help=model_help)
+    p.add_argument("--timesteps", type=_positive_int, default=6_000_000, help="environment steps (40 s signal cycles)")
+    p.add_argument("--preset", default="setpoint", choices=("default", "fast", "setpoint"),
+                   help="SB3 defaults on 8 envs, the batched preset, or the shipped agents' setting (default)")
     p.add_argument("--out", default="runs/ppo", help="output folder (model.zip, vecnormalize.pkl, meta.json, logs)")
     p.add_argument("--seed", type=_non_negative_int, default=0, help="training seed (policy init and training demand days)")
-    p.add_argument("--eval-every", type=_positive_int, default=100_000, help="validation every this many timesteps")
-    p.add_argument("--action", default="normalized",
-                   help="env action kind: normalized, seconds, discrete, setpoint, residual, or a JSON dict "
-                        "such as '{\"type\": \"residual\", \"max_correction_s\": 5}'")
-    p.add_argument("--observation", default="default", choices=("default", "rich"), help="env observation kind")
-    p.add_argument("--history", type=_positive_int, default=1, help="stack the observations of this many cycles")
-    p.add_argument("--congestion-penalty", type=float, default=0.0,
+    p.add_argument("--eval-every", type=_positive_int, default=250_000, help="validation every this many timesteps")
+    p.add_argument("--action", default=None,
+                   help="env action kind (default: the preset's): normalized, seconds, discrete, setpoint, residual, "
+                        "or a JSON dict such as '{\"type\": \"residual\", \"max_correction_s\": 5}'")
+    p.add_argument("--observation", default=None, choices=("default", "rich"), help="env observation kind")
+    p.add_argument("--history", type=_positive_int, default=None, help="stack the observations of this many cycles")
+    p.add_argument("--congestion-penalty", type=float, default=None,
                    help="reward shaping: penalty per %% point of detector occupancy above critical, per cycle")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train)
@@ -398,6 +435,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="results/plots", help="folder for the figures (default results/plots)")
     p.add_argument("--network", default=None, help="the network the results were run on (default: the paper's)")
     p.add_argument("--day", type=_non_negative_int, default=None, help="demand day of the per-day figures")
+    p.add_argument("--references", default="no-metering,alinea",
+                   help="policies drawn as levels on learning curves, on the same validation days (e.g. add mpc,oracle)")
     p.set_defaults(func=cmd_plot)
 
     p = sub.add_parser("bench", help="throughput benchmarks (JSON)")
@@ -408,6 +447,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="simulate one day with any policy (default no metering); print its KPIs (JSON)")
     p.add_argument("--scenario", default="nominal", help=scenario_help)
     p.add_argument("--network", default=None, help=network_help)
+    p.add_argument("--model", default=None, choices=("ctm", "metanet"), help=model_help)
     p.add_argument("--policy", default=None, help="a policy name or PPO model folder (default: no-metering)")
     p.add_argument("--seed", type=_non_negative_int, default=None, help="demand-day seed (default: the nominal day)")
     p.add_argument("--green", type=_green_s, default=None, help="fixed-time green in s per 40 s cycle, in [15, 29]")
@@ -418,7 +458,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
+    args.argv = argv
     try:
         return args.func(args)
     except ValueError as exc:

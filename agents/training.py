@@ -27,10 +27,17 @@ from agents import seeds as seed_ranges
 
 PRESETS: dict[str, dict[str, Any]] = {
     # SB3's PPO defaults (n_steps 2048, batch 64, 10 epochs, lr 3e-4, gamma 0.99) on 8 envs
-    "default": {"n_envs": 8, "ppo": {}},
+    "default": {"n_envs": 8, "env": {}, "ppo": {}},
     # the batched env's preset: many envs, large batches, few epochs, a longer horizon
-    "fast": {"n_envs": 64, "ppo": {"n_steps": 90, "batch_size": 1440, "n_epochs": 5, "gamma": 0.995,
-                                   "gae_lambda": 0.95, "learning_rate": 3e-4, "ent_coef": 0.0}},
+    "fast": {"n_envs": 64, "env": {}, "ppo": {"n_steps": 90, "batch_size": 1440, "n_epochs": 5, "gamma": 0.995,
+                                              "gae_lambda": 0.95, "learning_rate": 3e-4, "ent_coef": 0.0}},
+    # the shipped agents' setting, from the search of scripts/tune_ppo.py on validation days
+    # (docs/ppo_search.md, docs/ppo_search_round2.md): occupancy setpoints for an inner ALINEA,
+    # the no-metering reward baseline, 4 cycles of history, whole-episode rollouts, gSDE, lr 1e-4
+    "setpoint": {"n_envs": 64, "env": {"action": "setpoint", "reward_baseline": "no-metering", "history_cycles": 4},
+                 "ppo": {"n_steps": 360, "batch_size": 5760, "n_epochs": 10, "gamma": 0.999, "gae_lambda": 0.98,
+                         "learning_rate": 1e-4, "use_sde": True, "sde_sample_freq": -1,
+                         "policy_kwargs": {"log_std_init": -1.0}}},
 }
 #: Env options of training (and thus of evaluating the trained model).
 TRAIN_ENV_OPTIONS: dict[str, Any] = {"observation": "default", "action": "normalized"}
@@ -42,11 +49,12 @@ SELECTIONS = ("best", "last")
 def train(scenario: str = "nominal", timesteps: int = 2_000_000, preset: str = "fast", out_dir: str | Path = "runs/ppo",
           seed: int = 0, eval_episodes: int = 20, eval_every_steps: int = 100_000, progress_bar: bool = True,
           env_options: dict[str, Any] | None = None, ppo_overrides: dict[str, Any] | None = None, verbose: int = 0,
-          select: str = "best") -> Path:
+          select: str = "best", command: str | None = None) -> Path:
     """Train PPO on ``scenario``; returns the output folder (see the module docstring).
 
     ``env_options`` and ``ppo_overrides`` replace entries of :data:`TRAIN_ENV_OPTIONS` and of the
-    preset; ``select``: ship the ``best`` validation checkpoint or the ``last`` model.
+    preset (its ``env`` and ``ppo``); ``select``: ship the ``best`` validation checkpoint or the
+    ``last`` model; ``command``: the command line, kept in ``meta.json``.
     """
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
@@ -76,7 +84,7 @@ def train(scenario: str = "nominal", timesteps: int = 2_000_000, preset: str = "
     out.mkdir(parents=True, exist_ok=True)
     cfg = PRESETS[preset]
     n_envs, ppo_kwargs = cfg["n_envs"], {**cfg["ppo"], **(ppo_overrides or {})}
-    options = {**TRAIN_ENV_OPTIONS, **(env_options or {}), "scenario": scenario}
+    options = {**TRAIN_ENV_OPTIONS, **cfg["env"], **(env_options or {}), "scenario": scenario}
     gamma = ppo_kwargs.get("gamma", 0.99)
     start = seed_ranges.TRAIN.start + seed * 10_000_000
     venv = RampMeteringVecEnv(n_envs, step_infos=False, demand_seeds=range(start, start + 10_000_000), **options)
@@ -115,7 +123,7 @@ def train(scenario: str = "nominal", timesteps: int = 2_000_000, preset: str = "
         shutil.copyfile(out / "last_model.zip", out / "model.zip")
     meta = {"scenario": scenario, "env_options": options, "preset": preset, "timesteps": int(model.num_timesteps),
             "seed": seed, "n_envs": n_envs, "ppo": ppo_kwargs, "wall_time_s": round(wall, 1),
-            "train_seeds": f"{start}..", "validation_seeds": eval_days, "selected": selected}
+            "train_seeds": f"{start}..", "validation_seeds": eval_days, "selected": selected, "command": command}
     (out / "meta.json").write_text(json.dumps(meta, indent=2))
     return out
 
@@ -138,5 +146,6 @@ def load_trained(path: str | Path) -> tuple[Any, Callable[[np.ndarray], np.ndarr
     with open(path / "vecnormalize.pkl", "rb") as fh:
         vecnorm = pickle.load(fh)  # the VecNormalize statistics (SB3 pickles them without the venv)
     options = dict(json.loads((path / "meta.json").read_text())["env_options"])
-    options.pop("scenario", None)
+    for key in ("scenario", "reward_baseline", "congestion_penalty", "storage_penalty"):  # training-only: the reward
+        options.pop(key, None)
     return model, vecnorm.normalize_obs, options

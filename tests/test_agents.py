@@ -111,7 +111,7 @@ def test_cli_compare_plot_and_simulate(tmp_path, tiny_model, capsys):
     assert cli.main(["plot", str(out), "--out", str(tmp_path / "p1"), "--day", "1"]) == 0
     assert (tmp_path / "p1" / "figures" / "nominal_day1_spacetime.png").is_file()
     assert cli.main(["plot", str(tiny_model.parent), "--out", str(tmp_path / "p2")]) == 0
-    assert (tmp_path / "p2" / "learning_curves.png").is_file()
+    assert (tmp_path / "p2" / "learning_curves_nominal.png").is_file()
     capsys.readouterr()
     assert cli.main(["simulate", "--scenario", "nominal", "--policy", "ip"]) == 0
     rec = json.loads(capsys.readouterr().out)
