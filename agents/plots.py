@@ -12,6 +12,7 @@ policies and day, units on every axis, shared scales where quantities are compar
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -45,6 +46,7 @@ def plot_comparison(summary: Sequence[dict], out: Path, reference: str = "no-met
     plt = _plt()
     scenarios = list(dict.fromkeys(r["scenario"] for r in summary))
     fig, axes = plt.subplots(len(scenarios), 2, figsize=(13, 0.45 * max(len(summary), 8) + 1.5), squeeze=False)
+    tts_max = 1.05 * max(r["tts"] + (r["tts_ci95"] if math.isfinite(r["tts_ci95"]) else 0.0) for r in summary)
     for s, scen in enumerate(scenarios):
         rows = [r for r in summary if r["scenario"] == scen]
         names = [r["policy"] for r in rows]
@@ -62,7 +64,7 @@ def plot_comparison(summary: Sequence[dict], out: Path, reference: str = "no-met
         ax.grid(axis="x", alpha=0.3)
         ax = axes[s, 1]
         ax.barh(y, [r["tts"] for r in rows], xerr=[r["tts_ci95"] for r in rows], color=colours, capsize=3, alpha=0.85)
-        ax.set_xlim(left=0.0)
+        ax.set_xlim(0.0, tts_max)  # one scale for every scenario
         ax.set_yticks(y, [_label(n) for n in names], fontsize=8)
         ax.set_xlabel("total time spent (veh h, mean and 95 % CI across days)")
         ax.set_title(f"{scen}: total time spent", fontsize=10)
@@ -147,26 +149,34 @@ def plot_space_time(traces: Mapping[str, dict[str, np.ndarray]], i: int, who: st
     names = list(traces)
     edges = np.concatenate([[0.0], np.cumsum(network.cell_length_km_array)])
     seg_start = edges[network.first_cell]
-    fig, axes = plt.subplots(1, len(names), figsize=(3.6 * len(names) + 1.5, 4.8), sharey=True, squeeze=False)
+    ncols = len(names) if len(names) <= 6 else math.ceil(len(names) / 2)
+    nrows = math.ceil(len(names) / ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(3.6 * ncols + 1.5, 4.8 * nrows), sharex=True, sharey=True,
+                             squeeze=False)
+    for ax in axes.flat[len(names):]:
+        ax.set_visible(False)
     im = None
     for k, name in enumerate(names):
-        tr, ax = traces[name], axes[0, k]
+        tr, ax = traces[name], axes.flat[k]
         t = tr["time_h"][:, i]
         t_edges = np.concatenate([t - (t[1] - t[0]), t[-1:]]) if t.size > 1 else np.array([t[0] - 0.01, t[0]])
         im = ax.pcolormesh(t_edges, edges, tr["cell_occupancy_pct"][:, i, :].T, cmap="RdYlGn_r", vmin=0.0, vmax=40.0,
                            shading="flat")
         for x, seg in zip(seg_start, network.segment_names):
             ax.axhline(x, color="white", lw=0.6, ls=":")
-            if k == 0:
+            if k % ncols == 0:
                 ax.text(t_edges[0], x + 0.05, seg, color="white", fontsize=7, va="bottom")
         for ramp in network.onramps:
             x = seg_start[network.segment_index(ramp.segment)]
             ax.annotate(ramp.name, xy=(t_edges[-1], x), xytext=(t_edges[-1] + 0.12, x), fontsize=7, va="center",
                         arrowprops={"arrowstyle": "->", "lw": 0.8}, annotation_clip=False)
         ax.set_title(_label(name), fontsize=10)
-        ax.set_xlabel("time of day (h)")
-    axes[0, 0].set_ylabel("distance from the upstream end (km), traffic upwards")
-    fig.colorbar(im, ax=axes[0, :].tolist(), label="occupancy (%)", pad=0.05)
+        if k + ncols >= len(names):
+            ax.set_xlabel("time of day (h)")
+            ax.xaxis.set_tick_params(labelbottom=True)
+    for row in axes:
+        row[0].set_ylabel("distance from the upstream end (km),\ntraffic upwards")
+    fig.colorbar(im, ax=axes.ravel().tolist(), label="occupancy (%)", pad=0.05)
     fig.suptitle(f"Space-time occupancy: {who}")
     return _save(fig, out, tight=False)
 
