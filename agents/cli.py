@@ -280,7 +280,8 @@ def cmd_plot(args: argparse.Namespace) -> int:
     if (res / "runs.json").is_file():
         data = json.loads((res / "runs.json").read_text())
         summary, records = data["summary"], data["records"]
-        written.append(plot_comparison(summary, out / "comparison.png"))
+        days = seed_ranges.format_seeds([r["seed"] for r in records])
+        written.append(plot_comparison(summary, out / "comparison.png", days=days))
         if (res / "traces.npz").is_file():
             traces: dict = {}
             with np.load(res / "traces.npz") as npz:

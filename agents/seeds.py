@@ -27,3 +27,15 @@ def parse_seeds(text: str, option: str = "--seeds") -> list[int]:
     if repeated:
         raise ValueError(f"{option}: seed(s) {repeated} given more than once in {text!r}")
     return seeds
+
+
+
+def format_seeds(seeds: list[int]) -> str:
+    """The inverse of :func:`parse_seeds`: seeds -> ``"0-4,10"`` (sorted, runs as ranges)."""
+    runs: list[list[int]] = []
+    for s in sorted(set(seeds)):
+        if runs and s == runs[-1][1] + 1:
+            runs[-1][1] = s
+        else:
+            runs.append([s, s])
+    return ",".join(f"{a}-{b}" if b > a else f"{a}" for a, b in runs)

@@ -5,7 +5,16 @@ morning peak) and ``ramp_env/RampMeteringLaneDrop-v1`` (the same day with an inc
 lanes from 07:30 to 08:30). Version history: :class:`ramp_env.env.RampMeteringEnv`.
 """
 
-from gymnasium.envs.registration import register, registry
+import os
+
+# The batched kernel forks two or more OpenMP threads for each cycle of tens of microseconds. With
+# GNU OpenMP's default spin-waiting, a machine whose other cores are busy (a second job, Ray
+# workers) makes every join wait for a descheduled spinner: the oracle ran 50x slower beside one
+# busy process. Passive waiting costs about a fifth of the batched speed on an idle machine and
+# keeps it near the serial speed on a busy one. Only a default: an explicit setting wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "passive")
+
+from gymnasium.envs.registration import register, registry  # noqa: E402
 
 __version__ = "0.2.0"
 

@@ -12,7 +12,7 @@ import pytest
 
 from agents import cli
 from agents.evaluation import evaluate, markdown_table, summarize
-from agents.seeds import parse_seeds
+from agents.seeds import format_seeds, parse_seeds
 from ramp_env.dynamics import SimConfig
 from ramp_env.env import RampMeteringEnv
 from ramp_env.network import load_network
@@ -30,6 +30,8 @@ def readme_block(tag: str) -> str:
 
 def test_seed_lists_reject_repeats_reversed_ranges_and_negatives():
     assert parse_seeds("0-3,7") == [0, 1, 2, 3, 7]
+    for text in ("0-3,7", "5", "0-99", "1,3,5-6"):
+        assert format_seeds(parse_seeds(text)) == text
     with pytest.raises(ValueError, match=r"--seeds: seed\(s\) \[2\] given more than once"):
         parse_seeds("0-2,2")
     with pytest.raises(ValueError, match=r"range '5-2' runs backwards; write it low-high, e.g. 2-5"):
