@@ -75,8 +75,8 @@ class MpcActor:
 
     setpoint = None
 
-    def __init__(self, venv: RampMeteringVectorEnv, params: MpcParams = MpcParams()):
-        self.mpc = ModelPredictiveControl(venv.task.sim, params)
+    def __init__(self, venv: RampMeteringVectorEnv, seeds: Sequence[int], params: MpcParams = MpcParams()):
+        self.mpc = ModelPredictiveControl(venv.task.sim, params, day_keys=seeds)
 
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
         return self.mpc.greens()
@@ -97,7 +97,8 @@ class OracleActor:
             _, trace = run_policy(resolve_policy(name, options["scenario"]), options["scenario"], seeds, trace=True,
                                   env_overrides=options)
             warm[name] = np.swapaxes(trace["green_s"], 0, 1)
-        self.result = plan_days([sim.snapshot(i) for i in range(sim.n)], sim.network, sim.scenario, sim.config, warm, params)
+        self.result = plan_days([sim.snapshot(i) for i in range(sim.n)], sim.network, sim.scenario, sim.config, warm, params,
+                                day_keys=seeds)
         self.sim = sim
 
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
@@ -127,7 +128,7 @@ def resolve_policy(name: str, scenario: str) -> Policy:
     if name in CONTROLLERS:
         return controller_policy(name)
     if name == "mpc":
-        return Policy(name, {}, lambda venv, seeds: MpcActor(venv), privileged=True)
+        return Policy(name, {}, lambda venv, seeds: MpcActor(venv, seeds), privileged=True)
     if name == "oracle":
         return Policy(name, {}, lambda venv, seeds: OracleActor(venv, seeds), privileged=True, causal=False)
     if name == "ppo":

@@ -3,13 +3,14 @@
 ``K`` problems of the same dimension ``d`` share generations, so one simulator batch evaluates all
 their candidates at once (``K`` days for the oracle, ``K`` sub-envs for MPC). Variables live in
 the unit box [0, 1]^d: candidates are clipped to it for evaluation and the squared distance to
-the box is added to the fitness used for ranking (repair plus penalty). Every draw comes from the
-``numpy.random.Generator`` passed in.
+the box is added to the fitness used for ranking (repair plus penalty). Problem k draws only from
+its own ``numpy.random.Generator``, so its search does not depend on which problems share the batch.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Sequence
 
 import numpy as np
 
@@ -17,19 +18,22 @@ import numpy as np
 class BatchedCMAES:
     """(mu/mu_w, lambda)-CMA-ES with rank-one and rank-mu updates and cumulative step-size adaptation.
 
-    ``mean0`` (K, d) and ``sigma0`` (scalar or (K,)) start each problem; ``popsize`` = lambda.
+    ``mean0`` (K, d) and ``sigma0`` (scalar or (K,)) start each problem; ``popsize`` = lambda;
+    ``rngs``: one generator per problem.
     :meth:`ask` gives candidates (K, lambda, d) in [0, 1]; :meth:`tell` takes their fitnesses
     (K, lambda), lower is better.
     """
 
-    def __init__(self, mean0: np.ndarray, sigma0, popsize: int, rng: np.random.Generator):
+    def __init__(self, mean0: np.ndarray, sigma0, popsize: int, rngs: Sequence[np.random.Generator]):
         m = np.asarray(mean0, dtype=float)
         if m.ndim != 2:
             raise ValueError(f"mean0 must have shape (problems, dimension), got {m.shape}")
         if not (isinstance(popsize, (int, np.integer)) and popsize >= 4):
             raise ValueError(f"popsize must be an integer >= 4, got {popsize!r}")
         self.k, self.d = m.shape
-        self.lam, self.rng = int(popsize), rng
+        if len(rngs) != self.k:
+            raise ValueError(f"rngs must hold one Generator per problem ({self.k}), got {len(rngs)}")
+        self.lam, self.rngs = int(popsize), list(rngs)
         self.mean = np.clip(m, 0.0, 1.0)
         self.sigma = np.broadcast_to(np.asarray(sigma0, dtype=float), (self.k,)).copy()
         d, mu = self.d, self.lam // 2
@@ -53,7 +57,7 @@ class BatchedCMAES:
 
     def ask(self) -> np.ndarray:
         """Candidates (K, lambda, d), clipped to [0, 1] (the unclipped ones are kept for :meth:`tell`)."""
-        z = self.rng.standard_normal((self.k, self.lam, self.d))
+        z = np.stack([rng.standard_normal((self.lam, self.d)) for rng in self.rngs])
         self._y = np.einsum("kij,knj->kni", self.basis, z)  # ~ N(0, C)
         self._x = self.mean[:, None, :] + self.sigma[:, None, None] * self._y
         return np.clip(self._x, 0.0, 1.0)

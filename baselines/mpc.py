@@ -19,6 +19,7 @@ the previous plan shifted by one block (maximum green at the start of the day).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -57,11 +58,15 @@ class MpcParams:
 
 
 class ModelPredictiveControl:
-    """Receding-horizon control of the ``n`` scenarios of ``sim`` (privileged: it reads the state)."""
+    """Receding-horizon control of the ``n`` scenarios of ``sim`` (privileged: it reads the state).
+
+    ``day_keys``: one integer per scenario (its demand seed): scenario i's searches draw from
+    ``default_rng([params.seed, day_keys[i]])``, so its greens do not depend on the other scenarios
+    of the batch; default: the scenarios' positions."""
 
     name = "mpc"
 
-    def __init__(self, sim: Simulator, params: MpcParams = MpcParams()):
+    def __init__(self, sim: Simulator, params: MpcParams = MpcParams(), day_keys: Sequence[int] | None = None):
         cfg = sim.config
         check_schedule_options(params.block_cycles, params.green_min_s, params.green_max_s, cfg)
         self.sim, self.params = sim, params
@@ -69,7 +74,10 @@ class ModelPredictiveControl:
         self.n_ramps = len(sim.network.onramps)
         self.horizon = params.block_cycles * params.horizon_blocks
         self.rollout = Rollout(sim.network, sim.scenario, cfg, sim.n, params.popsize, params.storage_penalty)
-        self.rng = np.random.default_rng(params.seed)
+        keys = range(sim.n) if day_keys is None else day_keys
+        if len(keys) != sim.n:
+            raise ValueError(f"day_keys must hold one key per scenario ({sim.n}), got {len(keys)}")
+        self.rngs = [np.random.default_rng([params.seed, int(key)]) for key in keys]
         self.profile = sim.scenario.demand_days(sim.network, cfg.cycle_s, [None])[0]  # (cycles, streams) veh/h
         self.median = cfg.median_breakdown_fraction
         self.plan_s = np.zeros(0)
@@ -120,7 +128,7 @@ class ModelPredictiveControl:
             s = int(shift[i])
             if s:
                 mean[i] = np.concatenate([self.schedule[i, s:], np.repeat(self.schedule[i, -1:], s, axis=0)])
-        es = BatchedCMAES(mean.reshape(sim.n, -1), p.sigma0, p.popsize, self.rng)
+        es = BatchedCMAES(mean.reshape(sim.n, -1), p.sigma0, p.popsize, self.rngs)
         best_f = np.full(sim.n, np.inf)
         best_x = mean.reshape(sim.n, -1).copy()
         for _ in range(p.generations):

@@ -73,10 +73,14 @@ class OracleResult:
 
 
 def plan_days(snapshots: Sequence[tuple], network: Network, scenario: Scenario, config: SimConfig,
-              warm_starts: Mapping[str, np.ndarray], params: OracleParams = OracleParams()) -> OracleResult:
+              warm_starts: Mapping[str, np.ndarray], params: OracleParams = OracleParams(),
+              day_keys: Sequence[int] | None = None) -> OracleResult:
     """The best green schedules of the days in ``snapshots`` (each taken at the start of its day).
 
     ``warm_starts``: name -> realised greens (days, cycles, ramps) in s of a policy on those days.
+    ``day_keys``: one integer per day (its demand seed): day i's search draws from
+    ``default_rng([params.seed, day_keys[i]])``, so its plan does not depend on the other days of
+    the batch; default: the days' positions.
     """
     t0 = time.perf_counter()
     n_days = len(snapshots)
@@ -99,14 +103,17 @@ def plan_days(snapshots: Sequence[tuple], network: Network, scenario: Scenario, 
     best_greens = warm[np.arange(n_days), best_j].copy()
     source = [names[j] for j in best_j]
     # 2. CMA-ES on block schedules from the best warm start, then restarts around the best found
-    rng = np.random.default_rng(params.seed)
+    keys = range(n_days) if day_keys is None else day_keys
+    if len(keys) != n_days:
+        raise ValueError(f"day_keys must hold one key per day ({n_days}), got {len(keys)}")
+    rngs = [np.random.default_rng([params.seed, int(key)]) for key in keys]
     rollout = Rollout(network, scenario, config, n_days, params.popsize, params.storage_penalty)
     mean = codec.schedule(best_greens).reshape(n_days, -1)
     best_x = mean.copy()
     sigma = params.sigma0
     curve = []
     for _ in range(params.runs):
-        es = BatchedCMAES(mean, sigma, params.popsize, rng)
+        es = BatchedCMAES(mean, sigma, params.popsize, rngs)
         for _ in range(params.generations):
             x = es.ask()
             greens = codec.greens(x.reshape(n_days, params.popsize, -1, n_ramps), n_cycles)

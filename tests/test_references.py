@@ -23,18 +23,20 @@ CAP = 3 * DIAGRAM.capacity_vehph_per_lane
 def test_cmaes_finds_interior_and_boundary_optima_of_batched_problems():
     rng = np.random.default_rng(0)
     target = rng.uniform(0.2, 0.8, (3, 10))
-    es = BatchedCMAES(np.full((3, 10), 0.5), 0.3, 12, rng)
+    es = BatchedCMAES(np.full((3, 10), 0.5), 0.3, 12, [rng] * 3)
     for _ in range(150):
         x = es.ask()
         es.tell(((x - target[:, None]) ** 2).sum(-1))
     np.testing.assert_allclose(es.mean, target, atol=1e-4)
-    es = BatchedCMAES(np.full((2, 5), 0.5), 0.3, 12, rng)
+    es = BatchedCMAES(np.full((2, 5), 0.5), 0.3, 12, [rng, np.random.default_rng(1)])
     for _ in range(100):
         x = es.ask()
         es.tell(((x - 1.3) ** 2).sum(-1))
     assert np.all(np.clip(es.mean, 0, 1) > 0.999)
     with pytest.raises(ValueError, match="popsize"):
-        BatchedCMAES(np.zeros((1, 2)), 0.1, 2, rng)
+        BatchedCMAES(np.zeros((1, 2)), 0.1, 2, [rng])
+    with pytest.raises(ValueError, match="one Generator per problem"):
+        BatchedCMAES(np.zeros((2, 2)), 0.1, 4, [rng])
 
 
 def test_green_codec_round_trips_blocks_and_dark_signals():
@@ -111,6 +113,11 @@ def test_oracle_is_deterministic_never_worse_than_its_warm_starts_and_rejects_ba
     b = plan_days(snaps, sim.network, sim.scenario, sim.config, warm, params)
     np.testing.assert_array_equal(a.greens_s, b.greens_s)
     np.testing.assert_array_equal(a.objective, b.objective)
+    # a day's plan depends on its key, not on the other days planned with it
+    alone = plan_days(snaps[1:], sim.network, sim.scenario, sim.config, {k: v[1:] for k, v in warm.items()}, params,
+                      day_keys=[102])
+    batch = plan_days(snaps, sim.network, sim.scenario, sim.config, warm, params, day_keys=[101, 102])
+    np.testing.assert_array_equal(alone.greens_s[0], batch.greens_s[1])
     for name, obj in a.warm_objective.items():
         assert np.all(a.objective <= obj), name
     assert a.convergence.shape == (2, 3) and np.all(np.diff(a.convergence, axis=1) <= 0)
@@ -160,5 +167,25 @@ def test_mpc_is_causal_and_deterministic():
     np.testing.assert_array_equal(greens[0], greens[1])
     np.testing.assert_array_equal(greens[0], greens[2])
     assert np.all((greens[0] >= 15.0) & ((greens[0] <= 29.0) | (greens[0] == 40.0)))
+    # a day's greens depend on its key, not on the other days controlled in the same batch
+    venv = RampMeteringVectorEnv(2)
+    venv.reset(seed=[5, 3])
+    mpc = ModelPredictiveControl(venv.task.sim, MpcParams(popsize=6, generations=2), day_keys=[5, 3])
+    batched = []
+    for _ in range(150):
+        g = mpc.greens()
+        batched.append(g[1].copy())
+        venv.step_greens(g)
+    venv = RampMeteringVectorEnv(1)
+    venv.reset(seed=[3])  # the day of seed 3 itself (an int seeds the sub-envs through a SeedSequence)
+    mpc = ModelPredictiveControl(venv.task.sim, MpcParams(popsize=6, generations=2), day_keys=[3])
+    alone = []
+    for _ in range(150):
+        g = mpc.greens()
+        alone.append(g[0].copy())
+        venv.step_greens(g)
+    np.testing.assert_array_equal(np.array(batched), np.array(alone))
+    with pytest.raises(ValueError, match="day_keys"):
+        ModelPredictiveControl(venv.task.sim, day_keys=[1, 2])
     with pytest.raises(ValueError, match="replan_cycles"):
         MpcParams(replan_cycles=9, block_cycles=8)
