@@ -164,7 +164,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     np.savez_compressed(out / "traces.npz", **{f"{s}|{p}|{k}": v for (s, p), tr in traces.items() for k, v in tr.items()})
     figure_policies = set(FIGURE_POLICIES) | {p for p in policies if p not in DEFAULT_COMPARE_POLICIES}
     shown = {k: v for k, v in traces.items() if Path(k[1]).name in figure_policies or k[1] in figure_policies}
-    plots = [plot_comparison(summary, out / "comparison.png", days=args.seeds)]
+    plots = [plot_comparison(summary, out / "comparison.png", days=args.seeds, plant=args.model or "ctm")]
     plots += _write_day_figures(shown, seeds, seeds[0] if args.day is None else args.day, overrides, out)
     print(markdown_table(summary))
     print(f"wrote {', '.join(str(p) for p in paths.values())}, {out / 'traces.npz'} and {len(plots)} figures", file=sys.stderr)
@@ -281,7 +281,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
         data = json.loads((res / "runs.json").read_text())
         summary, records = data["summary"], data["records"]
         days = seed_ranges.format_seeds([r["seed"] for r in records])
-        written.append(plot_comparison(summary, out / "comparison.png", days=days))
+        written.append(plot_comparison(summary, out / "comparison.png", days=days, plant=getattr(args, "model", None) or ""))
         if (res / "traces.npz").is_file():
             traces: dict = {}
             with np.load(res / "traces.npz") as npz:
@@ -435,6 +435,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("results", help="folder with runs.json/traces.npz, or with training runs (eval/evaluations.npz)")
     p.add_argument("--out", default="results/plots", help="folder for the figures (default results/plots)")
     p.add_argument("--network", default=None, help="the network the results were run on (default: the paper's)")
+    p.add_argument("--model", default=None, choices=("ctm", "metanet"), help="the plant the results were run on (titles)")
     p.add_argument("--day", type=_non_negative_int, default=None, help="demand day of the per-day figures")
     p.add_argument("--references", default="no-metering,alinea",
                    help="policies drawn as levels on learning curves, on the same validation days (e.g. add mpc,oracle)")

@@ -40,9 +40,11 @@ def _label(name: str) -> str:
     return {"oracle": "oracle (hindsight)", "mpc": "mpc (privileged)"}.get(name, name)
 
 
-def plot_comparison(summary: Sequence[dict], out: Path, reference: str = "no-metering", days: str = "") -> Path:
+def plot_comparison(summary: Sequence[dict], out: Path, reference: str = "no-metering", days: str = "",
+                    plant: str = "") -> Path:
     """Per scenario: paired TTS change vs ``reference`` (% of its mean TTS, 95 % CI; negative = less
-    time spent) beside the mean TTS (veh h, 95 % CI across days, axis from 0)."""
+    time spent) beside the mean TTS (veh h, 95 % CI across days, axis from 0); ``days`` and
+    ``plant`` (``ctm`` or ``metanet``) go in the title when given."""
     plt = _plt()
     scenarios = list(dict.fromkeys(r["scenario"] for r in summary))
     fig, axes = plt.subplots(len(scenarios), 2, figsize=(13, 0.45 * max(len(summary), 8) + 1.5), squeeze=False)
@@ -69,7 +71,8 @@ def plot_comparison(summary: Sequence[dict], out: Path, reference: str = "no-met
         ax.set_xlabel("total time spent (veh h, mean and 95 % CI across days)")
         ax.set_title(f"{scen}: total time spent", fontsize=10)
         ax.grid(axis="x", alpha=0.3)
-    fig.suptitle(f"Policies against no metering{f', test days {days}' if days else ''}")
+    where = {"ctm": ", Godunov LWR plant", "metanet": ", METANET plant"}.get(plant, "")
+    fig.suptitle(f"Policies against no metering{where}{f', test days {days}' if days else ''}")
     return _save(fig, out)
 
 
