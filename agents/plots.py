@@ -139,7 +139,8 @@ def plot_day(traces: Mapping[str, dict[str, np.ndarray]], i: int, seed: int, sce
                 handles.append(h)
                 labels.append(lab)
     fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 5), fontsize=8, bbox_to_anchor=(0.5, 1.0))
-    fig.suptitle(f"Ramp signals, queues and flows: {who}", y=1.065)
+    legend_rows = math.ceil(len(labels) / 5)
+    fig.suptitle(f"Ramp signals, queues and flows: {who}", y=1.04 + 0.025 * legend_rows)
     paths.append(_save(fig, out_dir / f"{prefix}_ramps.png"))
     paths.append(plot_space_time(traces, i, who, network, out_dir / f"{prefix}_spacetime.png"))
     return paths
