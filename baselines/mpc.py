@@ -24,7 +24,7 @@ from typing import Sequence
 import numpy as np
 
 from baselines.cmaes import BatchedCMAES
-from baselines.planning import GreenCodec, Rollout, check_schedule_options
+from baselines.planning import GreenCodec, Rollout, check_schedule_options, day_generators
 from ramp_env.dynamics import Simulator
 
 
@@ -74,10 +74,7 @@ class ModelPredictiveControl:
         self.n_ramps = len(sim.network.onramps)
         self.horizon = params.block_cycles * params.horizon_blocks
         self.rollout = Rollout(sim.network, sim.scenario, cfg, sim.n, params.popsize, params.storage_penalty)
-        keys = range(sim.n) if day_keys is None else day_keys
-        if len(keys) != sim.n:
-            raise ValueError(f"day_keys must hold one key per scenario ({sim.n}), got {len(keys)}")
-        self.rngs = [np.random.default_rng([params.seed, int(key)]) for key in keys]
+        self.rngs = day_generators(params.seed, day_keys, sim.n)
         self.profile = sim.scenario.demand_days(sim.network, cfg.cycle_s, [None])[0]  # (cycles, streams) veh/h
         self.median = cfg.median_breakdown_fraction
         self.plan_s = np.zeros(0)

@@ -22,7 +22,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from baselines.cmaes import BatchedCMAES
-from baselines.planning import GreenCodec, Rollout, block_cycles_of, check_schedule_options
+from baselines.planning import GreenCodec, Rollout, block_cycles_of, check_schedule_options, day_generators
 from ramp_env.dynamics import SimConfig
 from ramp_env.network import Network
 from ramp_env.scenarios import Scenario
@@ -103,10 +103,7 @@ def plan_days(snapshots: Sequence[tuple], network: Network, scenario: Scenario, 
     best_greens = warm[np.arange(n_days), best_j].copy()
     source = [names[j] for j in best_j]
     # 2. CMA-ES on block schedules from the best warm start, then restarts around the best found
-    keys = range(n_days) if day_keys is None else day_keys
-    if len(keys) != n_days:
-        raise ValueError(f"day_keys must hold one key per day ({n_days}), got {len(keys)}")
-    rngs = [np.random.default_rng([params.seed, int(key)]) for key in keys]
+    rngs = day_generators(params.seed, day_keys, n_days)
     rollout = Rollout(network, scenario, config, n_days, params.popsize, params.storage_penalty)
     mean = codec.schedule(best_greens).reshape(n_days, -1)
     best_x = mean.copy()

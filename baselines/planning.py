@@ -41,6 +41,16 @@ def block_cycles_of(block_s: float, cycle_s: float) -> int:
     return int(round(b))
 
 
+def day_generators(seed: int, day_keys: Sequence[int] | None, n: int) -> list[np.random.Generator]:
+    """One search generator per problem, ``default_rng([seed, key])``, so a day's search does not
+    depend on the other days of its batch; ``day_keys`` (one integer per problem, its demand seed)
+    defaults to the problems' positions. ValueError if the count is not ``n``."""
+    keys = range(n) if day_keys is None else day_keys
+    if len(keys) != n:
+        raise ValueError(f"day_keys must hold one key per day ({n}), got {len(keys)}")
+    return [np.random.default_rng([seed, int(key)]) for key in keys]
+
+
 class GreenCodec:
     """Schedules x in [0, 1] (..., blocks, ramps) <-> greens in s (..., cycles, ramps)."""
 
