@@ -4,7 +4,9 @@ The ramp signals (green clipping, dark signals, the queue override), the per-ste
 bookkeeping (TTS of the queues, maxima, storage excess) and the end of the cycle (ramp outputs,
 the conservation counters, TTS/TTD, detector aggregation, the KPI sums). The CTM kernel
 (:mod:`ramp_env.dynamics`) and the METANET kernel (:mod:`ramp_env.metanet`) call these, so the
-two plants report the same quantities the same way. Argument tuples are the simulator's.
+two plants report the same quantities the same way. Argument tuples are the simulator's; the
+helpers are inlined into the kernels (``inline="always"``), so that unpacking the output tuple
+costs nothing per call.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from __future__ import annotations
 from numba import njit
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def begin_cycle(s, queue, green, metering, cycle_s, green_min, green_max, override_veh, ramp_sat, rate, acc_r, outs):  # pragma: no cover
     """Signal of each ramp for the cycle: applied green (s), override flag, offered rate (veh/h)."""
     queue_max, above_s, green_applied, override, tts = outs[8], outs[9], outs[10], outs[11], outs[13]
@@ -33,7 +35,7 @@ def begin_cycle(s, queue, green, metering, cycle_s, green_min, green_max, overri
         tts[s, 2 + r] = 0.0
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def queue_step(s, queue, storage, dt_s, outs) -> float:  # pragma: no cover
     """After an internal step: queue maxima and time above storage; returns the step's veh h above storage."""
     queue_max, above_s = outs[8], outs[9]
@@ -48,8 +50,8 @@ def queue_step(s, queue, storage, dt_s, outs) -> float:  # pragma: no cover
     return excess
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
-def end_cycle(s, demand, queue, origin_queue, counters, exited, excess_s, tts_origin, acc_r, acc_rho, acc_q, occ_fac,
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def end_cycle(s, demand_days, kc, queue, origin_queue, counters, exited, excess_s, tts_origin, acc_r, acc_rho, acc_q, occ_fac,
               length, cell_seg, det_w, vfree, n_sub, cycle_s, outs, kpi, dens):  # pragma: no cover
     """Ramp and detector outputs, TTS/TTD of the cycle, counters and KPI sums (the state at the start
     of each internal step: ``acc_rho`` sums densities, ``acc_q`` inflow + outflow of each cell)."""
@@ -59,14 +61,14 @@ def end_cycle(s, demand, queue, origin_queue, counters, exited, excess_s, tts_or
      kpi_broken) = kpi
     n_ramps, n_cells, n_seg = queue.shape[1], acc_rho.shape[0], occupancy.shape[1]
     dt_h = cycle_s / n_sub / 3600.0
-    arrivals = demand[0]
+    arrivals = demand_days[s, kc, 0]
     origin_out[s] = origin_queue[s]
     excess[s] = excess_s
     kpi_excess[s] += excess_s
     for r in range(n_ramps):
-        arrivals += demand[1 + r]
+        arrivals += demand_days[s, kc, 1 + r]
         ramp_flow[s, r] = acc_r[r] / n_sub
-        ramp_demand[s, r] = demand[1 + r]
+        ramp_demand[s, r] = demand_days[s, kc, 1 + r]
         queue_out[s, r] = queue[s, r]
         kpi_ramps[s, r] += tts[s, 2 + r]
         kpi_qmax[s, r] = max(kpi_qmax[s, r], queue_max[s, r])

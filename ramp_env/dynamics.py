@@ -50,7 +50,7 @@ from numba import get_num_threads, njit, prange
 from ramp_env.cycle import begin_cycle, end_cycle, queue_step
 from ramp_env.diagrams import GRID_PCT, GRID_STEP_PCT
 from ramp_env.kpis import EpisodeKPIs
-from ramp_env.metanet import MetanetParams, MetanetSegment, metanet_parallel, metanet_serial
+from ramp_env.metanet import MetanetParams, MetanetSegment, metanet_block, metanet_parallel
 from ramp_env.network import Network
 from ramp_env.units import SECONDS_PER_HOUR, VEHICLE_LENGTH_KM, occupancy_pct
 
@@ -153,17 +153,16 @@ def _range(name: str, value, low: float, high: float) -> None:
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragma: no cover - compiled by numba
-    """Advance scenario ``s`` by one signal cycle (see the module docstring); writes ``outs``, adds to ``kpi``."""
+def ctm_block(lo, hi, state, inputs, static, params, outs, kpi, active):  # pragma: no cover - compiled by numba
+    """Advance scenarios ``lo`` .. ``hi - 1`` (where ``active``) by one signal cycle (see the module
+    docstring); writes ``outs``, adds to ``kpi``. One call a block of scenarios, so that the argument
+    tuples are unpacked once per block, not once per scenario."""
     rho, queue, origin_queue, counters, k, broken, inflow_hist = state[:7]
     demand_days, green, lanes_sched, bd_frac = inputs
-    kc = k[s]
-    demand = demand_days[s, kc]  # [origin, ramps...] veh/h this cycle
-    lanes = lanes_sched[s, kc]
     (length, table, crit_cell, cap_lane, vfree, ramp_at, split,
      cell_seg, det_w, ramp_sat, ramp_p, override_veh, storage) = static
     metering, cycle_s, n_sub, green_min, green_max, eps, stochastic, inv_step, occ_per_rho = params
-    window_in, kpi_breakdowns, kpi_broken = outs[4], kpi[9], kpi[10]
+    window_in, cell_occ, tts, kpi_breakdowns, kpi_broken = outs[4], outs[3], outs[13], kpi[9], kpi[10]
     n_cells = rho.shape[1]
     n_ramps = queue.shape[1]
     n_intervals = table.shape[1]
@@ -172,149 +171,144 @@ def _scenario_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragm
     dt_h = dt_s / 3600.0
     inv_dt_h = 1.0 / dt_h
     big = 1e30  # "no supply limit" at the network exit
-    rate, acc_r, occ_fac, x_fac, len_fac, acc_rho, acc_q, acc_in, cap_out, dens = work
-    tts = outs[13]
-    begin_cycle(s, queue, green, metering, cycle_s, green_min, green_max, override_veh, ramp_sat, rate, acc_r, outs)
-    for c in range(n_cells):
-        occ_fac[c] = occ_per_rho / lanes[c]
-        x_fac[c] = occ_fac[c] * inv_step  # density -> occupancy in grid steps
-        len_fac[c] = dt_h / length[c]
-        acc_rho[c] = 0.0
-        acc_q[c] = 0.0
-        acc_in[c] = 0.0
-        # a broken bottleneck discharges at most (1 - eps) of its capacity
-        cap_out[c] = (1.0 - eps) * lanes[c] * cap_lane[c] if stochastic and broken[s, c] else big
-    tts_origin = 0.0
-    exited = 0.0
-    excess_s = 0.0
     x_max = n_intervals - 1e-9
-    for _ in range(n_sub):
-        tts_origin += dt_h * origin_queue[s]
-        for r in range(n_ramps):
-            tts[s, 2 + r] += dt_h * queue[s, r]
-        # One pass over interfaces i = 0 (origin -> cell 0) .. n_cells (last cell -> exit). Cell i's
-        # demand/supply are read before it is updated; cell i-1 is updated once both its fluxes are known.
-        dem_prev = 0.0
-        cong_prev = False
-        overloaded = False  # was the merge into cell i-1 overloaded? (deterministic model)
-        in_prev = 0.0
-        for i in range(n_cells + 1):
-            if i < n_cells:
-                rc = rho[s, i]
-                acc_rho[i] += rc
-                x = rc * x_fac[i]  # occupancy in grid steps
-                cong_i = not stochastic and x > crit_cell[i]  # only the deterministic model needs it
-                if x > x_max:
-                    x = x_max
-                j = int(x)
-                f = x - j
-                row = cell_seg[i]  # diagrams are per segment
-                ln = lanes[i]
-                dem_i = ln * (table[row, j, 0] + f * table[row, j, 1])
-                sup = ln * (table[row, j, 2] + f * table[row, j, 3])
-                if not stochastic and eps > 0.0 and i > 0 and (cong_prev or overloaded) and not cong_i:
-                    sup *= 1.0 - eps
-                if dem_i > cap_out[i]:
-                    dem_i = cap_out[i]
-            else:
-                dem_i = 0.0
-                cong_i = False
-                sup = big
-            up = demand[0] + origin_queue[s] * inv_dt_h if i == 0 else dem_prev
-            b = split[i]
-            cont = up * (1.0 - b) if b > 0.0 else up
-            r = ramp_at[i]
-            fr = 0.0
-            overloaded = False
-            if r >= 0:
-                rd = min(demand[1 + r] + queue[s, r] * inv_dt_h, rate[r])
-                if cont + rd <= sup:
-                    fm = cont
-                    fr = rd
-                else:
-                    overloaded = True
-                    p = ramp_p[r]
-                    if p < 0.0:
-                        p = rd / (cont + rd)
-                    fr = max(min(rd, sup - cont), min(max(rd, sup - cont), p * sup))  # mid(rd, sup-cont, p sup)
-                    fm = sup - fr
-                queue[s, r] += dt_h * (demand[1 + r] - fr)
-                if queue[s, r] < 0.0:
-                    queue[s, r] = 0.0
-                acc_r[r] += fr
-            else:
-                fm = min(cont, sup)
-            if i == 0:
-                origin_queue[s] += dt_h * (demand[0] - fm)
-                if origin_queue[s] < 0.0:
-                    origin_queue[s] = 0.0
-            else:
-                out = fm
-                if b > 0.0:
-                    out = fm / (1.0 - b)
-                    exited += dt_h * (out - fm)
-                rho[s, i - 1] += len_fac[i - 1] * (in_prev - out)
-                acc_q[i - 1] += in_prev + out
-            if i == n_cells:
-                exited += dt_h * fm
-            else:
-                acc_in[i] += fm + fr
-            in_prev = fm + fr
-            dem_prev = dem_i
-            cong_prev = cong_i
-        excess_s += queue_step(s, queue, storage, dt_s, outs)
-    end_cycle(s, demand, queue, origin_queue, counters, exited, excess_s, tts_origin, acc_r, acc_rho, acc_q, occ_fac,
-              length, cell_seg, det_w, vfree, n_sub, cycle_s, outs, kpi, dens)
-    # breakdown state of bottleneck cells: the inflow over the last n_window cycles
-    pos = kc % n_window
-    cell_occ = outs[3]
-    for c in range(n_cells):
-        inflow_hist[s, c, pos] = acc_in[c] / n_sub
-        w_in = 0.0
-        for h in range(n_window):
-            w_in += inflow_hist[s, c, h]
-        w_in /= n_window
-        window_in[s, c] = w_in
-        lanes_up = lanes[c - 1] if c > 0 else lanes[c]
-        bottleneck = (ramp_at[c] >= 0 and lanes[c] <= lanes_up) or lanes[c] < lanes_up  # a merge (not onto an added lane) or a lane drop
-        if not (stochastic and (bottleneck or broken[s, c])):  # a broken cell stays so until it recovers
-            broken[s, c] = False
+    rate, acc_r, occ_fac, x_fac, len_fac, acc_rho, acc_q, acc_in, cap_out, dens, lanes = _work_buffers(
+        n_cells, n_ramps, outs[0].shape[1])
+    for s in range(lo, hi):
+        if not active[s]:
             continue
-        threshold = min(bd_frac[s, c], 1.0 - 1e-9) * lanes[c] * cap_lane[c]
-        if not broken[s, c]:
-            if w_in >= threshold:
-                broken[s, c] = True
-                kpi_breakdowns[s] += 1
-        elif w_in < threshold and cell_occ[s, c] * inv_step < crit_cell[c]:
-            broken[s, c] = False
-        if broken[s, c]:
-            kpi_broken[s] += cycle_s
-    k[s] += 1
+        kc = k[s]
+        begin_cycle(s, queue, green, metering, cycle_s, green_min, green_max, override_veh, ramp_sat, rate, acc_r, outs)
+        for c in range(n_cells):
+            lanes[c] = lanes_sched[s, kc, c]
+            occ_fac[c] = occ_per_rho / lanes[c]
+            x_fac[c] = occ_fac[c] * inv_step  # density -> occupancy in grid steps
+            len_fac[c] = dt_h / length[c]
+            acc_rho[c] = 0.0
+            acc_q[c] = 0.0
+            acc_in[c] = 0.0
+            # a broken bottleneck discharges at most (1 - eps) of its capacity
+            cap_out[c] = (1.0 - eps) * lanes[c] * cap_lane[c] if stochastic and broken[s, c] else big
+        tts_origin = 0.0
+        exited = 0.0
+        excess_s = 0.0
+        for _ in range(n_sub):
+            tts_origin += dt_h * origin_queue[s]
+            for r in range(n_ramps):
+                tts[s, 2 + r] += dt_h * queue[s, r]
+            # One pass over interfaces i = 0 (origin -> cell 0) .. n_cells (last cell -> exit). Cell i's
+            # demand/supply are read before it is updated; cell i-1 is updated once both its fluxes are known.
+            dem_prev = 0.0
+            cong_prev = False
+            overloaded = False  # was the merge into cell i-1 overloaded? (deterministic model)
+            in_prev = 0.0
+            for i in range(n_cells + 1):
+                if i < n_cells:
+                    rc = rho[s, i]
+                    acc_rho[i] += rc
+                    x = rc * x_fac[i]  # occupancy in grid steps
+                    cong_i = not stochastic and x > crit_cell[i]  # only the deterministic model needs it
+                    if x > x_max:
+                        x = x_max
+                    j = int(x)
+                    f = x - j
+                    row = cell_seg[i]  # diagrams are per segment
+                    ln = lanes[i]
+                    dem_i = ln * (table[row, j, 0] + f * table[row, j, 1])
+                    sup = ln * (table[row, j, 2] + f * table[row, j, 3])
+                    if not stochastic and eps > 0.0 and i > 0 and (cong_prev or overloaded) and not cong_i:
+                        sup *= 1.0 - eps
+                    if dem_i > cap_out[i]:
+                        dem_i = cap_out[i]
+                else:
+                    dem_i = 0.0
+                    cong_i = False
+                    sup = big
+                up = demand_days[s, kc, 0] + origin_queue[s] * inv_dt_h if i == 0 else dem_prev
+                b = split[i]
+                cont = up * (1.0 - b) if b > 0.0 else up
+                r = ramp_at[i]
+                fr = 0.0
+                overloaded = False
+                if r >= 0:
+                    d_r = demand_days[s, kc, 1 + r]
+                    rd = min(d_r + queue[s, r] * inv_dt_h, rate[r])
+                    if cont + rd <= sup:
+                        fm = cont
+                        fr = rd
+                    else:
+                        overloaded = True
+                        p = ramp_p[r]
+                        if p < 0.0:
+                            p = rd / (cont + rd)
+                        fr = max(min(rd, sup - cont), min(max(rd, sup - cont), p * sup))  # mid(rd, sup-cont, p sup)
+                        fm = sup - fr
+                    queue[s, r] += dt_h * (d_r - fr)
+                    if queue[s, r] < 0.0:
+                        queue[s, r] = 0.0
+                    acc_r[r] += fr
+                else:
+                    fm = min(cont, sup)
+                if i == 0:
+                    origin_queue[s] += dt_h * (demand_days[s, kc, 0] - fm)
+                    if origin_queue[s] < 0.0:
+                        origin_queue[s] = 0.0
+                else:
+                    out = fm
+                    if b > 0.0:
+                        out = fm / (1.0 - b)
+                        exited += dt_h * (out - fm)
+                    rho[s, i - 1] += len_fac[i - 1] * (in_prev - out)
+                    acc_q[i - 1] += in_prev + out
+                if i == n_cells:
+                    exited += dt_h * fm
+                else:
+                    acc_in[i] += fm + fr
+                in_prev = fm + fr
+                dem_prev = dem_i
+                cong_prev = cong_i
+            excess_s += queue_step(s, queue, storage, dt_s, outs)
+        end_cycle(s, demand_days, kc, queue, origin_queue, counters, exited, excess_s, tts_origin, acc_r, acc_rho, acc_q,
+                  occ_fac, length, cell_seg, det_w, vfree, n_sub, cycle_s, outs, kpi, dens)
+        # breakdown state of bottleneck cells: the inflow over the last n_window cycles
+        pos = kc % n_window
+        for c in range(n_cells):
+            inflow_hist[s, c, pos] = acc_in[c] / n_sub
+            w_in = 0.0
+            for h in range(n_window):
+                w_in += inflow_hist[s, c, h]
+            w_in /= n_window
+            window_in[s, c] = w_in
+            lanes_up = lanes[c - 1] if c > 0 else lanes[c]
+            bottleneck = (ramp_at[c] >= 0 and lanes[c] <= lanes_up) or lanes[c] < lanes_up  # a merge (not onto an added lane) or a lane drop
+            if not (stochastic and (bottleneck or broken[s, c])):  # a broken cell stays so until it recovers
+                broken[s, c] = False
+                continue
+            threshold = min(bd_frac[s, c], 1.0 - 1e-9) * lanes[c] * cap_lane[c]
+            if not broken[s, c]:
+                if w_in >= threshold:
+                    broken[s, c] = True
+                    kpi_breakdowns[s] += 1
+            elif w_in < threshold and cell_occ[s, c] * inv_step < crit_cell[c]:
+                broken[s, c] = False
+            if broken[s, c]:
+                kpi_broken[s] += cycle_s
+        k[s] += 1
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _work_buffers(n_cells, n_ramps, n_seg):  # pragma: no cover - compiled by numba
     e = np.empty
     return (e(n_ramps), e(n_ramps), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_cells),
-            e(n_seg))
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def _cycle_serial(state, inputs, static, params, outs, kpi, active, n_chunks):  # pragma: no cover - compiled by numba
-    work = _work_buffers(state[0].shape[1], state[1].shape[1], outs[0].shape[1])
-    for s in range(state[0].shape[0]):
-        if active[s]:
-            _scenario_cycle(s, state, inputs, static, params, outs, kpi, work)
+            e(n_seg), e(n_cells))
 
 
 @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
-def _cycle_parallel(state, inputs, static, params, outs, kpi, active, n_chunks):  # pragma: no cover - compiled by numba
+def _ctm_parallel(state, inputs, static, params, outs, kpi, active, n_chunks):  # pragma: no cover - compiled by numba
+    """:func:`ctm_block` over ``n_chunks`` blocks of scenarios on numba's threads (same bits as one block)."""
     n = state[0].shape[0]
     for ch in prange(n_chunks):
-        work = _work_buffers(state[0].shape[1], state[1].shape[1], outs[0].shape[1])
-        for s in range(ch * n // n_chunks, (ch + 1) * n // n_chunks):
-            if active[s]:
-                _scenario_cycle(s, state, inputs, static, params, outs, kpi, work)
+        ctm_block(ch * n // n_chunks, (ch + 1) * n // n_chunks, state, inputs, static, params, outs, kpi, active)
 
 
 #: Batches at least this large use the multi-threaded driver (same per-scenario code, same bits).
@@ -443,11 +437,11 @@ class Simulator:
             m = config.metanet
             self._params = (*signal, m.tau_s / SECONDS_PER_HOUR, float(m.nu_km2ph), float(m.kappa_vehpkmpl), float(m.delta),
                             float(m.phi), float(m.rho_max_vehpkmpl), 100.0 * VEHICLE_LENGTH_KM)
-            self._kernels = (metanet_serial, metanet_parallel)
+            self._kernels = (metanet_block, metanet_parallel)
         else:
             self._params = (*signal, float(config.capacity_drop), config.breakdown == "stochastic", 1.0 / GRID_STEP_PCT,
                             100.0 * VEHICLE_LENGTH_KM)
-            self._kernels = (_cycle_serial, _cycle_parallel)
+            self._kernels = (ctm_block, _ctm_parallel)
         self._outs = self.out.arrays()
         self._kpi = self.kpis.kernel_arrays()
         self._n_chunks = min(self.n, 4 * get_num_threads())
@@ -570,9 +564,12 @@ class Simulator:
         if self.k.max() >= self.n_cycles and np.any(self.done & act):
             raise RuntimeError("step() on a scenario past its horizon: reset it first")
         green = green_s if green_s.dtype == np.float64 and green_s.flags.c_contiguous else np.ascontiguousarray(green_s, float)
-        kernel = self._kernels[1] if self.n >= PARALLEL_MIN_BATCH else self._kernels[0]
-        kernel(self._state, (self.demand_days, green, self.lanes_schedules, self.breakdown_fraction), self._static,
-               self._params, self._outs, self._kpi, act, self._n_chunks)
+        args = (self._state, (self.demand_days, green, self.lanes_schedules, self.breakdown_fraction), self._static,
+                self._params, self._outs, self._kpi, act)
+        if self.n >= PARALLEL_MIN_BATCH:
+            self._kernels[1](*args, self._n_chunks)
+        else:
+            self._kernels[0](0, self.n, *args)
         return self.out
 
     # ------------------------------------------------------------------ planners

@@ -105,105 +105,99 @@ class MetanetSegment:
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _metanet_cycle(s, state, inputs, static, params, outs, kpi, work):  # pragma: no cover - compiled by numba
-    """Advance scenario ``s`` by one signal cycle of METANET (see the module docstring)."""
+def metanet_block(lo, hi, state, inputs, static, params, outs, kpi, active):  # pragma: no cover - compiled by numba
+    """Advance scenarios ``lo`` .. ``hi - 1`` (where ``active``) by one signal cycle of METANET (see the
+    module docstring)."""
     rho, queue, origin_queue, counters, k, speed = state[0], state[1], state[2], state[3], state[4], state[7]
     demand_days, green, lanes_sched = inputs[0], inputs[1], inputs[2]
     (length, vfree, rho_c, a_exp, ramp_at, split, cell_seg, det_w, vfree_seg, ramp_sat, override_veh, storage) = static
     metering, cycle_s, n_sub, green_min, green_max, tau_h, nu, kappa, delta, phi, rho_max, occ_per_rho = params
-    kc = k[s]
-    demand = demand_days[s, kc]
-    lanes = lanes_sched[s, kc]
     n_cells, n_ramps = rho.shape[1], queue.shape[1]
     dt_s = cycle_s / n_sub
     dt_h = dt_s / 3600.0
     inv_dt_h = 1.0 / dt_h
-    rate, acc_r, occ_fac, acc_rho, acc_q, q, q_in, v_new, dens = work
+    rate, acc_r, occ_fac, acc_rho, acc_q, q, q_in, v_new, dens, lanes = _work_buffers(n_cells, n_ramps, outs[0].shape[1])
     tts = outs[13]
-    begin_cycle(s, queue, green, metering, cycle_s, green_min, green_max, override_veh, ramp_sat, rate, acc_r, outs)
-    for c in range(n_cells):
-        occ_fac[c] = occ_per_rho / lanes[c]
-        acc_rho[c] = 0.0
-        acc_q[c] = 0.0
-    tts_origin = 0.0
-    exited = 0.0
-    excess_s = 0.0
-    for _ in range(n_sub):
-        tts_origin += dt_h * origin_queue[s]
-        for r in range(n_ramps):
-            tts[s, 2 + r] += dt_h * queue[s, r]
+    for s in range(lo, hi):
+        if not active[s]:
+            continue
+        kc = k[s]
         for c in range(n_cells):
-            q[c] = rho[s, c] * speed[s, c]  # lanes x rho per lane x v
-            q_in[c] = 0.0 if c == 0 else q[c - 1] * (1.0 - split[c])
-        # mainline origin: what the first cell's speed admits
-        v1 = speed[s, 0]
-        v_crit = vfree[0] * math.exp(-1.0 / a_exp[0])
-        if v1 < v_crit:
-            q_lim = lanes[0] * v1 * rho_c[0] * (-a_exp[0] * math.log(max(v1, 1e-9) / vfree[0])) ** (1.0 / a_exp[0])
-        else:
-            q_lim = lanes[0] * v_crit * rho_c[0]
-        q_o = min(demand[0] + origin_queue[s] * inv_dt_h, q_lim)
-        q_in[0] = q_o
-        origin_queue[s] += dt_h * (demand[0] - q_o)
-        if origin_queue[s] < 0.0:
-            origin_queue[s] = 0.0
+            lanes[c] = lanes_sched[s, kc, c]
+        begin_cycle(s, queue, green, metering, cycle_s, green_min, green_max, override_veh, ramp_sat, rate, acc_r, outs)
         for c in range(n_cells):
-            r = ramp_at[c]
-            rho_l = rho[s, c] / lanes[c]
-            v = speed[s, c]
-            q_ramp = 0.0
-            if r >= 0:
-                room = (rho_max - rho_l) / (rho_max - rho_c[c])
-                q_ramp = min(demand[1 + r] + queue[s, r] * inv_dt_h, ramp_sat[r] * min(rate[r] / ramp_sat[r], max(room, 0.0)))
-                queue[s, r] += dt_h * (demand[1 + r] - q_ramp)
-                if queue[s, r] < 0.0:
-                    queue[s, r] = 0.0
-                acc_r[r] += q_ramp
-                q_in[c] += q_ramp
-            v_up = speed[s, c - 1] if c > 0 else v
-            rho_down = rho[s, c + 1] / lanes[c + 1] if c < n_cells - 1 else min(rho_l, rho_c[c])
-            v_eq = vfree[c] * math.exp(-((rho_l / rho_c[c]) ** a_exp[c]) / a_exp[c])
-            vn = (v + dt_h / tau_h * (v_eq - v) + dt_h / length[c] * v * (v_up - v)
-                  - nu * dt_h / (tau_h * length[c]) * (rho_down - rho_l) / (rho_l + kappa))
-            if r >= 0:
-                vn -= delta * dt_h * q_ramp * v / (length[c] * lanes[c] * (rho_l + kappa))
-            if c < n_cells - 1 and lanes[c] > lanes[c + 1]:
-                vn -= phi * dt_h * (lanes[c] - lanes[c + 1]) * rho_l * v * v / (length[c] * lanes[c] * rho_c[c])
-            v_new[c] = vn if vn > 0.0 else 0.0
-        for c in range(n_cells):
-            acc_rho[c] += rho[s, c]
-            acc_q[c] += q_in[c] + q[c]
-            if c + 1 < n_cells:
-                exited += dt_h * split[c + 1] * q[c]
+            occ_fac[c] = occ_per_rho / lanes[c]
+            acc_rho[c] = 0.0
+            acc_q[c] = 0.0
+        tts_origin = 0.0
+        exited = 0.0
+        excess_s = 0.0
+        for _ in range(n_sub):
+            tts_origin += dt_h * origin_queue[s]
+            for r in range(n_ramps):
+                tts[s, 2 + r] += dt_h * queue[s, r]
+            for c in range(n_cells):
+                q[c] = rho[s, c] * speed[s, c]  # lanes x rho per lane x v
+                q_in[c] = 0.0 if c == 0 else q[c - 1] * (1.0 - split[c])
+            # mainline origin: what the first cell's speed admits
+            v1 = speed[s, 0]
+            v_crit = vfree[0] * math.exp(-1.0 / a_exp[0])
+            if v1 < v_crit:
+                q_lim = lanes[0] * v1 * rho_c[0] * (-a_exp[0] * math.log(max(v1, 1e-9) / vfree[0])) ** (1.0 / a_exp[0])
             else:
-                exited += dt_h * q[c]
-            rho[s, c] += dt_h / length[c] * (q_in[c] - q[c])
-            speed[s, c] = v_new[c]
-        excess_s += queue_step(s, queue, storage, dt_s, outs)
-    end_cycle(s, demand, queue, origin_queue, counters, exited, excess_s, tts_origin, acc_r, acc_rho, acc_q, occ_fac,
-              length, cell_seg, det_w, vfree_seg, n_sub, cycle_s, outs, kpi, dens)
-    k[s] += 1
+                q_lim = lanes[0] * v_crit * rho_c[0]
+            q_o = min(demand_days[s, kc, 0] + origin_queue[s] * inv_dt_h, q_lim)
+            q_in[0] = q_o
+            origin_queue[s] += dt_h * (demand_days[s, kc, 0] - q_o)
+            if origin_queue[s] < 0.0:
+                origin_queue[s] = 0.0
+            for c in range(n_cells):
+                r = ramp_at[c]
+                rho_l = rho[s, c] / lanes[c]
+                v = speed[s, c]
+                q_ramp = 0.0
+                if r >= 0:
+                    room = (rho_max - rho_l) / (rho_max - rho_c[c])
+                    q_ramp = min(demand_days[s, kc, 1 + r] + queue[s, r] * inv_dt_h, ramp_sat[r] * min(rate[r] / ramp_sat[r], max(room, 0.0)))
+                    queue[s, r] += dt_h * (demand_days[s, kc, 1 + r] - q_ramp)
+                    if queue[s, r] < 0.0:
+                        queue[s, r] = 0.0
+                    acc_r[r] += q_ramp
+                    q_in[c] += q_ramp
+                v_up = speed[s, c - 1] if c > 0 else v
+                rho_down = rho[s, c + 1] / lanes[c + 1] if c < n_cells - 1 else min(rho_l, rho_c[c])
+                v_eq = vfree[c] * math.exp(-((rho_l / rho_c[c]) ** a_exp[c]) / a_exp[c])
+                vn = (v + dt_h / tau_h * (v_eq - v) + dt_h / length[c] * v * (v_up - v)
+                      - nu * dt_h / (tau_h * length[c]) * (rho_down - rho_l) / (rho_l + kappa))
+                if r >= 0:
+                    vn -= delta * dt_h * q_ramp * v / (length[c] * lanes[c] * (rho_l + kappa))
+                if c < n_cells - 1 and lanes[c] > lanes[c + 1]:
+                    vn -= phi * dt_h * (lanes[c] - lanes[c + 1]) * rho_l * v * v / (length[c] * lanes[c] * rho_c[c])
+                v_new[c] = vn if vn > 0.0 else 0.0
+            for c in range(n_cells):
+                acc_rho[c] += rho[s, c]
+                acc_q[c] += q_in[c] + q[c]
+                if c + 1 < n_cells:
+                    exited += dt_h * split[c + 1] * q[c]
+                else:
+                    exited += dt_h * q[c]
+                rho[s, c] += dt_h / length[c] * (q_in[c] - q[c])
+                speed[s, c] = v_new[c]
+            excess_s += queue_step(s, queue, storage, dt_s, outs)
+        end_cycle(s, demand_days, kc, queue, origin_queue, counters, exited, excess_s, tts_origin, acc_r, acc_rho, acc_q, occ_fac,
+                  length, cell_seg, det_w, vfree_seg, n_sub, cycle_s, outs, kpi, dens)
+        k[s] += 1
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _work_buffers(n_cells, n_ramps, n_seg):  # pragma: no cover - compiled by numba
     e = np.empty
-    return e(n_ramps), e(n_ramps), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_seg)
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def metanet_serial(state, inputs, static, params, outs, kpi, active, n_chunks):  # pragma: no cover - compiled by numba
-    work = _work_buffers(state[0].shape[1], state[1].shape[1], outs[0].shape[1])
-    for s in range(state[0].shape[0]):
-        if active[s]:
-            _metanet_cycle(s, state, inputs, static, params, outs, kpi, work)
+    return e(n_ramps), e(n_ramps), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_seg), e(n_cells)
 
 
 @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def metanet_parallel(state, inputs, static, params, outs, kpi, active, n_chunks):  # pragma: no cover - compiled by numba
+    """:func:`metanet_block` over ``n_chunks`` blocks of scenarios on numba's threads (same bits as one block)."""
     n = state[0].shape[0]
     for ch in prange(n_chunks):
-        work = _work_buffers(state[0].shape[1], state[1].shape[1], outs[0].shape[1])
-        for s in range(ch * n // n_chunks, (ch + 1) * n // n_chunks):
-            if active[s]:
-                _metanet_cycle(s, state, inputs, static, params, outs, kpi, work)
+        metanet_block(ch * n // n_chunks, (ch + 1) * n // n_chunks, state, inputs, static, params, outs, kpi, active)
