@@ -11,7 +11,60 @@ costs nothing per call.
 
 from __future__ import annotations
 
-from numba import njit
+from numba import njit, types
+from numba.core.extending import overload
+from numba.experimental import structref
+
+
+@structref.register
+class KernelArgsType(types.StructRef):
+    """numba's type of :class:`KernelArgs` (one type per plant and array layout)."""
+
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class KernelArgs(structref.StructRefProxy):
+    """Everything a plant kernel reads or writes, as one object: the argument tuples ``state``,
+    ``inputs``, ``static``, ``params``, ``outs``, ``kpi`` and the ``active`` mask of the simulator.
+
+    The arrays are the simulator's own (shared, not copied): a kernel call unboxes this one object
+    instead of ~60 arrays (~1 us instead of ~10 us a call). Built by :func:`kernel_args`.
+    """
+
+
+structref.define_boxing(KernelArgsType, KernelArgs)
+
+
+def _new_kernel_args(state, inputs, static, params, outs, kpi, active):  # pragma: no cover - replaced by numba
+    raise NotImplementedError("compiled only")
+
+
+@overload(_new_kernel_args)
+def _new_kernel_args_impl(state, inputs, static, params, outs, kpi, active):  # pragma: no cover - compiled by numba
+    typ = KernelArgsType([("state", state), ("inputs", inputs), ("static", static), ("params", params), ("outs", outs),
+                          ("kpi", kpi), ("active", active)])
+
+    def impl(state, inputs, static, params, outs, kpi, active):
+        a = structref.new(typ)
+        a.state, a.inputs, a.static, a.params, a.outs, a.kpi, a.active = state, inputs, static, params, outs, kpi, active
+        return a
+    return impl
+
+
+@njit(cache=True)
+def kernel_args(state, inputs, static, params, outs, kpi, active):  # pragma: no cover - compiled by numba
+    """A :class:`KernelArgs` over these tuples and arrays (compiled, and cached, so that it is cheap)."""
+    return _new_kernel_args(state, inputs, static, params, outs, kpi, active)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def past_horizon(k, active, n_cycles, lo, hi):  # pragma: no cover - compiled by numba
+    """True if an active scenario in ``lo`` .. ``hi - 1`` is at the end of its horizon (``n_cycles``)."""
+    for s in range(lo, hi):
+        if active[s] and k[s] >= n_cycles:
+            return True
+    return False
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")

@@ -47,7 +47,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numba import get_num_threads, njit, prange
 
-from ramp_env.cycle import begin_cycle, end_cycle, queue_step
+from ramp_env.cycle import begin_cycle, end_cycle, kernel_args, past_horizon, queue_step
 from ramp_env.diagrams import GRID_PCT, GRID_STEP_PCT
 from ramp_env.kpis import EpisodeKPIs
 from ramp_env.metanet import MetanetParams, MetanetSegment, metanet_block, metanet_parallel
@@ -153,10 +153,12 @@ def _range(name: str, value, low: float, high: float) -> None:
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def ctm_block(lo, hi, state, inputs, static, params, outs, kpi, active):  # pragma: no cover - compiled by numba
-    """Advance scenarios ``lo`` .. ``hi - 1`` (where ``active``) by one signal cycle (see the module
-    docstring); writes ``outs``, adds to ``kpi``. One call a block of scenarios, so that the argument
-    tuples are unpacked once per block, not once per scenario."""
+def ctm_block(args, lo, hi):  # pragma: no cover - compiled by numba
+    """Advance scenarios ``lo`` .. ``hi - 1`` (where ``args.active``) by one signal cycle (see the module
+    docstring); writes ``outs``, adds to ``kpi``; False (and nothing changed) if one of them is past its
+    horizon. One call a block of scenarios, so that the arguments are unpacked once per block."""
+    state, inputs, static, params, outs, kpi, active = args.state, args.inputs, args.static, args.params, args.outs, \
+        args.kpi, args.active
     rho, queue, origin_queue, counters, k, broken, inflow_hist = state[:7]
     demand_days, green, lanes_sched, bd_frac = inputs
     (length, table, crit_cell, cap_lane, vfree, ramp_at, split,
@@ -172,6 +174,8 @@ def ctm_block(lo, hi, state, inputs, static, params, outs, kpi, active):  # prag
     inv_dt_h = 1.0 / dt_h
     big = 1e30  # "no supply limit" at the network exit
     x_max = n_intervals - 1e-9
+    if past_horizon(k, active, demand_days.shape[1], lo, hi):
+        return False
     rate, acc_r, occ_fac, x_fac, len_fac, acc_rho, acc_q, acc_in, cap_out, dens, lanes = _work_buffers(
         n_cells, n_ramps, outs[0].shape[1])
     for s in range(lo, hi):
@@ -294,6 +298,7 @@ def ctm_block(lo, hi, state, inputs, static, params, outs, kpi, active):  # prag
             if broken[s, c]:
                 kpi_broken[s] += cycle_s
         k[s] += 1
+    return True
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -304,11 +309,14 @@ def _work_buffers(n_cells, n_ramps, n_seg):  # pragma: no cover - compiled by nu
 
 
 @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
-def _ctm_parallel(state, inputs, static, params, outs, kpi, active, n_chunks):  # pragma: no cover - compiled by numba
+def _ctm_parallel(args, n_chunks):  # pragma: no cover - compiled by numba
     """:func:`ctm_block` over ``n_chunks`` blocks of scenarios on numba's threads (same bits as one block)."""
-    n = state[0].shape[0]
+    n = args.active.shape[0]
+    if past_horizon(args.state[4], args.active, args.inputs[0].shape[1], 0, n):
+        return False
     for ch in prange(n_chunks):
-        ctm_block(ch * n // n_chunks, (ch + 1) * n // n_chunks, state, inputs, static, params, outs, kpi, active)
+        ctm_block(args, ch * n // n_chunks, (ch + 1) * n // n_chunks)
+    return True
 
 
 #: Batches at least this large use the multi-threaded driver (same per-scenario code, same bits).
@@ -427,7 +435,6 @@ class Simulator:
         self.kpis = EpisodeKPIs(self.n, nr)
         self._rows = np.arange(self.n)
         self._cycle_h = config.cycle_s / SECONDS_PER_HOUR
-        self._all_active = np.ones(self.n, dtype=np.bool_)
         # argument tuples of the kernel, built once (the arrays are updated in place)
         self._state = (self.rho, self.queue, self.origin_queue, self.counters, self.k, self.broken, self.inflow_hist,
                        self.speed)
@@ -444,7 +451,24 @@ class Simulator:
             self._kernels = (ctm_block, _ctm_parallel)
         self._outs = self.out.arrays()
         self._kpi = self.kpis.kernel_arrays()
+        self._green = np.zeros((self.n, nr))  # the greens of the cycle being stepped (s)
+        self._active = np.ones(self.n, dtype=np.bool_)
+        self._args = self._kernel_args()
         self._n_chunks = min(self.n, 4 * get_num_threads())
+
+    def _kernel_args(self):
+        """The kernel's one argument over this simulator's arrays (:class:`ramp_env.cycle.KernelArgs`)."""
+        return kernel_args(self._state, (self.demand_days, self._green, self.lanes_schedules, self.breakdown_fraction),
+                           self._static, self._params, self._outs, self._kpi, self._active)
+
+    def __getstate__(self) -> dict:  # pickling (vector envs in subprocesses, deepcopy): numba's object is rebuilt
+        state = self.__dict__.copy()
+        del state["_args"]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._args = self._kernel_args()
 
     # ------------------------------------------------------------------ episodes
     def reset(self, rngs, indices=None, scenarios=None) -> None:
@@ -560,16 +584,14 @@ class Simulator:
         Scenarios at the end of their horizon must be reset first. Rows of the output that
         were not active keep their previous values.
         """
-        act = self._all_active if active is None else np.ascontiguousarray(active, dtype=np.bool_)
-        if self.k.max() >= self.n_cycles and np.any(self.done & act):
-            raise RuntimeError("step() on a scenario past its horizon: reset it first")
-        green = green_s if green_s.dtype == np.float64 and green_s.flags.c_contiguous else np.ascontiguousarray(green_s, float)
-        args = (self._state, (self.demand_days, green, self.lanes_schedules, self.breakdown_fraction), self._static,
-                self._params, self._outs, self._kpi, act)
-        if self.n >= PARALLEL_MIN_BATCH:
-            self._kernels[1](*args, self._n_chunks)
+        self._green[...] = green_s
+        if active is None:
+            self._active.fill(True)
         else:
-            self._kernels[0](0, self.n, *args)
+            self._active[...] = active
+        ok = self._kernels[1](self._args, self._n_chunks) if self.n >= PARALLEL_MIN_BATCH else self._kernels[0](self._args, 0, self.n)
+        if not ok:
+            raise RuntimeError("step() on a scenario past its horizon: reset it first")
         return self.out
 
     # ------------------------------------------------------------------ planners

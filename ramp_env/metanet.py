@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from ramp_env.cycle import begin_cycle, end_cycle, queue_step
+from ramp_env.cycle import begin_cycle, end_cycle, past_horizon, queue_step
 from ramp_env.units import VEHICLE_LENGTH_KM
 
 
@@ -105,9 +105,11 @@ class MetanetSegment:
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def metanet_block(lo, hi, state, inputs, static, params, outs, kpi, active):  # pragma: no cover - compiled by numba
-    """Advance scenarios ``lo`` .. ``hi - 1`` (where ``active``) by one signal cycle of METANET (see the
-    module docstring)."""
+def metanet_block(args, lo, hi):  # pragma: no cover - compiled by numba
+    """Advance scenarios ``lo`` .. ``hi - 1`` (where ``args.active``) by one signal cycle of METANET (see the
+    module docstring); False (and nothing changed) if one of them is past its horizon."""
+    state, inputs, static, params, outs, kpi, active = args.state, args.inputs, args.static, args.params, args.outs, \
+        args.kpi, args.active
     rho, queue, origin_queue, counters, k, speed = state[0], state[1], state[2], state[3], state[4], state[7]
     demand_days, green, lanes_sched = inputs[0], inputs[1], inputs[2]
     (length, vfree, rho_c, a_exp, ramp_at, split, cell_seg, det_w, vfree_seg, ramp_sat, override_veh, storage) = static
@@ -118,6 +120,8 @@ def metanet_block(lo, hi, state, inputs, static, params, outs, kpi, active):  # 
     inv_dt_h = 1.0 / dt_h
     rate, acc_r, occ_fac, acc_rho, acc_q, q, q_in, v_new, dens, lanes = _work_buffers(n_cells, n_ramps, outs[0].shape[1])
     tts = outs[13]
+    if past_horizon(k, active, demand_days.shape[1], lo, hi):
+        return False
     for s in range(lo, hi):
         if not active[s]:
             continue
@@ -187,6 +191,7 @@ def metanet_block(lo, hi, state, inputs, static, params, outs, kpi, active):  # 
         end_cycle(s, demand_days, kc, queue, origin_queue, counters, exited, excess_s, tts_origin, acc_r, acc_rho, acc_q, occ_fac,
                   length, cell_seg, det_w, vfree_seg, n_sub, cycle_s, outs, kpi, dens)
         k[s] += 1
+    return True
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -196,8 +201,11 @@ def _work_buffers(n_cells, n_ramps, n_seg):  # pragma: no cover - compiled by nu
 
 
 @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
-def metanet_parallel(state, inputs, static, params, outs, kpi, active, n_chunks):  # pragma: no cover - compiled by numba
+def metanet_parallel(args, n_chunks):  # pragma: no cover - compiled by numba
     """:func:`metanet_block` over ``n_chunks`` blocks of scenarios on numba's threads (same bits as one block)."""
-    n = state[0].shape[0]
+    n = args.active.shape[0]
+    if past_horizon(args.state[4], args.active, args.inputs[0].shape[1], 0, n):
+        return False
     for ch in prange(n_chunks):
-        metanet_block(ch * n // n_chunks, (ch + 1) * n // n_chunks, state, inputs, static, params, outs, kpi, active)
+        metanet_block(args, ch * n // n_chunks, (ch + 1) * n // n_chunks)
+    return True

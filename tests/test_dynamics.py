@@ -218,6 +218,43 @@ def test_step_past_horizon_raises():
         run_cycles(sim, 1)
 
 
+@pytest.mark.parametrize("n", [3, 40])  # serial and parallel drivers
+def test_a_scenario_past_its_horizon_stops_the_whole_step_before_any_change(n):
+    sim = Simulator(paper_network(), load_scenario("nominal"), SimConfig(), n=n)
+    sim.reset([np.random.default_rng(s) for s in range(n)])
+    green = np.full((n, 3), 20.0)
+    for _ in range(5):
+        sim.step(green)
+    sim.k[n - 1] = sim.n_cycles  # the last slot has finished its day
+    before = {name: a.copy() for name, a in sim._row_arrays().items()}
+    with pytest.raises(RuntimeError, match="reset"):
+        sim.step(green)
+    for name, a in sim._row_arrays().items():
+        np.testing.assert_array_equal(a, before[name], err_msg=name)
+    active = np.ones(n, dtype=bool)
+    active[n - 1] = False
+    sim.step(green, active)  # the others go on
+    assert sim.k.tolist() == [6] * (n - 1) + [sim.n_cycles]
+
+
+@pytest.mark.parametrize("model", ["ctm", "metanet"])
+def test_a_pickled_or_copied_simulator_continues_bit_for_bit(model):
+    import copy
+    import pickle
+
+    sim = Simulator(paper_network(), load_scenario("nominal"), SimConfig(model=model), n=2)
+    sim.reset([np.random.default_rng(s) for s in range(2)])
+    for _ in range(60):
+        sim.step(np.full((2, 3), 20.0))
+    clones = [pickle.loads(pickle.dumps(sim)), copy.deepcopy(sim)]
+    for s in (sim, *clones):
+        for _ in range(60):
+            s.step(np.full((2, 3), 17.0))
+    for c in clones:
+        np.testing.assert_array_equal(c.rho, sim.rho)
+        np.testing.assert_array_equal(c.kpis.tts_mainline_vehh, sim.kpis.tts_mainline_vehh)
+
+
 def test_episode_kpis_are_the_sums_of_the_cycles():
     sim = Simulator(paper_network(), load_scenario("nominal"), SimConfig(metering=False), n=1)
     sim.reset([np.random.default_rng(4)])
