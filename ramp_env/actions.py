@@ -113,8 +113,12 @@ class _LinearGreen(ActionType):
         """(low, high, scale, offset) of the action for green bounds [lo, hi]."""
         raise NotImplementedError
 
+    def __init__(self, task: "MeteringTask", params: Any):
+        super().__init__(task, params)
+        self._linear = self._map(self.lo, self.hi)
+
     def greens(self, actions: np.ndarray) -> np.ndarray:
-        low, high, scale, offset = self._map(self.lo, self.hi)
+        low, high, scale, offset = self._linear
         a = np.minimum(actions, high)
         np.maximum(a, low, out=a)
         a *= scale

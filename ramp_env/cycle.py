@@ -11,51 +11,7 @@ costs nothing per call.
 
 from __future__ import annotations
 
-from numba import njit, types
-from numba.core.extending import overload
-from numba.experimental import structref
-
-
-@structref.register
-class KernelArgsType(types.StructRef):
-    """numba's type of :class:`KernelArgs` (one type per plant and array layout)."""
-
-    def preprocess_fields(self, fields):
-        return tuple((name, types.unliteral(typ)) for name, typ in fields)
-
-
-class KernelArgs(structref.StructRefProxy):
-    """Everything a plant kernel reads or writes, as one object: the argument tuples ``state``,
-    ``inputs``, ``static``, ``params``, ``outs``, ``kpi`` and the ``active`` mask of the simulator.
-
-    The arrays are the simulator's own (shared, not copied): a kernel call unboxes this one object
-    instead of ~60 arrays (~1 us instead of ~10 us a call). Built by :func:`kernel_args`.
-    """
-
-
-structref.define_boxing(KernelArgsType, KernelArgs)
-
-
-def _new_kernel_args(state, inputs, static, params, outs, kpi, active):  # pragma: no cover - replaced by numba
-    raise NotImplementedError("compiled only")
-
-
-@overload(_new_kernel_args)
-def _new_kernel_args_impl(state, inputs, static, params, outs, kpi, active):  # pragma: no cover - compiled by numba
-    typ = KernelArgsType([("state", state), ("inputs", inputs), ("static", static), ("params", params), ("outs", outs),
-                          ("kpi", kpi), ("active", active)])
-
-    def impl(state, inputs, static, params, outs, kpi, active):
-        a = structref.new(typ)
-        a.state, a.inputs, a.static, a.params, a.outs, a.kpi, a.active = state, inputs, static, params, outs, kpi, active
-        return a
-    return impl
-
-
-@njit(cache=True)
-def kernel_args(state, inputs, static, params, outs, kpi, active):  # pragma: no cover - compiled by numba
-    """A :class:`KernelArgs` over these tuples and arrays (compiled, and cached, so that it is cheap)."""
-    return _new_kernel_args(state, inputs, static, params, outs, kpi, active)
+from numba import njit
 
 
 @njit(cache=True, nogil=True, inline="always")

@@ -47,7 +47,8 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numba import get_num_threads, njit, prange
 
-from ramp_env.cycle import begin_cycle, end_cycle, kernel_args, past_horizon, queue_step
+from ramp_env.bundle import bundle
+from ramp_env.cycle import begin_cycle, end_cycle, past_horizon, queue_step
 from ramp_env.diagrams import GRID_PCT, GRID_STEP_PCT
 from ramp_env.kpis import EpisodeKPIs
 from ramp_env.metanet import MetanetParams, MetanetSegment, metanet_block, metanet_parallel
@@ -154,11 +155,10 @@ def _range(name: str, value, low: float, high: float) -> None:
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def ctm_block(args, lo, hi):  # pragma: no cover - compiled by numba
-    """Advance scenarios ``lo`` .. ``hi - 1`` (where ``args.active``) by one signal cycle (see the module
+    """Advance scenarios ``lo`` .. ``hi - 1`` (where active) by one signal cycle (see the module
     docstring); writes ``outs``, adds to ``kpi``; False (and nothing changed) if one of them is past its
     horizon. One call a block of scenarios, so that the arguments are unpacked once per block."""
-    state, inputs, static, params, outs, kpi, active = args.state, args.inputs, args.static, args.params, args.outs, \
-        args.kpi, args.active
+    state, inputs, static, params, outs, kpi, active = args.items
     rho, queue, origin_queue, counters, k, broken, inflow_hist = state[:7]
     demand_days, green, lanes_sched, bd_frac = inputs
     (length, table, crit_cell, cap_lane, vfree, ramp_at, split,
@@ -311,8 +311,9 @@ def _work_buffers(n_cells, n_ramps, n_seg):  # pragma: no cover - compiled by nu
 @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def _ctm_parallel(args, n_chunks):  # pragma: no cover - compiled by numba
     """:func:`ctm_block` over ``n_chunks`` blocks of scenarios on numba's threads (same bits as one block)."""
-    n = args.active.shape[0]
-    if past_horizon(args.state[4], args.active, args.inputs[0].shape[1], 0, n):
+    state, inputs, active = args.items[0], args.items[1], args.items[6]
+    n = active.shape[0]
+    if past_horizon(state[4], active, inputs[0].shape[1], 0, n):
         return False
     for ch in prange(n_chunks):
         ctm_block(args, ch * n // n_chunks, (ch + 1) * n // n_chunks)
@@ -453,22 +454,10 @@ class Simulator:
         self._kpi = self.kpis.kernel_arrays()
         self._green = np.zeros((self.n, nr))  # the greens of the cycle being stepped (s)
         self._active = np.ones(self.n, dtype=np.bool_)
-        self._args = self._kernel_args()
+        # the kernel's one argument (:mod:`ramp_env.bundle`) over the arrays, all updated in place
+        self._args = bundle((self._state, (self.demand_days, self._green, self.lanes_schedules, self.breakdown_fraction),
+                             self._static, self._params, self._outs, self._kpi, self._active))
         self._n_chunks = min(self.n, 4 * get_num_threads())
-
-    def _kernel_args(self):
-        """The kernel's one argument over this simulator's arrays (:class:`ramp_env.cycle.KernelArgs`)."""
-        return kernel_args(self._state, (self.demand_days, self._green, self.lanes_schedules, self.breakdown_fraction),
-                           self._static, self._params, self._outs, self._kpi, self._active)
-
-    def __getstate__(self) -> dict:  # pickling (vector envs in subprocesses, deepcopy): numba's object is rebuilt
-        state = self.__dict__.copy()
-        del state["_args"]
-        return state
-
-    def __setstate__(self, state: dict) -> None:
-        self.__dict__.update(state)
-        self._args = self._kernel_args()
 
     # ------------------------------------------------------------------ episodes
     def reset(self, rngs, indices=None, scenarios=None) -> None:

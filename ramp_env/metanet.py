@@ -106,10 +106,9 @@ class MetanetSegment:
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def metanet_block(args, lo, hi):  # pragma: no cover - compiled by numba
-    """Advance scenarios ``lo`` .. ``hi - 1`` (where ``args.active``) by one signal cycle of METANET (see the
+    """Advance scenarios ``lo`` .. ``hi - 1`` (where active) by one signal cycle of METANET (see the
     module docstring); False (and nothing changed) if one of them is past its horizon."""
-    state, inputs, static, params, outs, kpi, active = args.state, args.inputs, args.static, args.params, args.outs, \
-        args.kpi, args.active
+    state, inputs, static, params, outs, kpi, active = args.items
     rho, queue, origin_queue, counters, k, speed = state[0], state[1], state[2], state[3], state[4], state[7]
     demand_days, green, lanes_sched = inputs[0], inputs[1], inputs[2]
     (length, vfree, rho_c, a_exp, ramp_at, split, cell_seg, det_w, vfree_seg, ramp_sat, override_veh, storage) = static
@@ -203,8 +202,9 @@ def _work_buffers(n_cells, n_ramps, n_seg):  # pragma: no cover - compiled by nu
 @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def metanet_parallel(args, n_chunks):  # pragma: no cover - compiled by numba
     """:func:`metanet_block` over ``n_chunks`` blocks of scenarios on numba's threads (same bits as one block)."""
-    n = args.active.shape[0]
-    if past_horizon(args.state[4], args.active, args.inputs[0].shape[1], 0, n):
+    state, inputs, active = args.items[0], args.items[1], args.items[6]
+    n = active.shape[0]
+    if past_horizon(state[4], active, inputs[0].shape[1], 0, n):
         return False
     for ch in prange(n_chunks):
         metanet_block(args, ch * n // n_chunks, (ch + 1) * n // n_chunks)

@@ -20,6 +20,7 @@ from gymnasium.error import ResetNeeded
 from ramp_env.actions import parse_action
 from ramp_env.dynamics import SimConfig, Simulator
 from ramp_env.history import History
+from ramp_env.info import InfoBlock
 from ramp_env.metanet import MetanetParams
 from ramp_env.network import Network, load_network, paper_network
 from ramp_env.observations import OBSERVATION_TYPES, stacked_layout
@@ -216,6 +217,7 @@ class MeteringTask:
             self._dark = np.zeros((n, self.n_ramps))
         self.returns = np.zeros(n)
         self.lengths = np.zeros(n, dtype=np.int64)
+        self._info = InfoBlock(self)
         # per-cycle history for rendering (only when asked: 38 MB at n = 1024)
         self.record = record
         if record:
@@ -318,7 +320,10 @@ class MeteringTask:
             cost = np.where(active, cost, 0.0)
             reward = np.where(active, reward, 0.0)
         self.returns += reward
-        self.lengths[rows] += 1
+        if active is None:
+            self.lengths += 1
+        else:
+            self.lengths[active] += 1
         if self.history is not None:
             self.history.push(self._observation_rows(), active)
         return reward, cost
@@ -362,30 +367,9 @@ class MeteringTask:
         """Name of each observation entry."""
         return stacked_layout(self.observation_type.layout(), self.config.history_cycles)
 
-    def _info_fields(self, rows: int | slice) -> tuple[tuple[str, Any], ...]:
-        """The info entries of ``rows`` (one slot, or a slice of slots), as views or fresh values."""
-        sim, out = self.sim, self.sim.out
-        queue = sim.queue[rows]
-        return (
-            ("time_h", sim.k[rows] * (self.cycle_s / 3600.0) + sim.scenario.start_h),
-            ("occupancy_pct", self.occupancy[rows]),
-            ("speed_kmh", self.speed[rows]),
-            ("flow_vehph", self.flow[rows]),
-            ("ramp_demand_vehph", out.demand_vehph[rows]),
-            ("ramp_flow_vehph", out.ramp_flow_vehph[rows]),
-            ("queue_veh", queue),
-            ("queue_m", queue * self._queue_m_per_veh),
-            ("green_s", self.last_green[rows]),
-            ("override", out.override[rows]),
-            ("origin_queue_veh", sim.origin_queue[rows]),
-            ("vehicles", sim.rho[rows].dot(self._cell_length) + queue.sum(axis=-1) + sim.origin_queue[rows]),
-            ("entered", sim.counters[rows, 0]),
-            ("exited", sim.counters[rows, 1]),
-        )
-
     def info_arrays(self, tts: np.ndarray | None = None, cost: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """The cycle's measurements and counters as new arrays over slots (see the env docstring)."""
-        info = {k: np.array(v) for k, v in self._info_fields(slice(None))}
+        info = self._info.arrays()
         if tts is not None:
             info["tts"] = tts
             info["cost"] = cost
@@ -393,7 +377,7 @@ class MeteringTask:
 
     def info_row(self, i: int, tts: float | None = None, cost: float | None = None) -> dict[str, Any]:
         """Slot ``i``'s info: a new dict, vectors as new arrays, scalars as Python numbers."""
-        info = {k: (v.copy() if v.ndim else v.item()) for k, v in self._info_fields(int(i))}
+        info = self._info.row(int(i))
         if tts is not None:
             info["tts"] = tts
             info["cost"] = cost

@@ -76,7 +76,8 @@ def test_random_episode_stays_in_space_and_types():
         obs2, reward, terminated, truncated, info = env.step(env.action_space.sample())
         assert obs2 in env.observation_space and obs2.dtype == np.float32 and obs2 is not obs
         assert type(reward) is float and type(terminated) is bool and type(truncated) is bool
-        assert info["vehicles"] == pytest.approx(info["vehicles"])
+        assert type(info["vehicles"]) is float and type(info["time_h"]) is float and info["override"].dtype == bool
+        assert info["vehicles"] == pytest.approx(float(env.unwrapped.task.sim.vehicles()[0]), rel=1e-12)
         obs, steps = obs2, steps + 1
         if terminated or truncated:
             break

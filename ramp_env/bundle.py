@@ -1,0 +1,62 @@
+"""One numba object over a tuple of arrays, so that a compiled call unboxes one argument.
+
+Calling a compiled function unboxes each array argument (~0.15 us each): a plant kernel takes
+~60 arrays, ~10 us a call, as much as the physics of one scenario-cycle. A :class:`Bundle` is a
+numba StructRef holding the tuple (the arrays themselves, shared, not copied); the kernel
+unpacks ``b.items`` at no cost. Build it once over arrays that are only ever updated in place.
+"""
+
+from __future__ import annotations
+
+from numba import njit, types
+from numba.core.extending import overload
+from numba.experimental import structref
+
+
+@structref.register
+class BundleType(types.StructRef):
+    """numba's type of a :class:`Bundle` (one type per tuple type)."""
+
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class Bundle(structref.StructRefProxy):
+    """A tuple ``items`` of arrays and numbers behind one numba object (see the module docstring).
+
+    Pickles (and deep-copies) as its tuple, so that an owner pickled with it gets a bundle over
+    its own unpickled arrays.
+    """
+
+    def __reduce__(self):
+        return bundle, (self.items,)
+
+
+structref.define_boxing(BundleType, Bundle)
+
+
+def _new(items):  # pragma: no cover - replaced by numba
+    raise NotImplementedError("compiled only")
+
+
+@overload(_new)
+def _new_impl(items):  # pragma: no cover - compiled by numba
+    typ = BundleType([("items", items)])
+
+    def impl(items):
+        b = structref.new(typ)
+        b.items = items
+        return b
+    return impl
+
+
+@njit(cache=True)
+def _bundle(items):  # pragma: no cover - compiled by numba
+    return _new(items)
+
+
+def bundle(items: tuple) -> Bundle:
+    """A :class:`Bundle` over ``items`` (compiled once per tuple type, cached)."""
+    b = _bundle(items)
+    b.items = items
+    return b

@@ -1,0 +1,99 @@
+"""The env's ``info`` entries (see :class:`ramp_env.env.RampMeteringEnv`): their layout and one
+compiled fill of all of them.
+
+Every step gathers the entries of the slots into one new float64 block, (slots, width), in one
+compiled call; the info dicts hold views of that block (new every step, so an info kept by the
+caller never changes), scalars as Python floats, ``override`` as booleans. One definition of the
+values for every env face.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from ramp_env.bundle import bundle
+
+#: Entries in info order: (name, "segment" | "ramp" | "scalar").
+ENTRIES = (
+    ("time_h", "scalar"), ("occupancy_pct", "segment"), ("speed_kmh", "segment"), ("flow_vehph", "segment"),
+    ("ramp_demand_vehph", "ramp"), ("ramp_flow_vehph", "ramp"), ("queue_veh", "ramp"), ("queue_m", "ramp"),
+    ("green_s", "ramp"), ("override", "ramp"), ("origin_queue_veh", "scalar"), ("vehicles", "scalar"),
+    ("entered", "scalar"), ("exited", "scalar"),
+)
+
+
+class InfoBlock:
+    """The info entries of a :class:`ramp_env.task.MeteringTask`'s slots, from its (in-place) arrays."""
+
+    def __init__(self, task) -> None:
+        sim, out = task.sim, task.sim.out
+        self._sources = bundle((task.occupancy, task.speed, task.flow, out.demand_vehph, out.ramp_flow_vehph, sim.queue,
+                                task._queue_m_per_veh, task.last_green, out.override, sim.k, sim.origin_queue, sim.rho,
+                                task._cell_length, sim.counters, task.cycle_s / 3600.0, float(sim.scenario.start_h)))
+        width = {"segment": task.n_seg, "ramp": task.n_ramps}
+        n_vec = sum(width[kind] for _, kind in ENTRIES if kind != "scalar")
+        self._slices: list[tuple[str, Any]] = []
+        col, scalar = 0, n_vec  # vectors first, in info order, then the scalars
+        for name, kind in ENTRIES:
+            if kind == "scalar":
+                self._slices.append((name, scalar))
+                scalar += 1
+            else:
+                self._slices.append((name, slice(col, col + width[kind])))
+                col += width[kind]
+        self.width, self._n_vec = scalar, n_vec
+
+    def row(self, i: int) -> dict[str, Any]:
+        """Slot ``i``'s entries: a new dict, vectors as new arrays, scalars as Python floats."""
+        b = np.empty((1, self.width))
+        _fill(b, self._sources, i, i + 1)
+        b = b[0]
+        scalars = b[self._n_vec:].tolist()
+        info: dict[str, Any] = {}
+        for name, where in self._slices:
+            info[name] = scalars[where - self._n_vec] if type(where) is int else b[where]
+        info["override"] = info["override"] != 0.0
+        return info
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Every slot's entries, as new arrays over slots."""
+        b = np.empty((self._sources.items[0].shape[0], self.width))
+        _fill(b, self._sources, 0, b.shape[0])
+        info = {name: b[:, where] for name, where in self._slices}
+        info["override"] = info["override"] != 0.0
+        return info
+
+
+@njit(cache=True, nogil=True)
+def _fill(block, sources, lo, hi):  # pragma: no cover - compiled by numba
+    occ, speed, flow, demand, ramp_flow, queue, queue_m, green, override, k, origin, rho, length, counters, cyc_h, start_h = \
+        sources.items
+    ns, nr, nc = occ.shape[1], queue.shape[1], rho.shape[1]
+    for i in range(lo, hi):
+        b = block[i - lo]
+        c = 0
+        for src in (occ, speed, flow):
+            for g in range(ns):
+                b[c] = src[i, g]
+                c += 1
+        for r in range(nr):
+            b[c + r] = demand[i, r]
+            b[c + nr + r] = ramp_flow[i, r]
+            b[c + 2 * nr + r] = queue[i, r]
+            b[c + 3 * nr + r] = queue[i, r] * queue_m[r]
+            b[c + 4 * nr + r] = green[i, r]
+            b[c + 5 * nr + r] = 1.0 if override[i, r] else 0.0
+        c += 6 * nr
+        vehicles = 0.0
+        for j in range(nc):
+            vehicles += rho[i, j] * length[j]
+        for r in range(nr):
+            vehicles += queue[i, r]
+        b[c] = k[i] * cyc_h + start_h
+        b[c + 1] = origin[i]
+        b[c + 2] = vehicles + origin[i]
+        b[c + 3] = counters[i, 0]
+        b[c + 4] = counters[i, 1]
