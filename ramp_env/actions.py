@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, Mapping
 
 import numpy as np
 from gymnasium import spaces
+from numba import njit
 
 from ramp_env.local_control import AdaptiveSetpoint, alinea_green_s, effective_green_s
 
@@ -118,11 +119,8 @@ class _LinearGreen(ActionType):
         self._linear = self._map(self.lo, self.hi)
 
     def greens(self, actions: np.ndarray) -> np.ndarray:
-        low, high, scale, offset = self._linear
-        a = np.minimum(actions, high)
-        np.maximum(a, low, out=a)
-        a *= scale
-        a += offset
+        a = np.array(actions, dtype=np.float64)
+        _clip_affine(a.reshape(-1), *self._linear)
         return a
 
     @classmethod
@@ -130,6 +128,13 @@ class _LinearGreen(ActionType):
         _, _, scale, offset = cls._map(green_min_s, green_max_s)
         g = np.clip(np.asarray(green_s, dtype=float), green_min_s, green_max_s)
         return ((g - offset) / scale).astype(np.float32)
+
+
+@njit(cache=True, nogil=True)
+def _clip_affine(a, low, high, scale, offset):  # pragma: no cover - compiled by numba
+    """In place: a <- scale * clip(a, low, high) + offset (one compiled pass instead of four ufuncs)."""
+    for i in range(a.shape[0]):
+        a[i] = max(min(a[i], high), low) * scale + offset
 
 
 class NormalizedGreen(_LinearGreen):

@@ -34,41 +34,39 @@ class InfoBlock:
                                 task._queue_m_per_veh, task.last_green, out.override, sim.k, sim.origin_queue, sim.rho,
                                 task._cell_length, sim.counters, task.cycle_s / 3600.0, float(sim.scenario.start_h)))
         width = {"segment": task.n_seg, "ramp": task.n_ramps}
-        n_vec = sum(width[kind] for _, kind in ENTRIES if kind != "scalar")
-        self._slices: list[tuple[str, Any]] = []
-        col, scalar = 0, n_vec  # vectors first, in info order, then the scalars
-        for name, kind in ENTRIES:
-            if kind == "scalar":
-                self._slices.append((name, scalar))
-                scalar += 1
-            else:
-                self._slices.append((name, slice(col, col + width[kind])))
-                col += width[kind]
-        self.width, self._n_vec = scalar, n_vec
+        vectors = [(name, width[kind]) for name, kind in ENTRIES if kind != "scalar"]
+        scalars = [name for name, kind in ENTRIES if kind == "scalar"]
+        edges = np.cumsum([0] + [w for _, w in vectors])
+        self._vector_slices = [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
+        self._n_vec = int(edges[-1])
+        self.width = self._n_vec + len(scalars)
+        # block order: the vectors, then the scalars; info order: ENTRIES
+        block_order = [name for name, _ in vectors] + scalars
+        self._names = [name for name, _ in ENTRIES]
+        self._pick = [block_order.index(name) for name in self._names]
+        self._override = block_order.index("override")
 
     def row(self, i: int) -> dict[str, Any]:
         """Slot ``i``'s entries: a new dict, vectors as new arrays, scalars as Python floats."""
         b = np.empty((1, self.width))
         _fill(b, self._sources, i, i + 1)
         b = b[0]
-        scalars = b[self._n_vec:].tolist()
-        info: dict[str, Any] = {}
-        for name, where in self._slices:
-            info[name] = scalars[where - self._n_vec] if type(where) is int else b[where]
-        info["override"] = info["override"] != 0.0
-        return info
+        values = [b[sl] for sl in self._vector_slices] + b[self._n_vec:].tolist()
+        values[self._override] = values[self._override] != 0.0
+        return dict(zip(self._names, [values[j] for j in self._pick]))
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Every slot's entries, as new arrays over slots."""
         b = np.empty((self._sources.items[0].shape[0], self.width))
         _fill(b, self._sources, 0, b.shape[0])
-        info = {name: b[:, where] for name, where in self._slices}
-        info["override"] = info["override"] != 0.0
-        return info
+        values = [b[:, sl] for sl in self._vector_slices] + [b[:, j] for j in range(self._n_vec, self.width)]
+        values[self._override] = values[self._override] != 0.0
+        return dict(zip(self._names, [values[j] for j in self._pick]))
 
 
 @njit(cache=True, nogil=True)
 def _fill(block, sources, lo, hi):  # pragma: no cover - compiled by numba
+    """Rows ``lo`` .. ``hi - 1`` of the info block, in block order (the vectors of ENTRIES, then its scalars)."""
     occ, speed, flow, demand, ramp_flow, queue, queue_m, green, override, k, origin, rho, length, counters, cyc_h, start_h = \
         sources.items
     ns, nr, nc = occ.shape[1], queue.shape[1], rho.shape[1]
