@@ -31,18 +31,34 @@ def simulator_cycles_per_s(n: int, seconds: float) -> float:
     return steps * n / (time.perf_counter() - t0)
 
 
-def single_steps_per_s(env_id: str, seconds: float) -> float:
-    """Steps per second of ``gym.make(env_id)`` with random actions, resets included."""
+def single_stepper(env_id: str):
+    """A function ``burst(seconds) -> steps/s`` stepping ``gym.make(env_id)`` with random actions
+    (resets included), continuing the same env from burst to burst."""
     env = gym.make(env_id)
     env.reset(seed=0)
     actions = [env.action_space.sample() for _ in range(256)]
-    steps, t0 = 0, time.perf_counter()
-    while time.perf_counter() - t0 < seconds:
-        _, _, term, trunc, _ = env.step(actions[steps % 256])
-        steps += 1
-        if term or trunc:
-            env.reset()
-    return steps / (time.perf_counter() - t0)
+
+    def burst(seconds: float) -> float:
+        steps, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            _, _, term, trunc, _ = env.step(actions[steps % 256])
+            steps += 1
+            if term or trunc:
+                env.reset()
+        return steps / (time.perf_counter() - t0)
+    return burst
+
+
+def single_vs_reference(env_id: str, reference_id: str, seconds: float, rounds: int = 15) -> tuple[float, float, float]:
+    """(steps/s of ``env_id``, of ``reference_id``, median ratio), both via ``gym.make``, measured in
+    alternating bursts of ``seconds / rounds`` each (medians: a shared machine's speed drifts)."""
+    ours, ref = single_stepper(env_id), single_stepper(reference_id)
+    ours(0.1), ref(0.1)  # warm up
+    a, b = [], []
+    for _ in range(rounds):
+        b.append(ref(seconds / rounds))
+        a.append(ours(seconds / rounds))
+    return float(np.median(a)), float(np.median(b)), float(np.median(np.divide(a, b)))
 
 
 def vector_steps_per_s(make, n: int, seconds: float) -> float:
@@ -97,10 +113,9 @@ def oracle_report(days: int = 4, scenario: str = "nominal") -> dict:
 
 def env_report(seconds: float, ppo_steps: int = 0) -> dict:
     """Single env vs CartPole, vector envs, and (``ppo_steps`` > 0) PPO training throughput."""
-    cart = single_steps_per_s("CartPole-v1", seconds)
-    ours = single_steps_per_s(ID, seconds)
+    ours, cart, ratio = single_vs_reference(ID, "CartPole-v1", 2 * seconds)
     out: dict = {"single": {"cartpole_steps_per_s": round(cart), "ramp_env_steps_per_s": round(ours),
-                            "ratio_to_cartpole": round(ours / cart, 3), "target_ratio": 0.3}}
+                            "ratio_to_cartpole": round(ratio, 3), "target_ratio": 0.3}}
     native = lambda n: gym.make_vec(ID, num_envs=n, vectorization_mode="vector_entry_point")  # noqa: E731
     vec = {f"native_N{n}_env_steps_per_s": round(vector_steps_per_s(native, n, seconds)) for n in (1, 64, 1024)}
     vec["cartpole_native_N1024_env_steps_per_s"] = round(vector_steps_per_s(

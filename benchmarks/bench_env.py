@@ -2,7 +2,8 @@
 
     python benchmarks/bench_env.py [--seconds 3] [--ppo-steps 20000]
 
-* single env through ``gym.make`` (steps/s) and its ratio to CartPole-v1 through ``gym.make``;
+* single env through ``gym.make`` (steps/s) and its ratio to CartPole-v1 through ``gym.make``, in
+  alternating bursts (medians);
 * native vector env at N = 1, 64, 1024 (env-steps/s), CartPole's native vector env at 1024,
   Gymnasium's SyncVectorEnv of our env at 64;
 * SB3 PPO training throughput (timesteps/s) with our VecEnv and with DummyVecEnv of the single

@@ -67,24 +67,37 @@ class EpisodeKPIs:
         """Total time spent (veh h) so far, per scenario."""
         return self.tts_mainline_vehh + self.tts_origin_vehh + self.tts_ramps_vehh.sum(axis=1)
 
+    def summaries(self, idx, ramp_names, counters: np.ndarray) -> dict:
+        """KPIs of scenarios ``idx`` as arrays over ``idx`` (``counters``: (len(idx), 2) [entered,
+        exited] veh); the structure of :meth:`summary`."""
+        tts_main = self.tts_mainline_vehh[idx]
+        ttd = self.ttd_vehkm[idx]
+        cycles = np.maximum(self.cycles[idx], 1)
+        speed = np.zeros(len(tts_main))
+        np.divide(ttd, tts_main, out=speed, where=tts_main > 0)
+        return {
+            "tts_vehh": self.tts_vehh[idx],
+            "tts_mainline_vehh": tts_main,
+            "tts_ramps_vehh": self.tts_ramps_vehh[idx].sum(axis=1),
+            "tts_origin_vehh": self.tts_origin_vehh[idx],
+            "ttd_vehkm": ttd,
+            "mean_speed_kmh": speed,
+            "max_queue_veh": {n: self.queue_max_veh[idx, r] for r, n in enumerate(ramp_names)},
+            "mean_queue_veh": {n: self.queue_sum_veh[idx, r] / cycles for r, n in enumerate(ramp_names)},
+            "time_above_storage_h": {n: self.above_storage_s[idx, r] / 3600.0 for r, n in enumerate(ramp_names)},
+            "excess_vehh": self.excess_vehh[idx],
+            "throughput_veh": counters[:, 1].astype(float),
+            "entered_veh": counters[:, 0].astype(float),
+            "cycles": self.cycles[idx].astype(np.int64),
+            "breakdowns": self.breakdowns[idx].astype(np.int64),
+            "broken_h": self.broken_s[idx] / 3600.0,
+        }
+
     def summary(self, i: int, ramp_names, counters: np.ndarray) -> dict:
         """KPIs of scenario ``i`` as plain Python numbers (``counters``: [entered, exited] veh)."""
-        tts_main = float(self.tts_mainline_vehh[i])
-        cycles = max(int(self.cycles[i]), 1)
-        return {
-            "tts_vehh": float(self.tts_vehh[i]),
-            "tts_mainline_vehh": tts_main,
-            "tts_ramps_vehh": float(self.tts_ramps_vehh[i].sum()),
-            "tts_origin_vehh": float(self.tts_origin_vehh[i]),
-            "ttd_vehkm": float(self.ttd_vehkm[i]),
-            "mean_speed_kmh": float(self.ttd_vehkm[i] / tts_main) if tts_main > 0 else 0.0,
-            "max_queue_veh": {n: float(q) for n, q in zip(ramp_names, self.queue_max_veh[i])},
-            "mean_queue_veh": {n: float(q) / cycles for n, q in zip(ramp_names, self.queue_sum_veh[i])},
-            "time_above_storage_h": {n: float(s) / 3600.0 for n, s in zip(ramp_names, self.above_storage_s[i])},
-            "excess_vehh": float(self.excess_vehh[i]),
-            "throughput_veh": float(counters[1]),
-            "entered_veh": float(counters[0]),
-            "cycles": int(self.cycles[i]),
-            "breakdowns": int(self.breakdowns[i]),
-            "broken_h": float(self.broken_s[i]) / 3600.0,
-        }
+        return row_of(self.summaries([i], ramp_names, np.asarray(counters)[None]), 0)
+
+
+def row_of(tree: dict, j: int) -> dict:
+    """Entry ``j`` of every array in a nested dict of arrays, as Python numbers."""
+    return {k: row_of(v, j) if isinstance(v, dict) else v[j].item() for k, v in tree.items()}

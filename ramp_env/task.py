@@ -21,6 +21,7 @@ from ramp_env.actions import parse_action
 from ramp_env.dynamics import SimConfig, Simulator
 from ramp_env.history import History
 from ramp_env.info import InfoBlock
+from ramp_env.kpis import row_of
 from ramp_env.metanet import MetanetParams
 from ramp_env.network import Network, load_network, paper_network
 from ramp_env.observations import OBSERVATION_TYPES, stacked_layout
@@ -336,7 +337,13 @@ class MeteringTask:
     def episode_info(self, i: int) -> dict:
         """The ``episode`` entry of the last step's info: SB3/Gymnasium's ``r`` (return) and ``l``
         (length) plus the KPIs of :mod:`ramp_env.kpis`."""
-        return {"r": float(self.returns[i]), "l": int(self.lengths[i]), **self.sim.episode_kpis(i)}
+        return row_of(self.episode_infos(np.array([i])), 0)
+
+    def episode_infos(self, idx: np.ndarray) -> dict:
+        """The ``episode`` entries of slots ``idx`` as arrays over ``idx`` (nested like :meth:`episode_info`)."""
+        sim = self.sim
+        return {"r": self.returns[idx], "l": self.lengths[idx],
+                **sim.kpis.summaries(idx, sim.network.ramp_names, sim.counters[idx])}
 
     def render_frame(self, i: int, mode: str):
         """Rendering of slot ``i``: an RGB space-time image, or the text summary."""

@@ -77,8 +77,9 @@ class RampMeteringVectorEnv(VectorEnv):
         terminated = self.task.terminated & stepped
         truncated = (self.task.lengths >= self.max_episode_steps) & stepped & ~terminated
         infos = self._infos(self.task.cycle_tts(active), cost)
-        for i in np.flatnonzero(terminated | truncated):
-            infos = self._add_info(infos, {"episode": self.task.episode_info(int(i))}, int(i))
+        ended = np.flatnonzero(terminated | truncated)
+        if ended.size:
+            infos["episode"], infos["_episode"] = self._masked(self.task.episode_infos(ended), ended)
         self._autoreset = terminated | truncated
         return self.task.observations(), reward, terminated, truncated, infos
 
@@ -90,6 +91,22 @@ class RampMeteringVectorEnv(VectorEnv):
             infos[k] = v
             infos[f"_{k}"] = mask
         return infos
+
+    def _masked(self, tree: dict, idx: np.ndarray) -> tuple[dict, np.ndarray]:
+        """Gymnasium's vector-info form (what ``_add_info`` builds env by env) of a nested dict of
+        arrays over the sub-envs ``idx``: arrays over all sub-envs, 0 elsewhere, each with its
+        ``_key`` mask; and the mask of the whole."""
+        mask = np.zeros(self.num_envs, dtype=np.bool_)
+        mask[idx] = True
+        out: dict[str, Any] = {}
+        for k, v in tree.items():
+            if isinstance(v, dict):
+                out[k], out[f"_{k}"] = self._masked(v, idx)
+            else:
+                out[k] = np.zeros(self.num_envs, dtype=v.dtype)
+                out[k][idx] = v
+                out[f"_{k}"] = mask.copy()
+        return out, mask
 
     def render(self):
         if self.render_mode is None:
