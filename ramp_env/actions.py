@@ -88,7 +88,8 @@ class ActionType(ABC):
 
     @abstractmethod
     def greens(self, actions: np.ndarray) -> np.ndarray:
-        """Greens (s), (n, ramps), from finite actions (n, ramps); ValueError before any change."""
+        """Greens (s), (n, ramps), from finite actions (n, ramps) (a float64 array of the caller's that
+        the kind may overwrite); ValueError before any change."""
 
     @classmethod
     def from_greens(cls, green_s, green_min_s: float, green_max_s: float) -> np.ndarray:
@@ -119,9 +120,8 @@ class _LinearGreen(ActionType):
         self._linear = self._map(self.lo, self.hi)
 
     def greens(self, actions: np.ndarray) -> np.ndarray:
-        a = np.array(actions, dtype=np.float64)
-        _clip_affine(a.reshape(-1), *self._linear)
-        return a
+        _clip_affine(actions.reshape(-1), *self._linear)  # in place: the task's own float64 copy
+        return actions
 
     @classmethod
     def from_greens(cls, green_s, green_min_s: float, green_max_s: float) -> np.ndarray:

@@ -16,6 +16,7 @@ import numpy as np
 from gymnasium import spaces
 
 from gymnasium.error import ResetNeeded
+from numba import njit
 
 from ramp_env.actions import parse_action
 from ramp_env.dynamics import SimConfig, Simulator
@@ -173,6 +174,18 @@ def sub_env_seeds(seed: int | list[int] | None, n: int) -> list[int | None]:
     return [int(x) for x in np.random.SeedSequence(int(seed)).generate_state(n)]
 
 
+@njit(cache=True, nogil=True)
+def _finite_copy(a):  # pragma: no cover - compiled by numba
+    """A float64 copy of the 2-D array ``a`` and whether every entry is finite (one pass)."""
+    out = np.empty(a.shape)
+    finite = True
+    for i in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            out[i, j] = a[i, j]
+            finite = finite and math.isfinite(out[i, j])
+    return out, finite
+
+
 class MeteringTask:
     """Actions -> greens -> one simulator cycle -> observations, rewards, infos, for ``n`` scenarios."""
 
@@ -248,8 +261,8 @@ class MeteringTask:
         expected = (self.n, self.n_ramps)
         if a.shape != expected and not (self.n == 1 and a.shape == (self.n_ramps,)):
             raise ValueError(f"action has shape {a.shape}; expected {(self.n_ramps,) if self.n == 1 else expected}")
-        a = a.reshape(expected).astype(np.float64)
-        if not math.isfinite(a.sum()) and not np.isfinite(a).all():  # the sum: a cheap first look
+        a, finite = _finite_copy(a.reshape(expected))
+        if not finite:
             raise ValueError("action contains NaN or infinite values")
         return self.action_type.greens(a)
 

@@ -1,0 +1,112 @@
+"""Layout experiment: would a scenario-innermost state layout (SIMD over scenarios) speed the kernel?
+
+    python benchmarks/bench_layout.py [--cells 26] [--substeps 5]
+
+A synthetic sweep with the access pattern and arithmetic of the Godunov kernel's interface loop
+(density -> occupancy -> interpolated demand/supply from a 1001-point table, min of the two, density
+update), without ramps or bookkeeping, in two layouts over the same numbers:
+
+* ``scenario_outer``: state (scenarios, cells), one scenario at a time (the simulator's layout);
+* ``scenario_inner``: state (cells, scenarios), the innermost loop over scenarios, which LLVM
+  vectorises (the table lookups become gathers).
+
+Prints JSON: ns per scenario-interface for each layout and batch size, their ratio, and whether the
+two give the same bits. On the development machine (2 vCPUs, AVX-512) the inner layout was never
+faster, so the simulator keeps the scenario-outer layout (see the README's Benchmarks section).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, error_model="numpy")
+def scenario_outer(rho, table, x_fac, len_fac, acc, n_sub):  # pragma: no cover - compiled by numba
+    n, nc = rho.shape
+    x_max = table.shape[0] - 1e-9
+    for s in range(n):
+        for _ in range(n_sub):
+            dem_prev = 0.0
+            in_prev = 0.0
+            for i in range(nc + 1):
+                if i < nc:
+                    rc = rho[s, i]
+                    acc[s, i] += rc
+                    x = min(rc * x_fac[i], x_max)
+                    j = int(x)
+                    f = x - j
+                    dem_i = 3.0 * (table[j, 0] + f * table[j, 1])
+                    sup = 3.0 * (table[j, 2] + f * table[j, 3])
+                else:
+                    dem_i = 0.0
+                    sup = 1e30
+                fm = min(5000.0 if i == 0 else dem_prev, sup)
+                if i > 0:
+                    rho[s, i - 1] += len_fac[i - 1] * (in_prev - fm)
+                in_prev = fm
+                dem_prev = dem_i
+
+
+@njit(cache=True, error_model="numpy")
+def scenario_inner(rho, table, x_fac, len_fac, acc, n_sub, dem_prev, in_prev):  # pragma: no cover - compiled by numba
+    nc, n = rho.shape
+    x_max = table.shape[0] - 1e-9
+    t0, t1, t2, t3 = table[:, 0].copy(), table[:, 1].copy(), table[:, 2].copy(), table[:, 3].copy()
+    for _ in range(n_sub):
+        for i in range(nc + 1):
+            if i < nc:
+                r, a, xf = rho[i], acc[i], x_fac[i]
+                rp = rho[i - 1] if i > 0 else rho[i]
+                lf = len_fac[i - 1] if i > 0 else 0.0
+                for s in range(n):
+                    rc = r[s]
+                    a[s] += rc
+                    x = min(rc * xf, x_max)
+                    j = int(x)
+                    f = x - j
+                    dem_i = 3.0 * (t0[j] + f * t1[j])
+                    sup = 3.0 * (t2[j] + f * t3[j])
+                    fm = min(5000.0 if i == 0 else dem_prev[s], sup)
+                    if i > 0:
+                        rp[s] += lf * (in_prev[s] - fm)
+                    in_prev[s] = fm
+                    dem_prev[s] = dem_i
+            else:
+                rp, lf = rho[i - 1], len_fac[i - 1]
+                for s in range(n):
+                    rp[s] += lf * (in_prev[s] - dem_prev[s])
+
+
+def measure(n: int, nc: int, n_sub: int, repeats: int = 15) -> dict:
+    rng = np.random.default_rng(0)
+    table = np.abs(rng.normal(1000.0, 300.0, (1001, 4)))
+    rho0 = rng.uniform(10.0, 200.0, (n, nc))
+    x_fac, len_fac = np.full(nc, 5.0), np.full(nc, 8.0 / 3600.0 / 0.5)
+    outer = (rho0.copy(), table, x_fac, len_fac, np.zeros((n, nc)), n_sub)
+    inner = (np.ascontiguousarray(rho0.T), table, x_fac, len_fac, np.zeros((nc, n)), n_sub, np.zeros(n), np.zeros(n))
+    scenario_outer(*outer)
+    scenario_inner(*inner)
+    same = bool(np.array_equal(outer[0], inner[0].T) and np.array_equal(outer[4], inner[4].T))
+    ns = {}
+    for name, fn, args in (("scenario_outer", scenario_outer, outer), ("scenario_inner", scenario_inner, inner)):
+        best = np.inf
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            fn(*args)
+            best = min(best, time.perf_counter() - t0)
+        ns[name] = best / (n * n_sub * (nc + 1)) * 1e9
+    return {"scenario_outer_ns": round(ns["scenario_outer"], 2), "scenario_inner_ns": round(ns["scenario_inner"], 2),
+            "inner_speedup": round(ns["scenario_outer"] / ns["scenario_inner"], 2), "same_bits": same}
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--cells", type=int, default=26, help="cells (the paper's motorway has 26 at 0.5 km)")
+    ap.add_argument("--substeps", type=int, default=5, help="internal steps per call")
+    args = ap.parse_args()
+    print(json.dumps({f"batch_{n}": measure(n, args.cells, args.substeps) for n in (64, 256, 1024)}, indent=2))
