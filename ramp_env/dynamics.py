@@ -324,6 +324,22 @@ def _ctm_parallel(args, n_chunks):  # pragma: no cover - compiled by numba
 PARALLEL_MIN_BATCH = 32
 
 
+@njit(cache=True, nogil=True, error_model="numpy")
+def _free_flow_flows(demand, lanes, ramp_at, split, capacity):  # pragma: no cover - compiled by numba
+    """Per-lane flows (capped at capacity) and inflows (veh/h) of the free-flow equilibrium carrying
+    ``demand`` (n, [origin, ramps...]) down the cells: q_c = q_(c-1) (1 - beta_c) + ramp demand."""
+    n, nc = lanes.shape
+    q_lane, q_in = np.empty((n, nc)), np.empty((n, nc))
+    for s in range(n):
+        q = demand[s, 0]
+        for c in range(nc):
+            r = ramp_at[c]
+            q = q * (1.0 - split[c]) + (demand[s, 1 + r] if r >= 0 else 0.0)
+            q_lane[s, c] = min(q / lanes[s, c], capacity[c])
+            q_in[s, c] = q_lane[s, c] * lanes[s, c]
+    return q_lane, q_in
+
+
 @dataclass
 class CycleOutput:
     """What one cycle produced, arrays over (scenario, ...); buffers reused from cycle to cycle.
@@ -410,6 +426,11 @@ class Simulator:
             np.array([r.saturation_flow_vehph for r in network.onramps], float), ramp_p, override, network.storage_veh,
         )
         self._cell_ramp = cell_ramp
+        self._segment_cells = [np.flatnonzero(network.cell_segment == g) for g in range(ns)]
+        # the free branch of each segment's diagram (occupancy % as a function of demand per lane)
+        self._cell_capacity = cap[network.cell_segment]
+        crit_index = [int(round(d.critical_occupancy_pct / GRID_STEP_PCT)) for d in diagrams]
+        self._free_branches = [(d.demand_vehph_per_lane[: k + 1], GRID_PCT[: k + 1]) for d, k in zip(diagrams, crit_index)]
         self.fd = tuple(seg.metanet or MetanetSegment.fit(seg.diagram) for seg in network.segments)  # METANET's diagrams
         if config.model == "metanet":
             m, cs = config.metanet, network.cell_segment
@@ -511,9 +532,9 @@ class Simulator:
         net, o = self.network, self.out
         o.cell_occupancy_pct[idx] = occupancy_pct(self.rho[idx], self.lanes_schedules[idx, 0])
         o.window_inflow_vehph[idx] = q_in
-        for g, seg in enumerate(net.segments):
-            cells = net.cell_segment == g
-            occ = o.cell_occupancy_pct[idx][:, cells] @ net.detector_weights[cells]
+        cell_occ = o.cell_occupancy_pct[idx]
+        for g, (seg, cells) in enumerate(zip(net.segments, self._segment_cells)):
+            occ = cell_occ[:, cells] @ net.detector_weights[cells]
             o.occupancy_pct[idx, g] = occ
             o.speed_kmh[idx, g] = seg.diagram.speed(occ)
             o.flow_vehph[idx, g] = seg.lanes * seg.diagram.flow(occ)
@@ -530,18 +551,13 @@ class Simulator:
         free-branch density of its diagram; ``lanes`` (n, cells) are the lanes in use.
         """
         net = self.network
-        rho, q_in = np.empty(lanes.shape), np.empty(lanes.shape)
-        q = demand_vehph[:, 0].copy()
-        for c in range(net.n_cells):
-            r = net.ramp_interface[c]
-            q = q * (1.0 - net.offramp_split[c]) + (demand_vehph[:, 1 + r] if r >= 0 else 0.0)
-            d = net.segments[net.cell_segment[c]].diagram
-            crit = int(round(d.critical_occupancy_pct / GRID_STEP_PCT))
-            q_lane = np.minimum(q / lanes[:, c], d.capacity_vehph_per_lane)
-            q_in[:, c] = q_lane * lanes[:, c]
-            occ = np.interp(q_lane, d.demand_vehph_per_lane[: crit + 1], GRID_PCT[: crit + 1])
-            rho[:, c] = occ / 100.0 * lanes[:, c] / VEHICLE_LENGTH_KM
-        return rho, q_in
+        lanes = np.ascontiguousarray(lanes, dtype=float)
+        q_lane, q_in = _free_flow_flows(np.ascontiguousarray(demand_vehph, dtype=float), lanes, net.ramp_interface,
+                                        net.offramp_split, self._cell_capacity)
+        occ = np.empty(lanes.shape)
+        for cells, (demand_curve, grid) in zip(self._segment_cells, self._free_branches):  # one inversion per diagram
+            occ[:, cells] = np.interp(q_lane[:, cells], demand_curve, grid)
+        return occ / 100.0 * lanes / VEHICLE_LENGTH_KM, q_in
 
     @property
     def done(self) -> np.ndarray:
