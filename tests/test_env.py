@@ -215,6 +215,11 @@ def _actions():
     return rng.uniform(-1.2, 1.2, size=(STEPS, N, 3)).astype(np.float32)
 
 
+def _row(tree: dict, k: int) -> dict:
+    """Sub-env k's entries of a Gymnasium vector info (``_key`` masks left out)."""
+    return {key: _row(v, k) if isinstance(v, dict) else v[k].item() for key, v in tree.items() if not key.startswith("_")}
+
+
 def test_single_native_vector_and_sb3_faces_agree():
     seed, acts = 2024, _actions()
     seeds = sub_env_seeds(seed, N)
@@ -238,6 +243,12 @@ def test_single_native_vector_and_sb3_faces_agree():
         s_rew = np.array([o[1] for o in s_out])
         np.testing.assert_array_equal(s_rew, n_rew)
         np.testing.assert_allclose(s_rew, b_rew, rtol=1e-6)  # SB3 rewards are float32
+        if t in (0, 150, horizon - 1):  # every info entry, the same on every face
+            for k in range(N):
+                for key, v in s_out[k][4].items():
+                    if key != "episode":
+                        np.testing.assert_array_equal(n_info[key][k], v, err_msg=key)
+                        np.testing.assert_array_equal(b_info[k][key], v, err_msg=key)
         if t < horizon - 1:
             np.testing.assert_array_equal(s_obs, n_obs)
             np.testing.assert_array_equal(s_obs, b_obs)
@@ -248,8 +259,9 @@ def test_single_native_vector_and_sb3_faces_agree():
             np.testing.assert_array_equal(s_obs, np.stack([i["terminal_observation"] for i in b_info]))
             assert not any(i["TimeLimit.truncated"] for i in b_info)
             for k in range(N):
-                assert b_info[k]["episode"]["tts_vehh"] == s_out[k][4]["episode"]["tts_vehh"]
-                assert n_info["episode"]["tts_vehh"][k] == s_out[k][4]["episode"]["tts_vehh"]
+                single_ep = s_out[k][4]["episode"]
+                assert b_info[k]["episode"] == single_ep  # every KPI, nested dicts included
+                assert _row(n_info["episode"], k) == single_ep
             assert n_info["_episode"].all()
     # native NEXT_STEP: the next step resets and returns the first observation with reward 0
     n_obs, n_rew, n_term, n_trunc, _ = native.step(acts[horizon])
