@@ -45,6 +45,16 @@ def begin_cycle(s, queue, green, metering, cycle_s, green_min, green_max, overri
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def queue_tts(s, queue, origin_queue, dt_h, outs) -> float:  # pragma: no cover
+    """At the start of an internal step of ``dt_h`` hours: adds the ramp queues' veh h to the cycle's TTS
+    (``outs``); returns the origin queue's."""
+    tts = outs[13]
+    for r in range(queue.shape[1]):
+        tts[s, 2 + r] += dt_h * queue[s, r]
+    return dt_h * origin_queue[s]
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def queue_step(s, queue, storage, dt_s, outs) -> float:  # pragma: no cover
     """After an internal step: queue maxima and time above storage; returns the step's veh h above storage."""
     queue_max, above_s = outs[8], outs[9]

@@ -48,7 +48,7 @@ import numpy as np
 from numba import get_num_threads, njit, prange
 
 from ramp_env.bundle import bundle
-from ramp_env.cycle import begin_cycle, end_cycle, past_horizon, queue_step
+from ramp_env.cycle import begin_cycle, end_cycle, past_horizon, queue_step, queue_tts
 from ramp_env.diagrams import GRID_PCT, GRID_STEP_PCT
 from ramp_env.kpis import EpisodeKPIs
 from ramp_env.metanet import MetanetParams, MetanetSegment, metanet_block, metanet_parallel
@@ -164,7 +164,7 @@ def ctm_block(args, lo, hi):  # pragma: no cover - compiled by numba
     (length, table, crit_cell, cap_lane, vfree, ramp_at, split,
      cell_seg, det_w, ramp_sat, ramp_p, override_veh, storage) = static
     metering, cycle_s, n_sub, green_min, green_max, eps, stochastic, inv_step, occ_per_rho = params
-    window_in, cell_occ, tts, kpi_breakdowns, kpi_broken = outs[4], outs[3], outs[13], kpi[9], kpi[10]
+    window_in, cell_occ, kpi_breakdowns, kpi_broken = outs[4], outs[3], kpi[9], kpi[10]
     n_cells = rho.shape[1]
     n_ramps = queue.shape[1]
     n_intervals = table.shape[1]
@@ -197,9 +197,7 @@ def ctm_block(args, lo, hi):  # pragma: no cover - compiled by numba
         exited = 0.0
         excess_s = 0.0
         for _ in range(n_sub):
-            tts_origin += dt_h * origin_queue[s]
-            for r in range(n_ramps):
-                tts[s, 2 + r] += dt_h * queue[s, r]
+            tts_origin += queue_tts(s, queue, origin_queue, dt_h, outs)
             # One pass over interfaces i = 0 (origin -> cell 0) .. n_cells (last cell -> exit). Cell i's
             # demand/supply are read before it is updated; cell i-1 is updated once both its fluxes are known.
             dem_prev = 0.0

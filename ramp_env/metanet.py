@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from ramp_env.cycle import begin_cycle, end_cycle, past_horizon, queue_step
+from ramp_env.cycle import begin_cycle, end_cycle, past_horizon, queue_step, queue_tts
 from ramp_env.units import VEHICLE_LENGTH_KM
 
 
@@ -118,7 +118,6 @@ def metanet_block(args, lo, hi):  # pragma: no cover - compiled by numba
     dt_h = dt_s / 3600.0
     inv_dt_h = 1.0 / dt_h
     rate, acc_r, occ_fac, acc_rho, acc_q, q, q_in, v_new, dens, lanes = _work_buffers(n_cells, n_ramps, outs[0].shape[1])
-    tts = outs[13]
     if past_horizon(k, active, demand_days.shape[1], lo, hi):
         return False
     for s in range(lo, hi):
@@ -136,9 +135,7 @@ def metanet_block(args, lo, hi):  # pragma: no cover - compiled by numba
         exited = 0.0
         excess_s = 0.0
         for _ in range(n_sub):
-            tts_origin += dt_h * origin_queue[s]
-            for r in range(n_ramps):
-                tts[s, 2 + r] += dt_h * queue[s, r]
+            tts_origin += queue_tts(s, queue, origin_queue, dt_h, outs)
             for c in range(n_cells):
                 q[c] = rho[s, c] * speed[s, c]  # lanes x rho per lane x v
                 q_in[c] = 0.0 if c == 0 else q[c - 1] * (1.0 - split[c])
