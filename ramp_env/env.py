@@ -65,8 +65,9 @@ class RampMeteringEnv(gym.Env):
     ``truncated`` is only set by a TimeLimit the user adds.
 
     ## Info
-    A new dict every call: ``time_h``; per segment ``occupancy_pct``, ``speed_kmh``, ``flow_vehph``
-    (detector readings, noisy with ``sensor_noise``); per ramp ``ramp_demand_vehph``,
+    A new dict every call (its arrays are views of one new block, :mod:`ramp_env.info`): ``time_h``;
+    per segment ``occupancy_pct``, ``speed_kmh``, ``flow_vehph`` (detector readings, noisy with
+    ``sensor_noise``); per ramp ``ramp_demand_vehph``,
     ``ramp_flow_vehph``, ``queue_veh``, ``queue_m``, ``green_s`` (applied), ``override``;
     ``origin_queue_veh``; counters ``vehicles`` (now in cells and queues), ``entered`` and ``exited``
     (since reset); after a step ``tts`` (veh h of the cycle) and ``cost``. The last step adds
