@@ -10,8 +10,9 @@ update), without ramps or bookkeeping, in two layouts over the same numbers:
 * ``scenario_inner``: state (cells, scenarios), the innermost loop over scenarios, which LLVM
   vectorises (the table lookups become gathers).
 
-Prints JSON: ns per scenario-interface for each layout and batch size, their ratio, and whether the
-two give the same bits. On the development machine (2 vCPUs, AVX-512) the inner layout was never
+Prints JSON: ns per scenario-interface for each layout and batch size, their ratio, whether the two
+give the same bits, and the scenario-cycles/s one thread could reach if a cycle were this sweep alone
+(an upper bound for the real kernel, which also merges ramps and keeps the books). On the development machine (2 vCPUs, AVX-512) the inner layout was never
 faster, so the simulator keeps the scenario-outer layout (see the README's Benchmarks section).
 """
 
@@ -100,8 +101,11 @@ def measure(n: int, nc: int, n_sub: int, repeats: int = 15) -> dict:
             fn(*args)
             best = min(best, time.perf_counter() - t0)
         ns[name] = best / (n * n_sub * (nc + 1)) * 1e9
+    best_ns = min(ns.values())
     return {"scenario_outer_ns": round(ns["scenario_outer"], 2), "scenario_inner_ns": round(ns["scenario_inner"], 2),
-            "inner_speedup": round(ns["scenario_outer"] / ns["scenario_inner"], 2), "same_bits": same}
+            "inner_speedup": round(ns["scenario_outer"] / ns["scenario_inner"], 2), "same_bits": same,
+            # an upper bound for any kernel doing at least this sweep: one thread, n_sub steps a cycle
+            "bound_scenario_cycles_per_s_per_thread": round(1e9 / (best_ns * n_sub * (nc + 1)))}
 
 
 if __name__ == "__main__":
