@@ -11,6 +11,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from ramp_env.env import check_render_mode
+from ramp_env.kpis import row_of
 from ramp_env.task import EnvConfig, MeteringTask, sub_env_seeds
 
 
@@ -96,10 +97,11 @@ class RampMeteringVecEnv(VecEnv):
         infos = [self._info_row(arrays, i) for i in range(self.num_envs)]
         ended = np.flatnonzero(done)
         if ended.size:
-            for i in ended:
+            episodes = self.task.episode_infos(ended)
+            for j, i in enumerate(ended):
                 infos[i]["terminal_observation"] = obs[i]
                 infos[i]["TimeLimit.truncated"] = bool(truncated[i])
-                infos[i]["episode"] = self.task.episode_info(int(i))
+                infos[i]["episode"] = row_of(episodes, j)
             if self.demand_seeds is None:
                 self.task.reset(ended, [self._rngs[i] for i in ended])
             else:
