@@ -236,7 +236,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def cmd_map(args: argparse.Namespace) -> int:
     from agents.evaluation import write_results
-    from agents.plots import plot_regime_map
+    from agents.plots import PLANT_TITLES, plot_regime_map
     from agents.regime_map import map_table, run_map
 
     seeds = seed_ranges.parse_seeds(args.seeds)
@@ -248,7 +248,8 @@ def cmd_map(args: argparse.Namespace) -> int:
                             progress=None if args.no_progress else (lambda msg: print(msg, file=sys.stderr)))
     out = Path(args.out)
     paths = write_results(records, rows, out, markdown=map_table(rows))
-    plot_regime_map(rows, out / "map.png", f"Where metering pays: {Path(scenario).stem}, days {args.seeds}")
+    plot_regime_map(rows, out / "map.png",
+                    f"Where metering pays: {Path(scenario).stem}, {PLANT_TITLES[args.model or 'ctm']}, days {args.seeds}")
     print(map_table(rows))
     print(f"wrote {', '.join(str(p) for p in paths.values())}, {out / 'map.png'}", file=sys.stderr)
     return 0

@@ -23,6 +23,9 @@ COLOURS = {"no-metering": "black", "fixed-time": "tab:gray", "alinea-critical": 
            "pi-alinea": "tab:cyan", "ip": "tab:orange", "mpc": "tab:brown", "oracle": "tab:pink", "ppo": "tab:green"}
 
 
+#: How figure titles name the plant of a run (the ``model`` option).
+PLANT_TITLES = {"ctm": "Godunov LWR plant", "metanet": "METANET plant"}
+
 def _plt():
     import matplotlib
 
@@ -71,7 +74,7 @@ def plot_comparison(summary: Sequence[dict], out: Path, reference: str = "no-met
         ax.set_xlabel("total time spent (veh h, mean and 95 % CI across days)")
         ax.set_title(f"{scen}: total time spent", fontsize=10)
         ax.grid(axis="x", alpha=0.3)
-    where = {"ctm": ", Godunov LWR plant", "metanet": ", METANET plant"}.get(plant, "")
+    where = f", {PLANT_TITLES[plant]}" if plant in PLANT_TITLES else ""
     fig.suptitle(f"Policies against no metering{where}{f', test days {days}' if days else ''}")
     return _save(fig, out)
 

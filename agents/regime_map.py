@@ -23,37 +23,48 @@ DEFAULT_SCALES = (0.8, 0.9, 0.95, 1.0, 1.05, 1.1, 1.2)
 def run_map(scenario: str, scales: Sequence[float], policies: Sequence[str], seeds: Sequence[int],
             progress: Callable[[str], None] | None = None,
             env_overrides: dict[str, Any] | None = None) -> tuple[list[dict], list[dict]]:
-    """(records with ``demand_scale`` and ``peak_ratio``, one summary row per scale and policy);
-    ``env_overrides``: env options for every run (e.g. a ``network`` file)."""
+    """(records with ``demand_scale`` and ``peak_ratio``, one summary row per scale and policy:
+    :func:`map_rows`); ``env_overrides``: env options for every run (e.g. a ``network`` file)."""
     policies = list(dict.fromkeys([REFERENCE, *policies]))
-    records, rows = [], []
+    records = []
     for scale in scales:
         options = {**(env_overrides or {}), "demand_scale": float(scale)}
         net, scen = EnvConfig(scenario=scenario, **options).network_and_scenario()
         merge = critical_merge(net, scen)
-        key = f"{scenario}@{scale:g}"
-        recs = []
         for name in policies:
             if progress:
                 progress(f"{name} on {scenario} x {scale:g}")
             runs, _ = run_policy(resolve_policy(name, scenario), scenario, seeds, env_overrides=options)
             for r in runs:
-                r.update(scenario=key, demand_scale=float(scale), peak_ratio=merge.peak15_ratio, merge=merge.segment)
-            recs += runs
-        records += recs
+                r.update(scenario=f"{scenario}@{scale:g}", demand_scale=float(scale), peak_ratio=merge.peak15_ratio,
+                         merge=merge.segment)
+            records += runs
+    return records, map_rows(records, scenario)
+
+
+def map_rows(records: Sequence[dict], scenario: str) -> list[dict]:
+    """One summary row per demand scale and policy of a map's ``records`` (``run_map``'s, or its
+    ``runs.json``): the paired gain over no metering (% of its mean TTS, 95 % CI), the queues, and
+    the share of the oracle's gain where the oracle ran."""
+    rows = []
+    policies = list(dict.fromkeys(r["policy"] for r in records))
+    for scale in sorted({r["demand_scale"] for r in records}):
+        recs = [r for r in records if r["demand_scale"] == scale]
+        key, first = recs[0]["scenario"], recs[0]
         for name in policies:
             if name == REFERENCE:
                 continue
             d, ci, _, ref = paired_difference(recs, key, name, REFERENCE)
             queue, queue_ci = mean_ci([r["max_queue"] for r in recs if r["policy"] == name])
-            row = {"scenario": scenario, "demand_scale": float(scale), "peak_ratio": merge.peak15_ratio, "merge": merge.segment,
-                   "policy": name, "n": len(seeds), "no_metering_tts": ref, "gain_pct": -100.0 * d / ref,
-                   "gain_pct_ci95": 100.0 * ci / ref, "max_queue": queue, "max_queue_ci95": queue_ci,
+            row = {"scenario": scenario, "demand_scale": float(scale), "peak_ratio": first["peak_ratio"],
+                   "merge": first["merge"], "policy": name, "n": sum(r["policy"] == name for r in recs),
+                   "no_metering_tts": ref, "gain_pct": -100.0 * d / ref, "gain_pct_ci95": 100.0 * ci / ref,
+                   "max_queue": queue, "max_queue_ci95": queue_ci,
                    "time_above_storage": float(np.mean([r["time_above_storage"] for r in recs if r["policy"] == name]))}
             if "oracle" in policies:
                 row["share_of_oracle_gain"] = share_of_oracle_gain(recs, key, name, REFERENCE)
             rows.append(row)
-    return records, rows
+    return rows
 
 
 def map_table(rows: Sequence[dict]) -> str:

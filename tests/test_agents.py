@@ -118,6 +118,21 @@ def test_cli_compare_plot_and_simulate(tmp_path, tiny_model, capsys):
     assert rec["policy"] == "ip" and rec["seed"] is None and rec["tts"] > 0
 
 
+def test_cli_map_writes_the_table_and_figure_and_rebuilds_from_its_runs(tmp_path, capsys):
+    from agents.regime_map import map_rows, map_table
+
+    out = tmp_path / "map"
+    assert cli.main(["map", "--scales", "0.9,1.1", "--policies", "alinea,fixed-time", "--seeds", "0-2", "--out", str(out),
+                     "--no-progress"]) == 0
+    table = (out / "summary.md").read_text()
+    assert (out / "map.png").is_file() and table in capsys.readouterr().out
+    rows = [line for line in table.splitlines() if line.startswith("| 0.9") or line.startswith("| 1.1")]
+    assert len(rows) == 2 and all(line.count("%") == 2 for line in rows)  # one cell per policy and scale
+    records = json.loads((out / "runs.json").read_text())["records"]
+    assert {r["demand_scale"] for r in records} == {0.9, 1.1} and len(records) == 2 * 3 * 3
+    assert map_table(map_rows(records, "nominal")) == table  # the map is a function of its runs
+
+
 def test_cli_train_and_bench(tmp_path, capsys):
     assert cli.main(["train", "--timesteps", "512", "--out", str(tmp_path / "m"), "--eval-every", "256", "--no-progress"]) == 0
     assert (tmp_path / "m" / "model.zip").is_file()
