@@ -299,28 +299,31 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _learning_curve_figures(res: Path, out: Path, references: list[str]) -> list[Path]:
-    """One figure per scenario of the training runs under ``res``, with the mean validation TTS of
-    the ``references`` on the same validation days drawn as levels."""
+    """One figure per scenario and plant of the training runs under ``res``, with the mean validation
+    TTS of the ``references`` on the same validation days and plant drawn as levels."""
     from agents.evaluation import evaluate
-    from agents.plots import plot_learning_curves
+    from agents.plots import PLANT_TITLES, plot_learning_curves
     from ramp_env.task import EnvConfig
 
-    runs: dict[tuple[str, tuple[int, ...]], dict[str, Path]] = {}
+    runs: dict[tuple[str, str, tuple[int, ...]], dict[str, Path]] = {}
     for npz in sorted(res.glob("**/eval/evaluations.npz")):
         meta_path = npz.parent.parent / "meta.json"
         meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
-        key = (str(meta.get("scenario", "nominal")), tuple(meta.get("validation_seeds", [])))
+        model = str(meta.get("env_options", {}).get("model", "ctm"))
+        key = (str(meta.get("scenario", "nominal")), model, tuple(meta.get("validation_seeds", [])))
         runs.setdefault(key, {})[npz.parent.parent.name] = npz
     paths = []
-    for (scenario, days), curves in runs.items():
+    for (scenario, model, days), curves in runs.items():
         levels = {}
         if references and days:
-            for r in evaluate(references, [scenario], list(days)):
+            for r in evaluate(references, [scenario], list(days), env_overrides={"model": model}):
                 levels.setdefault(r["policy"], []).append(r["tts"])
         levels = {k: float(np.mean(v)) for k, v in levels.items()}
         stem = Path(scenario).stem
-        title = f"PPO on {stem}: validation days {days[0]}-{days[-1]}" if days else f"PPO on {stem}"
-        paths.append(plot_learning_curves(curves, EnvConfig().reward_scale, out / f"learning_curves_{stem}.png", levels, title))
+        name = f"learning_curves_{stem}.png" if model == "ctm" else f"learning_curves_{stem}_{model}.png"
+        where = f"PPO on {stem}, {PLANT_TITLES.get(model, model)}"
+        title = f"{where}: validation days {days[0]}-{days[-1]}" if days else where
+        paths.append(plot_learning_curves(curves, EnvConfig().reward_scale, out / name, levels, title))
     return paths
 
 

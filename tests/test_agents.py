@@ -136,6 +136,12 @@ def test_cli_map_writes_the_table_and_figure_and_rebuilds_from_its_runs(tmp_path
 def test_cli_train_and_bench(tmp_path, capsys):
     assert cli.main(["train", "--timesteps", "512", "--out", str(tmp_path / "m"), "--eval-every", "256", "--no-progress"]) == 0
     assert (tmp_path / "m" / "model.zip").is_file()
+    assert cli.main(["train", "--model", "metanet", "--preset", "fast", "--timesteps", "512", "--out", str(tmp_path / "m2"),
+                     "--eval-every", "256", "--no-progress"]) == 0
+    # one learning-curve figure per scenario and plant, never the two plants' curves on one scale
+    assert cli.main(["plot", str(tmp_path), "--out", str(tmp_path / "plots"), "--references", ""]) == 0
+    assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == ["learning_curves_nominal.png",
+                                                                      "learning_curves_nominal_metanet.png"]
     capsys.readouterr()
     assert cli.main(["bench", "--seconds", "0.05"]) == 0
     report = json.loads(capsys.readouterr().out)
