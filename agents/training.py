@@ -146,6 +146,7 @@ def load_trained(path: str | Path) -> tuple[Any, Callable[[np.ndarray], np.ndarr
     with open(path / "vecnormalize.pkl", "rb") as fh:
         vecnorm = pickle.load(fh)  # the VecNormalize statistics (SB3 pickles them without the venv)
     options = dict(json.loads((path / "meta.json").read_text())["env_options"])
-    for key in ("scenario", "reward_baseline", "congestion_penalty", "storage_penalty"):  # training-only: the reward
+    # training-only: the reward; and the plant, which is the evaluation's choice (like the scenario)
+    for key in ("scenario", "reward_baseline", "congestion_penalty", "storage_penalty", "model", "metanet"):
         options.pop(key, None)
     return model, vecnorm.normalize_obs, options
