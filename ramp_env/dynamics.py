@@ -473,7 +473,6 @@ class Simulator:
         self._kpi = self.kpis.kernel_arrays()
         self._green = np.zeros((self.n, nr))  # the greens of the cycle being stepped (s)
         self._active = np.ones(self.n, dtype=np.bool_)
-        self._all_active = True  # self._active is all True
         # the kernel's one argument (:mod:`ramp_env.bundle`) over the arrays, all updated in place
         self._args = bundle((self._state, (self.demand_days, self._green, self.lanes_schedules, self.breakdown_fraction),
                              self._static, self._params, self._outs, self._kpi, self._active))
@@ -589,11 +588,10 @@ class Simulator:
         were not active keep their previous values.
         """
         self._green[...] = green_s
-        if active is not None:
-            self._active[...] = active
-        elif not self._all_active:
+        if active is None:
             self._active.fill(True)
-        self._all_active = active is None
+        else:
+            self._active[...] = active
         if self.n >= PARALLEL_MIN_BATCH:
             ok = self._kernels[1](self._args, self._n_chunks)
         else:
