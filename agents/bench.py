@@ -86,8 +86,21 @@ def ppo_timesteps_per_s(make_venv, n_envs: int, total: int, **ppo_kwargs) -> flo
     return total / (time.perf_counter() - t0)
 
 
+def reset_ms(n: int, repeats: int = 5) -> float:
+    """Milliseconds to reset ``n`` scenarios with fresh demand days (median of ``repeats``)."""
+    sim = Simulator(paper_network(), load_scenario("nominal"), SimConfig(), n=n)
+    times = []
+    for k in range(repeats + 1):
+        rngs = [np.random.default_rng([k, i]) for i in range(n)]
+        t0 = time.perf_counter()
+        sim.reset(rngs)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times[1:]) * 1e3)  # the first one warms up
+
+
 def simulator_report(seconds: float) -> dict:
     out = {f"batch_{n}_scenario_cycles_per_s": round(simulator_cycles_per_s(n, seconds)) for n in (1, 64, 256, 1024)}
+    out.update({f"reset_{n}_ms": round(reset_ms(n), 3) for n in (1, 1024)})
     out["targets"] = {"batch_1024_scenario_cycles_per_s": 2_500_000}
     return out
 

@@ -1,4 +1,4 @@
-"""Simulator core throughput (scenario-cycles/s) for 1, 64 and 1024 scenarios per batch; prints JSON.
+"""Simulator core throughput (scenario-cycles/s) at batch 1, 64, 256, 1024, and reset times; prints JSON.
 
     python benchmarks/bench_simulator.py [--seconds 3]
 """
