@@ -363,9 +363,16 @@ def cmd_train(args: argparse.Namespace) -> int:
                        ("congestion_penalty", args.congestion_penalty)):
         if value is not None:
             env_options[key] = value
+    residual = None
+    if args.residual is not None:
+        from agents.residual import ResidualSpec
+
+        if args.action is not None:
+            raise ValueError("--residual and --action: a residual agent's env action is the greens (seconds)")
+        residual = ResidualSpec(args.residual, args.max_correction)
     out = train(scenario, args.timesteps, args.preset, args.out, seed=args.seed, eval_every_steps=args.eval_every,
                 progress_bar=not args.no_progress, env_options=env_options, command=" ".join(["ramp-env", *args.argv]),
-                algo=args.algo)
+                algo=args.algo, residual=residual, ppo_overrides=json.loads(args.ppo) if args.ppo else None)
     print(json.dumps(json.loads((out / "meta.json").read_text()), indent=2))
     return 0
 
@@ -456,7 +463,7 @@ def _learning_curve_figures(res: Path, out: Path, references: list[str]) -> list
             key = ("tasks", (task.name,), days) if task is not None else \
                 ("scenario", str(meta.get("scenario", "nominal")), str(options.get("plant", "ctm")), days)
         kind = {"recurrent-ppo": "RecurrentPPO"}.get(meta.get("algo", "ppo"), "PPO") + (
-            ", per-ramp" if "tasks" in meta else "")
+            ", per-ramp" if "tasks" in meta else "") + (f", residual on {meta['residual']['base']}" if "residual" in meta else "")
         runs.setdefault(key, {})[f"{kind}: {npz.parent.parent.name}"] = (npz, meta)
     paths = []
     for key, logs in runs.items():
@@ -713,6 +720,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--action", default=None,
                    help="env action kind (default: the preset's): normalized, seconds, discrete, setpoint, residual, "
                         "or a JSON dict such as '{\"type\": \"residual\", \"max_correction_s\": 5}'")
+    p.add_argument("--residual", default=None, metavar="CONTROLLER",
+                   help="train a correction to this classical controller's greens (e.g. hero-tuned; agents/residual.py)")
+    p.add_argument("--max-correction", type=float, default=7.0,
+                   help="with --residual: the largest correction, s of green (default 7, half the 15-29 s range)")
+    p.add_argument("--ppo", default=None, metavar="JSON",
+                   help="the algorithm's keyword arguments on top of the preset's, e.g. '{\"learning_rate\": 3e-5}'")
     p.add_argument("--observation", default=None, choices=("default", "rich"), help="env observation kind")
     p.add_argument("--history", type=_positive_int, default=None, help="stack the observations of this many cycles")
     p.add_argument("--congestion-penalty", type=float, default=None,
@@ -806,7 +819,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the scores as JSON instead of a markdown table")
     p.add_argument("--out", default=None, help="also write the records (runs.json, runs.csv) and the table here")
     p.add_argument("--submit", action="store_true", help="ship the records as the policy's submission "
-                   "(agents/submissions/<policy>.json, on the leaderboard); one shipped policy name: ppo-shared or recurrent-ppo")
+                   "(agents/submissions/<policy>.json, on the leaderboard); one shipped policy name: ppo-shared, recurrent-ppo "
+                   "or ppo-residual")
     p.add_argument("--no-progress", action="store_true", help="no progress messages")
     p.set_defaults(func=cmd_score)
 

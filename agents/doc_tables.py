@@ -259,8 +259,8 @@ def vsl_suite_table() -> str:
 
 
 #: The shipped agents held against the classical controllers: the per-task PPO, the shared per-ramp
-#: one and the recurrent ones.
-AGENTS = ("ppo", "ppo-shared", "recurrent-ppo")
+#: one, the recurrent ones and the residual ones on a classical controller.
+AGENTS = ("ppo", "ppo-shared", "recurrent-ppo", "ppo-residual")
 #: Issue 26's bar on a task with room: score and paired TTS change against the best classical.
 AGENT_TARGET_SCORE, AGENT_TARGET_CHANGE_PCT = 0.7, -3.0
 

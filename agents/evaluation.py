@@ -50,7 +50,11 @@ MTFC_CONTROLLERS = tuple(f"{b}+mtfc" for b in MTFC_BASES)
 SHARED = "ppo-shared"
 #: The per-task recurrent models (sb3-contrib RecurrentPPO), ``agents/models/<task folder>-recurrent``.
 RECURRENT = "recurrent-ppo"
-POLICY_NAMES = (*CONTROLLERS, *REFERENCES, "ppo", SHARED, RECURRENT)
+#: The per-task residual models on a classical controller (:mod:`agents.residual`), ``agents/models/<task folder>-residual``.
+RESIDUAL = "ppo-residual"
+#: The agent policies whose model is one per task, and the suffix of their model folders.
+PER_TASK_AGENTS = {"ppo": "", RECURRENT: "-recurrent", RESIDUAL: "-residual"}
+POLICY_NAMES = (*CONTROLLERS, *REFERENCES, *PER_TASK_AGENTS, SHARED)
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 #: The folder under :data:`MODELS_DIR` of each task's shipped PPO model where it is not the task's name.
 MODEL_FOLDERS = {"nominal-metanet": "metanet-nominal"}
@@ -189,15 +193,15 @@ def controller_policy(name: str, **kwargs: Any) -> Policy:
 
 
 def resolve_policy(name: str, scenario: str, task: str | None = None) -> Policy:
-    """A controller by name, ``mpc``, ``oracle``, ``ppo`` or ``recurrent-ppo`` (the shipped model of
-    ``task`` if given, else of ``scenario``), ``ppo-shared`` or a PPO model path."""
+    """A controller by name, ``mpc``, ``oracle``, ``ppo``, ``recurrent-ppo`` or ``ppo-residual`` (the
+    shipped model of ``task`` if given, else of ``scenario``), ``ppo-shared`` or a PPO model path."""
     if name in CONTROLLERS:
         return controller_policy(name)
     if name == "mpc":
         return Policy(name, {}, lambda venv, seeds: MpcActor(venv, seeds), privileged=True)
     if name == "oracle":
         return Policy(name, {}, lambda venv, seeds: OracleActor(venv, seeds), privileged=True, causal=False)
-    if name in ("ppo", RECURRENT):
+    if name in PER_TASK_AGENTS:
         path = model_folder(name, task if task is not None else _scenario_key(scenario))
         if not (path / "model.zip").is_file():
             what = f"task {task!r}" if task is not None else f"scenario {scenario!r}"
@@ -215,11 +219,11 @@ def resolve_policy(name: str, scenario: str, task: str | None = None) -> Policy:
 
 
 def model_folder(name: str, key: str) -> Path:
-    """The folder of the shipped model of agent policy ``name`` (``ppo``, ``recurrent-ppo``,
+    """The folder of the shipped model of agent policy ``name`` (one of :data:`PER_TASK_AGENTS`, or
     ``ppo-shared``) for the task (or scenario) ``key``."""
     if name == SHARED:
         return MODELS_DIR / "shared"
-    return MODELS_DIR / (MODEL_FOLDERS.get(key, key) + ("-recurrent" if name == RECURRENT else ""))
+    return MODELS_DIR / (MODEL_FOLDERS.get(key, key) + PER_TASK_AGENTS[name])
 
 
 def _scenario_key(scenario: str) -> str:
@@ -230,10 +234,16 @@ def _ppo_policy(path: Path, name: str) -> Policy:
     from agents.training import load_trained
 
     model, normalize, options = load_trained(path)
-    if json.loads((path / "meta.json").read_text()).get("face") == "per-ramp":
+    meta = json.loads((path / "meta.json").read_text())
+    if meta.get("face") == "per-ramp":
         from agents.shared import SharedActor
 
         return Policy(name, options, lambda venv, seeds: SharedActor(model, normalize, venv))
+    if "residual" in meta:
+        from agents.residual import ResidualActor, ResidualSpec
+
+        spec = ResidualSpec(**meta["residual"])
+        return Policy(name, options, lambda venv, seeds: ResidualActor(model, normalize, venv, spec))
     return Policy(name, options,
                   lambda venv, seeds: PpoActor(model, normalize, venv.task.action_type, venv.task.n_ramps))
 

@@ -24,7 +24,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from agents.evaluation import CLASSICAL, MTFC_CONTROLLERS, RECURRENT, SHARED, model_folder, run_task
+from agents.evaluation import CLASSICAL, MTFC_CONTROLLERS, PER_TASK_AGENTS, RECURRENT, RESIDUAL, SHARED, model_folder, run_task
 from agents.references import DARK, REFERENCE, SETUP, load, task_policy
 from ramp_env.provenance import machine
 from ramp_env.suite import DO_NO_HARM_LIMIT_PCT, DO_NO_HARM_ROOM_PCT, get_task
@@ -32,7 +32,7 @@ from ramp_env.suite import DO_NO_HARM_LIMIT_PCT, DO_NO_HARM_ROOM_PCT, get_task
 #: Shipped run records of agents scored like any new method (not warm starts of the references).
 SUBMISSIONS_DIR = Path(__file__).resolve().parent / "submissions"
 #: The shipped policy names that ship as submissions: the shared per-ramp PPO, the recurrent models.
-SUBMITTABLE = (SHARED, RECURRENT)
+SUBMITTABLE = (SHARED, RECURRENT, RESIDUAL)
 
 
 def by_policy(records: Sequence[dict], policy: str, days: Sequence[int]) -> np.ndarray:
@@ -114,7 +114,7 @@ def resolve_on(name: str, task) -> tuple[object | None, str | None]:
         why = mismatch(model_folder(SHARED, task.name), task.name)
         if why is not None:
             return None, f"{name} does not run on {why}"
-    if name in ("ppo", SHARED, RECURRENT):
+    if name in (*PER_TASK_AGENTS, SHARED):
         try:
             return task_policy(name, task), None
         except ValueError as err:
@@ -257,9 +257,9 @@ def markdown(rows: Sequence[dict]) -> str:
 
 def training_note(policy: str, tasks: Sequence[str]) -> str:
     """Steps and wall time (this project's 2-core machine) of the shipped models behind an agent
-    policy on ``tasks`` (``ppo``, ``recurrent-ppo``: one model per task; ``ppo-shared``: one for all);
-    "" for the others."""
-    folders = [model_folder(policy, t) for t in tasks] if policy in ("ppo", SHARED, RECURRENT) else []
+    policy on ``tasks`` (``ppo``, ``recurrent-ppo``, ``ppo-residual``: one model per task; ``ppo-shared``:
+    one for all); "" for the others."""
+    folders = [model_folder(policy, t) for t in tasks] if policy in (*PER_TASK_AGENTS, SHARED) else []
     metas = [json.loads((f / "meta.json").read_text()) for f in dict.fromkeys(folders) if (f / "meta.json").is_file()]
     if not metas:
         return ""

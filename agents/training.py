@@ -14,17 +14,21 @@ seeds (``agents.seeds.TEST``) are never seen in training.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import json
 import shutil
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
 from agents import seeds as seed_ranges
 from ramp_env.suite import AGENT_OPTIONS
+
+if TYPE_CHECKING:
+    from agents.residual import ResidualSpec
 
 PRESETS: dict[str, dict[str, Any]] = {
     # SB3's PPO defaults (n_steps 2048, batch 64, 10 epochs, lr 3e-4, gamma 0.99) on 8 envs
@@ -64,13 +68,15 @@ def algorithm_class(algo: str):
 def train(scenario: str = "nominal", timesteps: int = 2_000_000, preset: str = "fast", out_dir: str | Path = "runs/ppo",
           seed: int = 0, eval_episodes: int = 20, eval_every_steps: int = 100_000, progress_bar: bool = True,
           env_options: dict[str, Any] | None = None, ppo_overrides: dict[str, Any] | None = None, verbose: int = 0,
-          select: str = "best", command: str | None = None, algo: str = "ppo") -> Path:
+          select: str = "best", command: str | None = None, algo: str = "ppo", residual: "ResidualSpec | None" = None) -> Path:
     """Train PPO (or another of :data:`ALGORITHMS`) on ``scenario``; returns the output folder (see
     the module docstring).
 
     ``env_options`` and ``ppo_overrides`` replace entries of :data:`TRAIN_ENV_OPTIONS` and of the
     preset (its ``env`` and ``ppo``); ``select``: ship the ``best`` validation checkpoint or the
-    ``last`` model; ``command``: the command line, kept in ``meta.json``.
+    ``last`` model; ``command``: the command line, kept in ``meta.json``; ``residual``: train a
+    correction to a classical controller's greens (:mod:`agents.residual`; the env action is then
+    ``seconds``), kept in ``meta.json`` as ``residual``.
     """
     from ramp_env.sb3_vec_env import RampMeteringVecEnv
 
@@ -78,6 +84,10 @@ def train(scenario: str = "nominal", timesteps: int = 2_000_000, preset: str = "
     options["scenario"] = scenario
     check_run(timesteps, select)
     algorithm_class(algo)
+    if residual is not None:
+        from agents.residual import BASE_ACTION
+
+        options["action"] = BASE_ACTION
     start = seed_ranges.TRAIN.start + seed * 10_000_000
     venv = RampMeteringVecEnv(n_envs, step_infos=False, demand_seeds=range(start, start + 10_000_000), **options)
     venv.seed(seed)
@@ -85,6 +95,11 @@ def train(scenario: str = "nominal", timesteps: int = 2_000_000, preset: str = "
     eval_env = RampMeteringVecEnv(len(eval_days), step_infos=False, demand_seeds=eval_days, **evaluation_options(options))
     meta = {"scenario": scenario, "env_options": options, "preset": preset, "seed": seed, "n_envs": n_envs,
             "train_seeds": f"{start}..", "validation_seeds": eval_days, "command": command}
+    if residual is not None:
+        from agents.residual import ResidualVecEnv
+
+        venv, eval_env = ResidualVecEnv(venv, residual), ResidualVecEnv(eval_env, residual)
+        meta["residual"] = dataclasses.asdict(residual)
     return fit(venv, eval_env, len(eval_days), ppo_kwargs, out_dir, meta, timesteps=timesteps, seed=seed,
                eval_every_steps=eval_every_steps, progress_bar=progress_bar, verbose=verbose, select=select,
                reward_scale=options.get("reward_scale", 0.1), algo=algo)

@@ -1,0 +1,109 @@
+"""Residual agents (agents.residual): with no correction they are their base controller bit for bit,
+on the harness and on the training face; bad actions and specs raise and change nothing; a tiny
+training run writes a model the harness runs."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from agents.evaluation import Policy, resolve_policy, run_task
+from agents.residual import ResidualActor, ResidualCore, ResidualSpec, ResidualVecEnv
+from agents.training import train
+from baselines import ControllerContext
+from ramp_env.sb3_vec_env import RampMeteringVecEnv
+from ramp_env.suite import get_task
+
+DAYS = [100, 101]
+
+
+class Constant:
+    """A stand-in for a trained model: the same correction at every ramp."""
+
+    def __init__(self, value: float):
+        self.value = value
+
+    def predict(self, obs, deterministic=True, **_):
+        return np.full((obs.shape[0], 3), self.value, np.float32), None
+
+
+def _policy(value: float, spec: ResidualSpec = ResidualSpec()) -> Policy:
+    return Policy("constant", {"action": "seconds", "history_cycles": 2},
+                  lambda venv, seeds: ResidualActor(Constant(value), lambda o: o, venv, spec))
+
+
+def _sb3_env(task: str, n: int = len(DAYS)) -> RampMeteringVecEnv:
+    options = get_task(task).env_options(action="seconds")
+    venv = RampMeteringVecEnv(n, step_infos=False, demand_seeds=DAYS, **options)
+    venv.seed(0)
+    return venv
+
+
+@pytest.mark.parametrize("task", ["nominal", "sensor-faults"])
+def test_no_correction_is_the_base_controller_bit_for_bit(task):
+    zero = [r["tts"] for r in run_task(_policy(0.0), task, DAYS)[0]]
+    base = [r["tts"] for r in run_task("hero-tuned", task, DAYS, env_overrides={"action": "seconds"})[0]]
+    assert zero == base
+
+
+def test_the_training_face_with_no_correction_is_the_base_controller_too():
+    env = ResidualVecEnv(_sb3_env("nominal"))
+    obs = env.reset()
+    assert obs.shape == (2, env.observation_space.shape[0]) and env.observation_space.contains(obs[0])
+    while True:
+        obs, _, dones, infos = env.step(np.zeros((2, 3), np.float32))
+        if dones.any():
+            break
+    base = [r["tts"] for r in run_task("hero-tuned", "nominal", DAYS, env_overrides={"action": "seconds"})[0]]
+    assert [float(i["kpis"]["tts_vehh"]) for i in infos] == base
+    assert infos[0]["terminal_observation"].shape == obs[0].shape
+
+
+def test_a_correction_moves_the_greens_within_the_signal_bounds():
+    venv = _sb3_env("nominal")
+    core = ResidualCore(ResidualSpec(max_correction_s=7.0), ControllerContext.from_env(venv), 2)
+    venv.reset()
+    core.propose(venv.task.info_arrays(), np.ones(2, bool))
+    up, down = core.actions(np.ones((2, 3))), core.actions(-np.ones((2, 3)))
+    assert np.all(up >= down) and np.all(up - down <= 14.0 + 1e-5)
+    assert np.all((down >= core.ctx.green_min_s) & (up <= core.ctx.green_max_s))
+    more = [r["tts"] for r in run_task(_policy(1.0), "nominal", DAYS)[0]]  # always more green: toward dark signals
+    dark = [r["tts"] for r in run_task("no-metering", "nominal", DAYS)[0]]
+    base = [r["tts"] for r in run_task(_policy(0.0), "nominal", DAYS)[0]]
+    assert more != base and np.allclose(more, dark, rtol=0.05)
+
+
+@pytest.mark.parametrize("bad, match", [(np.full((2, 3), np.nan), "NaN"), (np.zeros((2, 2)), "shape")])
+def test_a_bad_action_raises_and_changes_nothing(bad, match):
+    env = ResidualVecEnv(_sb3_env("nominal"))
+    env.reset()
+    before, steps = env.core.base_s.copy(), env.venv.task.lengths.copy()
+    with pytest.raises(ValueError, match=match):
+        env.step_async(bad)
+    assert np.array_equal(env.core.base_s, before) and np.array_equal(env.venv.task.lengths, steps)
+
+
+def test_bad_specs_and_envs_are_refused_by_name():
+    with pytest.raises(ValueError, match="unknown controller 'herotuned'.*'hero-tuned'"):
+        ResidualSpec(base="herotuned")
+    with pytest.raises(ValueError, match=r"max_correction_s must be in \(0, 14\]"):
+        ResidualSpec(max_correction_s=20.0)
+    with pytest.raises(ValueError, match="action='seconds'"):
+        ResidualVecEnv(RampMeteringVecEnv(1, action="normalized"))
+    with pytest.raises(ValueError, match="vsl"):
+        ResidualVecEnv(RampMeteringVecEnv(1, **get_task("nominal-vsl").env_options(action="seconds")))
+
+
+def test_tiny_residual_training_writes_a_model_that_the_harness_runs(tmp_path):
+    spec = ResidualSpec("alinea-tuned", 5.0)
+    out = train("nominal", 500, "fast", tmp_path / "res", eval_episodes=1, eval_every_steps=10_000, progress_bar=False,
+                ppo_overrides={"n_steps": 8, "batch_size": 128, "n_epochs": 1}, residual=spec)
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["residual"] == {"base": "alinea-tuned", "max_correction_s": 5.0} and meta["env_options"]["action"] == "seconds"
+    policy = resolve_policy(str(out), "nominal", task="nominal")
+    assert policy.env_options["action"] == "seconds"
+    records, _ = run_task(policy, "nominal", [0, 1])
+    again, _ = run_task(str(out), "nominal", [0, 1])
+    assert [r["tts"] for r in records] == [r["tts"] for r in again] and records[0]["tts"] > 0
