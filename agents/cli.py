@@ -372,7 +372,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         residual = ResidualSpec(args.residual, args.max_correction)
     out = train(scenario, args.timesteps, args.preset, args.out, seed=args.seed, eval_every_steps=args.eval_every,
                 progress_bar=not args.no_progress, env_options=env_options, command=" ".join(["ramp-env", *args.argv]),
-                algo=args.algo, residual=residual, ppo_overrides=json.loads(args.ppo) if args.ppo else None)
+                algo=args.algo, residual=residual, ppo_overrides=json.loads(args.ppo) if args.ppo else None,
+                actor_warmup_steps=args.actor_warmup)
     print(json.dumps(json.loads((out / "meta.json").read_text()), indent=2))
     return 0
 
@@ -383,7 +384,7 @@ def cmd_train_shared(args: argparse.Namespace) -> int:
 
     out = train_shared(task_names(args.tasks), args.timesteps, args.out, copies=args.copies, seed=args.seed,
                        eval_days_per_task=args.eval_days, eval_every_steps=args.eval_every, progress_bar=not args.no_progress,
-                       command=" ".join(["ramp-env", *args.argv]))
+                       command=" ".join(["ramp-env", *args.argv]), scope=args.scope)
     print(json.dumps(json.loads((out / "meta.json").read_text()), indent=2))
     return 0
 
@@ -724,6 +725,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="train a correction to this classical controller's greens (e.g. hero-tuned; agents/residual.py)")
     p.add_argument("--max-correction", type=float, default=7.0,
                    help="with --residual: the largest correction, s of green (default 7, half the 15-29 s range)")
+    p.add_argument("--actor-warmup", type=_non_negative_int, default=0, metavar="STEPS",
+                   help="train the critic only (the actor frozen) for this many first steps (for --residual)")
     p.add_argument("--ppo", default=None, metavar="JSON",
                    help="the algorithm's keyword arguments on top of the preset's, e.g. '{\"learning_rate\": 3e-5}'")
     p.add_argument("--observation", default=None, choices=("default", "rich"), help="env observation kind")
@@ -740,6 +743,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="runs/ppo-shared", help="output folder (model.zip, vecnormalize.pkl, meta.json, logs)")
     p.add_argument("--seed", type=_non_negative_int, default=0, help="training seed (policy init and training demand days)")
     p.add_argument("--eval-days", type=_positive_int, default=5, help="validation days per task (default 5)")
+    p.add_argument("--scope", default="local", choices=("local", "neighbours"),
+                   help="each agent's view: its ramp and merge (local, default), or also the nearest ramps' queues and greens")
     p.add_argument("--eval-every", type=_positive_int, default=250_000, help="validation every this many agent steps")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train_shared)

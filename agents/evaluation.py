@@ -236,9 +236,9 @@ def _ppo_policy(path: Path, name: str) -> Policy:
     model, normalize, options = load_trained(path)
     meta = json.loads((path / "meta.json").read_text())
     if meta.get("face") == "per-ramp":
-        from agents.shared import SharedActor
+        from agents.shared import SharedActor, face_of
 
-        return Policy(name, options, lambda venv, seeds: SharedActor(model, normalize, venv))
+        return Policy(name, options, lambda venv, seeds: SharedActor(model, normalize, venv, face_of(meta)))
     if "residual" in meta:
         from agents.residual import ResidualActor, ResidualSpec
 

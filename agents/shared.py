@@ -26,8 +26,14 @@ from ramp_env.actions import OccupancySetpoint
 from ramp_env.parallel_env import RampMeteringParallelEnv
 from ramp_env.suite import get_task
 
-#: The face's settings of the shared policy.
+#: The face's settings of the shared policy (``observation_scope``: ``local`` or ``neighbours``,
+#: kept in ``meta.json``; models from before it was kept are ``local``).
 FACE = {"observation_scope": "local", "reward": "shared"}
+
+
+def face_of(meta: dict[str, Any]) -> dict[str, Any]:
+    """The face settings a shared model in a folder with ``meta`` (its ``meta.json``) was trained on."""
+    return {**FACE, "observation_scope": meta.get("observation_scope", FACE["observation_scope"])}
 
 
 class PerRampVecEnv(VecEnv):
@@ -104,14 +110,14 @@ class PerRampVecEnv(VecEnv):
 
 
 def task_envs(tasks: Sequence[str], copies: int, env_options: dict[str, Any],
-              days: Callable[[int, int], Callable[[], Iterator[int]]]) -> PerRampVecEnv:
-    """``copies`` PettingZoo envs per task (the task's options, ``env_options`` on top, :data:`FACE`);
+              days: Callable[[int, int], Callable[[], Iterator[int]]], face: dict[str, Any] = FACE) -> PerRampVecEnv:
+    """``copies`` PettingZoo envs per task (the task's options, ``env_options`` on top, ``face``);
     ``days(k, j)``: the day stream of copy j of the k-th task."""
     envs, streams, names = [], [], []
     for k, name in enumerate(tasks):
         options = get_task(name).env_options(**env_options)
         for j in range(copies):
-            envs.append(RampMeteringParallelEnv(**options, **FACE))
+            envs.append(RampMeteringParallelEnv(**options, **face))
             streams.append(days(k, j))
             names.append(name)
     return PerRampVecEnv(envs, streams, names)
@@ -119,10 +125,15 @@ def task_envs(tasks: Sequence[str], copies: int, env_options: dict[str, Any],
 
 def train_shared(tasks: Sequence[str], timesteps: int, out_dir: str | Path, copies: int = 16, seed: int = 0,
                  preset: str = "setpoint", eval_days_per_task: int = 5, eval_every_steps: int = 250_000,
-                 progress_bar: bool = True, select: str = "best", command: str | None = None) -> Path:
-    """PPO on every ramp of ``copies`` envs per task (timesteps count agent-cycles); validation on
-    the first ``eval_days_per_task`` validation days of each task; returns the model folder
-    (:func:`agents.training.fit`; ``meta.json`` has ``face: per-ramp`` and the tasks)."""
+                 progress_bar: bool = True, select: str = "best", command: str | None = None,
+                 scope: str = "local") -> Path:
+    """PPO on every ramp of ``copies`` envs per task (timesteps count agent-cycles), each agent seeing
+    the face's ``scope`` (``local`` or ``neighbours``); validation on the first
+    ``eval_days_per_task`` validation days of each task; returns the model folder
+    (:func:`agents.training.fit`; ``meta.json`` has ``face: per-ramp``, the tasks and the scope)."""
+    if scope not in ("local", "neighbours"):
+        raise ValueError(f"scope: unknown value {scope!r}; valid: ['local', 'neighbours']")
+    face = {**FACE, "observation_scope": scope}
     n_envs, ppo_kwargs, options = preset_settings(preset)
     check_run(timesteps, select)
     start = seed_ranges.TRAIN.start + seed * 10_000_000
@@ -134,9 +145,9 @@ def train_shared(tasks: Sequence[str], timesteps: int, out_dir: str | Path, copi
     def validation_days(k: int, j: int) -> Callable[[], Iterator[int]]:
         return lambda: itertools.repeat(seed_ranges.VALIDATION[j])
 
-    venv = task_envs(tasks, copies, options, training_days)
-    eval_env = task_envs(tasks, eval_days_per_task, evaluation_options(options), validation_days)
-    meta = {"face": "per-ramp", "tasks": list(tasks), "env_options": options, "preset": preset, "seed": seed,
+    venv = task_envs(tasks, copies, options, training_days, face)
+    eval_env = task_envs(tasks, eval_days_per_task, evaluation_options(options), validation_days, face)
+    meta = {"face": "per-ramp", "observation_scope": scope, "tasks": list(tasks), "env_options": options, "preset": preset, "seed": seed,
             "copies_per_task": copies, "n_envs": venv.num_envs, "train_seeds": f"{start}.. (interleaved over tasks)",
             "validation_seeds": list(seed_ranges.VALIDATION[:eval_days_per_task]), "command": command}
     return fit(venv, eval_env, eval_env.num_envs, ppo_kwargs, out_dir, meta, timesteps=timesteps, seed=seed,
@@ -147,11 +158,14 @@ def train_shared(tasks: Sequence[str], timesteps: int, out_dir: str | Path, copi
 def mismatch(path: str | Path, task: str) -> str | None:
     """Why the shared model in ``path`` cannot act on ``task`` (its face refuses the task, or the
     task's local view has other entries than the model's), or None."""
+    import json
+
     from agents.training import load_trained
 
     model, _, options = load_trained(path)
     try:
-        face = RampMeteringParallelEnv(**get_task(task).env_options(**options), **FACE)
+        face = RampMeteringParallelEnv(**get_task(task).env_options(**options),
+                                       **face_of(json.loads((Path(path) / "meta.json").read_text())))
     except ValueError as err:
         return f"task {task!r}: {err}"
     agent = face.possible_agents[0]
@@ -164,13 +178,13 @@ def mismatch(path: str | Path, task: str) -> str | None:
 
 class SharedActor:
     """A shared per-ramp model acting at every ramp of a :class:`RampMeteringVectorEnv`: each
-    agent's local view (the PettingZoo face's entries, found by name in the env's observation),
+    agent's view (the entries of the PettingZoo face with settings ``face``, found by name in the env's observation),
     normalised, one batch of all (episode, ramp) rows, deterministic."""
 
     setpoint = None
 
-    def __init__(self, model, normalize: Callable[[np.ndarray], np.ndarray], venv):
-        face = RampMeteringParallelEnv(dataclasses.asdict(venv.config), **FACE)
+    def __init__(self, model, normalize: Callable[[np.ndarray], np.ndarray], venv, face: dict[str, Any] = FACE):
+        face = RampMeteringParallelEnv(dataclasses.asdict(venv.config), **face)
         index = {name: i for i, name in enumerate(venv.task.observation_layout())}
         self.columns = np.array([[index[n] for n in face.observation_layout(a)] for a in face.possible_agents])
         self.model, self.normalize = model, normalize

@@ -68,7 +68,8 @@ def algorithm_class(algo: str):
 def train(scenario: str = "nominal", timesteps: int = 2_000_000, preset: str = "fast", out_dir: str | Path = "runs/ppo",
           seed: int = 0, eval_episodes: int = 20, eval_every_steps: int = 100_000, progress_bar: bool = True,
           env_options: dict[str, Any] | None = None, ppo_overrides: dict[str, Any] | None = None, verbose: int = 0,
-          select: str = "best", command: str | None = None, algo: str = "ppo", residual: "ResidualSpec | None" = None) -> Path:
+          select: str = "best", command: str | None = None, algo: str = "ppo", residual: "ResidualSpec | None" = None,
+          actor_warmup_steps: int = 0) -> Path:
     """Train PPO (or another of :data:`ALGORITHMS`) on ``scenario``; returns the output folder (see
     the module docstring).
 
@@ -76,7 +77,7 @@ def train(scenario: str = "nominal", timesteps: int = 2_000_000, preset: str = "
     preset (its ``env`` and ``ppo``); ``select``: ship the ``best`` validation checkpoint or the
     ``last`` model; ``command``: the command line, kept in ``meta.json``; ``residual``: train a
     correction to a classical controller's greens (:mod:`agents.residual`; the env action is then
-    ``seconds``), kept in ``meta.json`` as ``residual``.
+    ``seconds``), kept in ``meta.json`` as ``residual``; ``actor_warmup_steps``: see :func:`fit`.
     """
     from ramp_env.sb3_vec_env import RampMeteringVecEnv
 
@@ -102,7 +103,7 @@ def train(scenario: str = "nominal", timesteps: int = 2_000_000, preset: str = "
         meta["residual"] = dataclasses.asdict(residual)
     return fit(venv, eval_env, len(eval_days), ppo_kwargs, out_dir, meta, timesteps=timesteps, seed=seed,
                eval_every_steps=eval_every_steps, progress_bar=progress_bar, verbose=verbose, select=select,
-               reward_scale=options.get("reward_scale", 0.1), algo=algo)
+               reward_scale=options.get("reward_scale", 0.1), algo=algo, actor_warmup_steps=actor_warmup_steps)
 
 
 def preset_settings(preset: str, env_options: dict[str, Any] | None = None, ppo_overrides: dict[str, Any] | None = None
@@ -129,12 +130,38 @@ def evaluation_options(options: dict[str, Any]) -> dict[str, Any]:
 
 def fit(venv, eval_env, eval_episodes: int, ppo_kwargs: dict[str, Any], out_dir: str | Path, meta: dict[str, Any],
         timesteps: int, seed: int = 0, eval_every_steps: int = 100_000, progress_bar: bool = True, verbose: int = 0,
-        select: str = "best", reward_scale: float = 0.1, algo: str = "ppo") -> Path:
+        select: str = "best", reward_scale: float = 0.1, algo: str = "ppo", actor_warmup_steps: int = 0) -> Path:
     """PPO (``algo``: one of :data:`ALGORITHMS`) on the SB3 VecEnv ``venv`` (observations and rewards normalised), validated every
     ``eval_every_steps`` on ``eval_env`` (``eval_episodes`` episodes, one per row); writes the
-    model folder (module docstring) with ``meta`` and the run's facts in ``meta.json``."""
+    model folder (module docstring) with ``meta`` and the run's facts in ``meta.json``.
+    ``actor_warmup_steps``: for the first this many steps only the critic learns (the actor's
+    parameters frozen), so that a residual agent's value function knows its base controller's
+    returns before the policy moves."""
     from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    class ActorWarmup(BaseCallback):
+        """Freezes the actor (its layers, action head and log-std) until ``steps`` timesteps."""
+
+        def __init__(self, steps: int):
+            super().__init__()
+            self.steps = steps
+
+        def _freeze(self, frozen: bool) -> None:
+            policy = self.model.policy
+            params = [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters(), policy.log_std]
+            for p in params:
+                p.requires_grad_(not frozen)
+
+        def _on_training_start(self) -> None:
+            self._freeze(True)
+
+        def _on_rollout_end(self) -> None:
+            if self.num_timesteps >= self.steps:
+                self._freeze(False)
+
+        def _on_step(self) -> bool:
+            return True
 
     class SaveNormalization(BaseCallback):
         """Saves the training env's observation statistics next to each new best model."""
@@ -165,6 +192,7 @@ def fit(venv, eval_env, eval_episodes: int, ppo_kwargs: dict[str, Any], out_dir:
         CheckpointCallback(save_freq=max(1, 5 * eval_every_steps // n_envs), save_path=str(out / "checkpoints"),
                            name_prefix="ppo", save_vecnormalize=True),
         evaluation,
+        *([ActorWarmup(actor_warmup_steps)] if actor_warmup_steps > 0 else []),
     ]
     tb = str(out / "tb") if importlib.util.find_spec("tensorboard") else None
     ppo_kwargs = {**ppo_kwargs, "policy_kwargs": {**ALGORITHMS[algo][3], **ppo_kwargs.get("policy_kwargs", {})}}
@@ -182,7 +210,8 @@ def fit(venv, eval_env, eval_episodes: int, ppo_kwargs: dict[str, Any], out_dir:
                     "validation_tts_vehh": round(-float(evaluation.best_mean_reward) / reward_scale, 1)}
     else:
         shutil.copyfile(out / "last_model.zip", out / "model.zip")
-    meta = {**meta, "algo": algo, "timesteps": int(model.num_timesteps), "ppo": ppo_kwargs, "wall_time_s": round(wall, 1),
+    meta = {**meta, "algo": algo, **({"actor_warmup_steps": actor_warmup_steps} if actor_warmup_steps else {}),
+            "timesteps": int(model.num_timesteps), "ppo": ppo_kwargs, "wall_time_s": round(wall, 1),
             "selected": selected}
     (out / "meta.json").write_text(json.dumps(meta, indent=2))
     return out

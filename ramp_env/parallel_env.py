@@ -14,7 +14,9 @@ validation and the same kernel, so joint actions give, bit for bit, the trajecto
   (kind ``observation``) about the agent's ramp (queue, green, and with ``rich`` its arrivals and
   flow), the segments around its merge (the one upstream, the merge segment, the one downstream;
   the edge segment repeats at the network's ends, so every agent has the same size) and the time
-  of day. ``"global"``: every agent gets the whole env observation. ``observation_layout(agent)``
+  of day. ``"neighbours"``: the local view with the entries of the nearest metered ramps upstream
+  and downstream added (their queue and green: what HERO's coordination reads; the agent's own
+  ramp repeats at the network's ends). ``"global"``: every agent gets the whole env observation. ``observation_layout(agent)``
   names the entries.
 * **Reward**: ``reward="shared"`` (default): each agent gets the env's reward, -0.1 x TTS of the
   cycle. ``"local"``: -0.1 x (the TTS of the agent's ramp queue and of the mainline segments
@@ -38,7 +40,7 @@ from ramp_env.observations import ObservationEntry
 from ramp_env.task import RESET_OPTIONS, EnvConfig, MeteringTask
 from ramp_env.units import SECONDS_PER_HOUR, density_vehpkm
 
-SCOPES = ("local", "global")
+SCOPES = ("local", "neighbours", "global")
 REWARDS = ("shared", "local")
 
 
@@ -71,7 +73,11 @@ class RampMeteringParallelEnv(ParallelEnv):
             g = int(self.task.ramp_segment[r])
             near = [net.segment_names[min(max(j, 0), n_seg - 1)] for j in (g - 1, g, g + 1)]
             self._neighbourhood[name] = np.array([net.segment_index(s) for s in near])
-            cols = range(len(records)) if observation_scope == "global" else _local_columns(records, name, near)
+            ramps = [name]
+            if observation_scope == "neighbours":
+                last = len(self.possible_agents) - 1
+                ramps = [self.possible_agents[min(max(j, 0), last)] for j in (r - 1, r, r + 1)]
+            cols = range(len(records)) if observation_scope == "global" else _local_columns(records, ramps, near)
             self._columns[name] = np.array(list(cols), dtype=np.int64)
         self._layout = [e.name for e in records]
         full = self.task.action_space
@@ -166,9 +172,9 @@ class RampMeteringParallelEnv(ParallelEnv):
         pass
 
 
-def _local_columns(records: list[ObservationEntry], ramp: str, near: list[str]) -> list[int]:
-    """Columns of ``ramp``'s local view: every segment entry for each of the ``near`` segments (in
-    that order, repeated at the ends), every entry about ``ramp``, and the rest (time of day)."""
+def _local_columns(records: list[ObservationEntry], ramps: list[str], near: list[str]) -> list[int]:
+    """Columns of a local view: every segment entry for each of the ``near`` segments and every ramp
+    entry for each of the ``ramps`` (in those orders, repeated at the ends), and the rest (time of day)."""
     index = {(e.feature, e.subject, e.lag): i for i, e in enumerate(records)}
     cols, seen = [], set()
     for e in records:
@@ -176,7 +182,7 @@ def _local_columns(records: list[ObservationEntry], ramp: str, near: list[str]) 
         if e.kind == "segment":
             picks = [index[(e.feature, s, e.lag)] for s in near]
         elif e.kind == "ramp":
-            picks = [index[(e.feature, ramp, e.lag)]]
+            picks = [index[(e.feature, r, e.lag)] for r in ramps]
         else:
             picks = [index[(e.feature, e.subject, e.lag)]]
         if template not in seen:

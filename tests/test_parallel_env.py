@@ -85,3 +85,16 @@ def test_local_rewards_split_the_mainline_tts_by_segment():
     seg = np.bincount(env._cell_segment, per_cell)
     assert rewards["R2"] == pytest.approx(-0.1 * (out.tts_vehh[0, 3] + seg[[2, 3, 4]].sum()), rel=1e-9)
     assert rewards["R1"] == pytest.approx(-0.1 * (out.tts_vehh[0, 2] + seg[[0, 1]].sum()), rel=1e-9)
+
+
+def test_the_neighbours_view_adds_the_nearest_ramps_and_repeats_the_own_at_the_ends():
+    env = RampMeteringParallelEnv(observation_scope="neighbours")
+    queues = {a: [n for n in env.observation_layout(a) if n.startswith("queue")] for a in env.possible_agents}
+    assert queues == {"R1": ["queue/storage R1", "queue/storage R1", "queue/storage R2"],
+                      "R2": ["queue/storage R1", "queue/storage R2", "queue/storage R3"],
+                      "R3": ["queue/storage R2", "queue/storage R3", "queue/storage R3"]}
+    local = RampMeteringParallelEnv()
+    assert env.observation_space("R2").shape[0] == local.observation_space("R2").shape[0] + 4  # 2 more queues, 2 more greens
+    obs, _ = env.reset(seed=1)
+    full = {n: v for a in env.possible_agents for n, v in zip(env.observation_layout(a), obs[a])}
+    assert all(np.isclose(obs["R2"][i], full[n]) for i, n in enumerate(env.observation_layout("R2")))

@@ -107,3 +107,18 @@ def test_tiny_residual_training_writes_a_model_that_the_harness_runs(tmp_path):
     records, _ = run_task(policy, "nominal", [0, 1])
     again, _ = run_task(str(out), "nominal", [0, 1])
     assert [r["tts"] for r in records] == [r["tts"] for r in again] and records[0]["tts"] > 0
+
+
+def test_the_actor_warmup_trains_the_critic_only(tmp_path):
+    from stable_baselines3 import PPO
+
+    kwargs = {"n_steps": 8, "batch_size": 128, "n_epochs": 2}
+    out = train("nominal", 1024, "fast", tmp_path / "warm", eval_episodes=1, eval_every_steps=10_000, progress_bar=False,
+                ppo_overrides=kwargs, residual=ResidualSpec(), actor_warmup_steps=10_000)
+    trained = PPO.load(out / "last_model.zip", device="cpu").policy.state_dict()
+    fresh = PPO("MlpPolicy", ResidualVecEnv(_sb3_env("nominal", 64)), seed=0, device="cpu", **kwargs).policy.state_dict()
+    actor = [k for k in fresh if k.startswith(("mlp_extractor.policy_net", "action_net", "log_std"))]
+    critic = [k for k in fresh if k.startswith(("mlp_extractor.value_net", "value_net"))]
+    assert actor and critic and json.loads((out / "meta.json").read_text())["actor_warmup_steps"] == 10_000
+    assert all(np.array_equal(trained[k].numpy(), fresh[k].numpy()) for k in actor)
+    assert not all(np.array_equal(trained[k].numpy(), fresh[k].numpy()) for k in critic)

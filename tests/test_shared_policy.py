@@ -53,12 +53,13 @@ def test_agents_with_other_spaces_are_refused_by_name():
         PerRampVecEnv([a, b], [_days(1), _days(1)], ["nominal", "other"])
 
 
-@pytest.mark.parametrize("task", ["nominal", "corridor"])
-def test_the_actor_on_the_vector_env_acts_as_the_model_on_each_agents_local_view(task):
+@pytest.mark.parametrize("task, scope", [("nominal", "local"), ("corridor", "local"), ("corridor", "neighbours")])
+def test_the_actor_on_the_vector_env_acts_as_the_model_on_each_agents_local_view(task, scope):
     """Bit for bit the PettingZoo face's trajectory: the actor cuts out each agent's entries."""
-    policy = Policy("rule", OPTIONS, lambda venv, seeds: SharedActor(LocalRule(), lambda o: o, venv))
+    face_options = {**FACE, "observation_scope": scope}
+    policy = Policy("rule", OPTIONS, lambda venv, seeds: SharedActor(LocalRule(), lambda o: o, venv, face_options))
     records, _ = run_task(policy, task, [3])
-    face = RampMeteringParallelEnv(**get_task(task).env_options(**OPTIONS), **FACE)
+    face = RampMeteringParallelEnv(**get_task(task).env_options(**OPTIONS), **face_options)
     obs, _ = face.reset(seed=3)
     while face.agents:
         rows = np.stack([obs[a] for a in face.possible_agents])
@@ -67,11 +68,13 @@ def test_the_actor_on_the_vector_env_acts_as_the_model_on_each_agents_local_view
     assert records[0]["tts"] == info["R1"]["kpis"]["tts_vehh"]
 
 
-def test_tiny_shared_training_writes_a_model_that_runs_on_a_motorway_it_never_saw(tmp_path):
+@pytest.mark.parametrize("scope", ["local", "neighbours"])
+def test_tiny_shared_training_writes_a_model_that_runs_on_a_motorway_it_never_saw(tmp_path, scope):
     out = train_shared(["nominal", "light"], 2000, tmp_path / "shared", copies=1, eval_days_per_task=1,
-                       eval_every_steps=1000, progress_bar=False)
+                       eval_every_steps=1000, progress_bar=False, scope=scope)
     meta = json.loads((out / "meta.json").read_text())
     assert meta["face"] == "per-ramp" and meta["tasks"] == ["nominal", "light"] and meta["n_envs"] == 6
+    assert meta["observation_scope"] == scope
     policy = resolve_policy(str(out), "nominal")
     first, _ = run_task(policy, "corridor", [0, 1])
     again, _ = run_task(policy, "corridor", [0, 1])

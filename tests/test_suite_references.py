@@ -13,7 +13,7 @@ import pytest
 import ramp_env
 
 from agents import cli
-from agents.evaluation import MODELS_DIR, RECURRENT, SHARED, run_task
+from agents.evaluation import MODEL_FOLDERS, MODELS_DIR, PER_TASK_AGENTS, RECURRENT, RESIDUAL, SHARED, run_task
 from agents.references import (DARK, REFERENCE, fingerprint, load, machine, merge_best, replay_reference,
                                shipped_policies, shipped_tasks, task_policy)
 from agents.score import (aggregate, aggregate_markdown, bootstrap_ci, load_submission, markdown, resolve_on,
@@ -264,7 +264,7 @@ def test_a_task_gets_the_tuned_controllers_and_ppo_shipped_for_it_only():
 
 def test_only_a_shipped_submittable_name_is_submitted_and_before_anything_runs(capsys):
     assert cli.main(["score", "--policy", "alinea", "--tasks", "nominal", "--submit"]) != 0
-    assert "--submit: one shipped policy name of ['ppo-shared', 'recurrent-ppo']" in capsys.readouterr().err
+    assert "--submit: one shipped policy name of ['ppo-shared', 'recurrent-ppo', 'ppo-residual']" in capsys.readouterr().err
 
 
 def test_the_shared_policy_ships_with_its_submission():
@@ -285,8 +285,12 @@ def test_shipped_submissions_are_for_the_shipped_references_and_replay(policy):
     assert {r["seed"]: r["tts"] for r in run_task(policy, task, sorted(stored))[0]} == stored
 
 
-def test_the_recurrent_models_ship_with_their_submission():
-    assert any(MODELS_DIR.glob("*-recurrent/model.zip")) == (RECURRENT in submitted())
+@pytest.mark.parametrize("policy", [RECURRENT, RESIDUAL])
+def test_the_per_task_models_of_a_submission_ship_with_it(policy):
+    suffix = PER_TASK_AGENTS[policy]
+    shipped = {p.parent.name.removesuffix(suffix) for p in MODELS_DIR.glob(f"*{suffix}/model.zip")}
+    tasks = set(load_submission(policy)["tasks"]) if policy in submitted() else set()
+    assert shipped == {MODEL_FOLDERS.get(t, t) for t in tasks}
 
 
 @pytest.mark.parametrize("policy", submitted())
