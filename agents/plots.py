@@ -287,17 +287,17 @@ def plot_learning_curves(curves: Mapping[str, tuple[Path, np.ndarray]], reward_s
         per_day = np.stack([np.bincount(day_of, row, minlength=n) / np.bincount(day_of, minlength=n) for row in tts])
         diff = per_day - dark_tts
         ci = 1.96 * diff.std(axis=1, ddof=1) / np.sqrt(n)
-        ax.errorbar(d["timesteps"], diff.mean(axis=1), yerr=ci, capsize=2, color=f"C{k + 2}",
+        ax.errorbar(d["timesteps"] / 1e6, diff.mean(axis=1), yerr=ci, capsize=2, color=f"C{k + 2}",
                     label=f"{label} (best {diff.mean(axis=1).min():+.0f})")
     for k, (name, level) in enumerate((references or {}).items()):
         mean = float((level - dark_tts).mean())
         ax.axhline(mean, color=_colour(name, k), ls=("--", ":", "-.")[k % 3], lw=1.3,  # two tuned controllers share a hue
                    label=f"{_label(name)}: {mean:+.0f}")
     ax.axhline(0.0, color="0.3", lw=0.8)
-    ax.set_xlabel("training timesteps (40 s cycles; per-ramp runs: ramp-cycles)")
+    ax.set_xlabel("training steps (millions of 40 s cycles; per-ramp runs: of ramp-cycles)")
     ax.set_ylabel(f"TTS − dark signals' TTS (veh h per day;\nmean over {n} validation days, bars 95 % CI)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.19))  # below the axes: never on a curve
     ax.set_title(title or "PPO learning curves on validation days")
     return _save(fig, out)
 
