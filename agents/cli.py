@@ -351,6 +351,19 @@ def cmd_map(args: argparse.Namespace) -> int:
     return 0
 
 
+def _ppo_overrides(text: str | None) -> dict[str, Any] | None:
+    """``--ppo``'s JSON object of keyword arguments for the algorithm (ValueError naming the flag)."""
+    if text is None:
+        return None
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise ValueError(f"--ppo: not JSON ({err}): {text!r}") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"--ppo: a JSON object of the algorithm's keyword arguments, got {text!r}")
+    return value
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     from agents.training import train
 
@@ -372,7 +385,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         residual = ResidualSpec(args.residual, args.max_correction)
     out = train(scenario, args.timesteps, args.preset, args.out, seed=args.seed, eval_every_steps=args.eval_every,
                 progress_bar=not args.no_progress, env_options=env_options, command=" ".join(["ramp-env", *args.argv]),
-                algo=args.algo, residual=residual, ppo_overrides=json.loads(args.ppo) if args.ppo else None,
+                algo=args.algo, residual=residual, ppo_overrides=_ppo_overrides(args.ppo),
                 actor_warmup_steps=args.actor_warmup)
     print(json.dumps(json.loads((out / "meta.json").read_text()), indent=2))
     return 0

@@ -122,3 +122,17 @@ def test_the_actor_warmup_trains_the_critic_only(tmp_path):
     assert actor and critic and json.loads((out / "meta.json").read_text())["actor_warmup_steps"] == 10_000
     assert all(np.array_equal(trained[k].numpy(), fresh[k].numpy()) for k in actor)
     assert not all(np.array_equal(trained[k].numpy(), fresh[k].numpy()) for k in critic)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--ppo", "{learning_rate: 1}"], "--ppo: not JSON"),
+    (["--ppo", "[1]"], "--ppo: a JSON object"),
+    (["--residual", "hero-tuned", "--action", "setpoint"], "--residual and --action"),
+    (["--residual", "heroo"], "unknown controller 'heroo'"),
+])
+def test_the_train_command_refuses_bad_options_by_name(tmp_path, capsys, argv, message):
+    from agents import cli
+
+    assert cli.main(["train", "--task", "nominal", "--timesteps", "10", "--out", str(tmp_path / "x"), *argv]) != 0
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
