@@ -16,6 +16,7 @@ Sign convention everywhere: TTS *gain* = reference minus policy, positive = less
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -298,7 +299,7 @@ def plot_learning_curves(curves: Mapping[str, tuple[Path, np.ndarray]], reward_s
     ax.set_ylabel(f"TTS − dark signals' TTS (veh h per day;\nmean over {n} validation days, bars 95 % CI)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.19))  # below the axes: never on a curve
-    ax.set_title(title or "PPO learning curves on validation days")
+    ax.set_title(textwrap.fill(title or "PPO learning curves on validation days", 75))
     return _save(fig, out)
 
 
