@@ -272,10 +272,12 @@ def training_note(policy: str, tasks: Sequence[str]) -> str:
 
 
 def aggregate_markdown(rows: Sequence[dict]) -> str:
-    """The aggregate per policy, best first: mean score over the tasks with room (their count), the
-    do-no-harm violations (of how many such tasks) and an agent's training (:func:`training_note`);
-    the README's leaderboard."""
-    agg = sorted(aggregate(rows), key=lambda a: (-a["mean_score"] if math.isfinite(a["mean_score"]) else math.inf))
+    """The aggregate per policy: mean score over the tasks with room (their count), the do-no-harm
+    violations (of how many such tasks) and an agent's training (:func:`training_note`); the README's
+    leaderboard. Rows that cover more tasks with room come first (a mean over two tasks does not
+    rank against one over eight), best first within the same count."""
+    agg = sorted(aggregate(rows), key=lambda a: (-a["tasks_with_room"],
+                                                 -a["mean_score"] if math.isfinite(a["mean_score"]) else math.inf))
     lines = ["| policy | mean score (tasks with room) | do-no-harm violations | training (2 cores) |", "|---|---|---|---|"]
     for a in agg:
         label = f"{a['policy']} †" if a["policy"] == REFERENCE else a["policy"]
