@@ -258,17 +258,16 @@ def vsl_suite_table() -> str:
     return table(("task", "comparison", "ΔTTS (veh·h)", "days"), rows)
 
 
-#: The shipped agents held against the classical controllers: the per-task PPO, the shared per-ramp
-#: one, the recurrent ones and the residual ones on a classical controller.
-AGENTS = ("ppo", "ppo-shared", "recurrent-ppo", "ppo-residual")
 #: Issue 26's bar on a task with room: score and paired TTS change against the best classical.
 AGENT_TARGET_SCORE, AGENT_TARGET_CHANGE_PCT = 0.7, -3.0
 
 
 def agents_table() -> str:
-    """Per task: the best shipped agent (:data:`AGENTS`, by score; ΔTTS on a do-no-harm task), the best
-    causal classical controller on the same test days, the paired TTS change of the agent against it
-    (%, 95 % CI) and whether the agents' bar is met, from the shipped references and submissions."""
+    """Per task: the best shipped agent (the per-task ones, :data:`agents.evaluation.PER_TASK_AGENTS`,
+    and the shared one; by score, by ΔTTS on a do-no-harm task), the best causal classical controller
+    on the same test days, the paired TTS change of the agent against it (%, 95 % CI) and whether
+    the agents' bar is met, from the shipped references and submissions."""
+    from agents.evaluation import PER_TASK_AGENTS, SHARED
     from agents.references import load, shipped_tasks
     from agents.score import best_classical, by_policy, cell, paired_change_pct, score_records, shipped_records, training_note
 
@@ -276,7 +275,7 @@ def agents_table() -> str:
     for name in shipped_tasks():
         data = load(name)[0]
         records, days = shipped_records(name), data["days"]
-        agents = [p for p in AGENTS if any(r["policy"] == p for r in records)]
+        agents = [p for p in (*PER_TASK_AGENTS, SHARED) if any(r["policy"] == p for r in records)]
         classical = best_classical(records, days)
         classical_cell = f"`{classical}` {cell(score_records(records, data, [classical])[0])}"
         if not agents:

@@ -136,3 +136,17 @@ def test_the_train_command_refuses_bad_options_by_name(tmp_path, capsys, argv, m
     assert cli.main(["train", "--task", "nominal", "--timesteps", "10", "--out", str(tmp_path / "x"), *argv]) != 0
     assert message in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_the_offsets_script_measures_the_base_against_itself_and_a_constant_correction():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "residual_offsets.py"
+    out = subprocess.run([sys.executable, str(script), "--days", "100-101", "--offsets", "1"], capture_output=True,
+                         text=True, check=True).stdout
+    rows = {r["correction_s"]: r for r in json.loads(out)["offsets"]}
+    assert set(rows) == {0.0, 1.0} and rows[0.0]["change_pct"] == 0.0
+    base = [r["tts"] for r in run_task("hero-tuned", "nominal", [100, 101], env_overrides={"action": "seconds"})[0]]
+    assert rows[0.0]["tts_vehh"] == round(float(np.mean(base)), 1) and rows[1.0]["tts_vehh"] != rows[0.0]["tts_vehh"]
