@@ -405,8 +405,8 @@ def cmd_train_shared(args: argparse.Namespace) -> int:
 def cmd_tune(args: argparse.Namespace) -> int:
     import time
 
-    from agents.tuning import SCENARIOS as TUNE_SCENARIOS, choices, summary_table, tune_all, written_paths
-    from baselines.tuned import TUNABLE
+    from agents.tuning import SCENARIOS as TUNE_SCENARIOS, choices, store, summary_table, tune_all
+    from baselines.tuned import PARAMS_DIR, TUNABLE
     from ramp_env.suite import get_task, task_names
 
     policies = choices(args.policy, list(TUNABLE), "--policy")
@@ -422,8 +422,11 @@ def cmd_tune(args: argparse.Namespace) -> int:
     results = tune_all(policies, contexts, args.trials, args.days, args.seed,
                        progress=None if args.no_progress else (lambda msg: print(msg, file=sys.stderr)))
     print(summary_table(results))
-    print(f"wrote {len(results)} parameter files in {time.perf_counter() - start:.0f} s: "
-          f"{', '.join(str(p) for p in written_paths(results))}", file=sys.stderr)
+    print(f"tuned {len(results)} in {time.perf_counter() - start:.0f} s", file=sys.stderr)
+    for result in results:
+        print(store(result, Path(args.out))[1], file=sys.stderr)
+        if args.update_shipped:
+            print(store(result, PARAMS_DIR)[1], file=sys.stderr)
     return 0
 
 
@@ -567,20 +570,33 @@ def cmd_tasks(args: argparse.Namespace) -> int:
 def cmd_references(args: argparse.Namespace) -> int:
     import time
 
-    from agents.references import compute, parse_days
+    from agents.references import REFERENCES_DIR, checkpoint_dir, compute, parse_days
     from ramp_env.suite import task_names
 
     names, days = task_names(args.tasks), parse_days(args.days)
+    out = Path(args.out)
     start = time.perf_counter()
-    written = compute(names, days, progress=None if args.no_progress else (lambda msg: print(msg, file=sys.stderr)))
-    print(f"wrote {', '.join(str(p) for pair in written for p in pair)} in {time.perf_counter() - start:.0f} s", file=sys.stderr)
+    try:
+        written = compute(names, days, out=out, ship=args.update_shipped,
+                          progress=None if args.no_progress else (lambda msg: print(msg, file=sys.stderr)))
+    except KeyboardInterrupt:
+        kept = {n: sorted(p.name for p in checkpoint_dir(n, out).glob("day-*.json")) for n in names}
+        kept = {n: [int(p[4:-5]) for p in v] for n, v in kept.items() if v}
+        print("ramp-env: interrupted; finished days kept in " + (", ".join(
+            f"{checkpoint_dir(n, out)} ({len(v)} day{'s' * (len(v) != 1)})" for n, v in kept.items()) or "none (no day had finished)")
+              + "; the same command resumes there", file=sys.stderr)
+        return 130
+    print(f"wrote {', '.join(str(p) for pair in written for p in pair)} in {time.perf_counter() - start:.0f} s"
+          + ("" if args.update_shipped else f" (the shipped references in {REFERENCES_DIR} change only with --update-shipped)"),
+          file=sys.stderr)
     return 0
 
 
 def cmd_score(args: argparse.Namespace) -> int:
     from agents.evaluation import write_results
     from agents.references import shipped_tasks
-    from agents.score import SUBMITTABLE, aggregate, markdown, run_scores, write_submission
+    from agents.leaderboard import SUBMITTABLE, write_submission
+    from agents.score import aggregate, markdown, run_scores
     from ramp_env.suite import task_names
 
     tasks = shipped_tasks() if args.tasks == "shipped" else task_names(args.tasks)
@@ -597,7 +613,7 @@ def cmd_score(args: argparse.Namespace) -> int:
     if args.out:
         write_results(records, rows, Path(args.out), markdown=table)
     if args.submit:
-        path = write_submission(policies[0], tasks, records, skipped, command=" ".join(["ramp-env", *args.argv]))
+        path = write_submission(policies[0], records, skipped, command=" ".join(["ramp-env", *args.argv]))
         print(f"wrote {path}", file=sys.stderr)
     if args.json:
         print(json.dumps({"tasks": rows, "aggregate": aggregate(rows), "skipped": skipped}))
@@ -608,13 +624,16 @@ def cmd_score(args: argparse.Namespace) -> int:
 
 def cmd_leaderboard(args: argparse.Namespace) -> int:
     from agents.references import shipped_tasks
-    from agents.score import markdown, plot_scores, shipped_scores
+    from agents.leaderboard import leaderboard_rows
+    from agents.score import markdown, plot_scores
     from ramp_env.suite import task_names
 
     tasks = shipped_tasks() if args.tasks == "shipped" else task_names(args.tasks)
     if not tasks:
         raise ValueError("no shipped references: make them with `ramp-env references --tasks all`")
-    rows = shipped_scores(tasks)
+    rows, left_out = leaderboard_rows(tasks)
+    for why in left_out:
+        print(f"left out {why}", file=sys.stderr)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     table = markdown(rows)
@@ -656,7 +675,7 @@ def build_parser() -> argparse.ArgumentParser:
                                  "(Join, Abouaissa & Fliess 2021). Policies: no-metering, fixed-time, "
                                  "alinea-critical, alinea, pi-alinea, ip, hero (coordinated), alinea-tuned, pi-alinea-tuned, ip-tuned, "
                                  "hero-tuned (tuned on validation days), mpc (model-predictive, privileged), "
-                                 "oracle (hindsight optimum, non-causal), ppo (shipped model) or a PPO model folder.")
+                                 "oracle (the best plan found in hindsight, non-causal), ppo (shipped model) or a PPO model folder.")
     sub = ap.add_subparsers(dest="command", required=True)
     scenario_help = ("'nominal' (default), 'lane-drop' (an S2 incident 07:30-08:30), 'lane-drop-all' or a scenario "
                      "TOML file")
@@ -764,7 +783,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     from agents.tuning import DEFAULT_DAYS, DEFAULT_TRIALS
 
-    p = sub.add_parser("tune", help="tune classical controllers on validation days; writes baselines/params/*.json")
+    p = sub.add_parser("tune", help="tune classical controllers on validation days; writes --out (baselines/params/ "
+                                    "with --update-shipped)")
     p.add_argument("--policy", default="all", help="comma-separated: alinea (fixed setpoint x critical, gain), pi-alinea, "
                    "ip, hero, or 'all' (default)")
     p.add_argument("--scenario", default=None, help="comma-separated: nominal, lane-drop, or 'all' (default)")
@@ -777,6 +797,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--days", type=_positive_int, default=DEFAULT_DAYS,
                    help=f"validation days per evaluation, seeds 100, 101, ... (default {DEFAULT_DAYS})")
     p.add_argument("--seed", type=_non_negative_int, default=0, help="seed of the CMA-ES search")
+    p.add_argument("--out", default="results/tuned", help="folder of the parameter files (default results/tuned)")
+    p.add_argument("--update-shipped", action="store_true", help="also write them into the shipped baselines/params/, "
+                   "each only where it beats the shipped file's TTS on the same validation days")
     p.add_argument("--no-progress", action="store_true", help="no progress messages")
     p.set_defaults(func=cmd_tune)
 
@@ -823,10 +846,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     from agents.references import SETUP
 
-    p = sub.add_parser("references", help="compute the shipped references of suite tasks (dark signals, best known plan, "
-                                          "every shipped causal policy) into agents/references/")
+    p = sub.add_parser("references", help="compute the references of suite tasks (dark signals, best known plan, "
+                                          "every shipped causal policy) into --out, one checkpoint a day")
     p.add_argument("--tasks", default="all", help="comma-separated task names or 'all' (only these are recomputed)")
     p.add_argument("--days", default=None, help=f"test days (default {SETUP.days}, the same for every task)")
+    p.add_argument("--out", default="results/references", help="folder of the references and of the per-day "
+                   "checkpoints an interrupted run resumes from (default results/references); merged with what is there")
+    p.add_argument("--update-shipped", action="store_true", help="also merge them into the shipped references "
+                   "(agents/references/: a day's reference only improves, no day is dropped)")
     p.add_argument("--no-progress", action="store_true", help="no progress messages")
     p.set_defaults(func=cmd_references)
 
@@ -861,6 +888,9 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"ramp-env: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # every file is written atomically: none is left half-written
+        print(f"ramp-env: {args.command} interrupted; the files it had finished are kept", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

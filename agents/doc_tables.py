@@ -183,16 +183,20 @@ def tasks_table() -> str:
 
 def leaderboard_table() -> str:
     """The leaderboard: every shipped policy's score per task, from the shipped references
-    (:func:`agents.score.shipped_scores`; no runs, no figure typed by hand)."""
+    and the verified submissions (:func:`agents.leaderboard.leaderboard_rows`; no runs but the
+    submissions' checks, no figure typed by hand; a submission that fails its check is named)."""
+    from agents.leaderboard import leaderboard_rows
     from agents.references import shipped_tasks
-    from agents.score import markdown, shipped_scores
+    from agents.score import markdown
 
     tasks = shipped_tasks()
     if not tasks:
         return "No references ship yet: `ramp-env references --tasks all` makes them.\n"
     missing = [t for t in TASKS if t not in tasks]
     note = (f"\n\nNo references ship yet for {', '.join(f'`{t}`' for t in missing)}." if missing else "")
-    return markdown(shipped_scores(tasks)) + note + "\n"
+    rows, left_out = leaderboard_rows(tasks)
+    note += "".join(f"\n\nLeft out: `{why}`." for why in left_out)
+    return markdown(rows) + note + "\n"
 
 
 def references_table() -> str:
@@ -201,14 +205,14 @@ def references_table() -> str:
     dark signals' TTS, paired bootstrap 95 % CI) and how it is scored."""
     import json
 
+    from agents.leaderboard import leaderboard_rows
     from agents.references import REFERENCE, paths, shipped_tasks
-    from agents.score import shipped_scores
     from agents.seeds import format_seeds
 
     tasks = shipped_tasks()
     if not tasks:
         return "No references ship yet: `ramp-env references --tasks all` makes them.\n"
-    refs = {r["task"]: r for r in shipped_scores(tasks) if r["policy"] == REFERENCE}
+    refs = {r["task"]: r for r in leaderboard_rows(tasks)[0] if r["policy"] == REFERENCE}
     rows = []
     for name in tasks:
         data, r = json.loads(paths(name)[0].read_text()), refs[name]
@@ -269,7 +273,8 @@ def agents_table() -> str:
     the agents' bar is met, from the shipped references and submissions."""
     from agents.evaluation import PER_TASK_AGENTS, SHARED
     from agents.references import load, shipped_tasks
-    from agents.score import best_classical, by_policy, cell, paired_change_pct, score_records, shipped_records, training_note
+    from agents.leaderboard import shipped_records
+    from agents.score import best_classical, by_policy, cell, paired_change_pct, score_records, training_note
 
     rows = []
     for name in shipped_tasks():

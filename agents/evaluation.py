@@ -1,7 +1,7 @@
 """The benchmark harness: policies x scenarios (or suite tasks) x seeds -> run records -> summary tables.
 
 Policies are controller names (:data:`baselines.CONTROLLERS`), the model-based references ``mpc``
-(causal, privileged: it reads the simulator state) and ``oracle`` (the hindsight optimum: it knows
+(causal, privileged: it reads the simulator state) and ``oracle`` (the best plan found in hindsight, not an optimum: it knows
 the day in advance, non-causal), ``ppo`` (the model shipped for the scenario), or a path to a
 saved PPO model. Every policy runs on the native vector env, one batch of all seeds per (policy,
 scenario); seed s is the demand day ``env.reset(seed=s)`` gives. A suite task
@@ -27,12 +27,13 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
+from agents.inference import predict_rows
 from baselines import CONTROLLERS, MTFC_BASES, ControllerContext, env_options, make_controller
 from baselines.mpc import ModelPredictiveControl, MpcParams
 from baselines.oracle import OracleParams, plan_task
 from baselines.tuned import TUNED, is_available
 from ramp_env.actions import OccupancySetpoint
-from ramp_env.suite import TASKS, Task, get_task, task_of
+from ramp_env.suite import ACTUATOR_OPTIONS, AGENT_OPTIONS, TASKS, Task, get_task, task_of
 from ramp_env.task import EnvConfig
 from ramp_env.vector_env import RampMeteringVectorEnv
 
@@ -93,8 +94,7 @@ class PpoActor:
 
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
         # a recurrent model (sb3-contrib) carries its LSTM state; every episode of the batch starts together
-        action, self.state = self.model.predict(self.normalize(obs), state=self.state, episode_start=self.starts,
-                                                deterministic=True)
+        action, self.state = predict_rows(self.model, self.normalize(obs), self.state, self.starts)
         self.starts = np.zeros(obs.shape[0], dtype=bool)
         if self.to_setpoint is not None:  # the ramps' entries (with vsl the gantries' follow)
             self.chosen_setpoint = self.to_setpoint(action[..., :self.n_ramps])
@@ -185,6 +185,14 @@ class Policy:
     build: Callable[[RampMeteringVectorEnv, Sequence[int]], Any]
     privileged: bool = False
     causal: bool = True
+
+    def __post_init__(self) -> None:
+        # what the agent sees, does and is paid, and the actuators it drives; never the traffic (a task fixes it)
+        allowed = AGENT_OPTIONS | ACTUATOR_OPTIONS
+        traffic = sorted(set(self.env_options) - allowed)
+        if traffic:
+            raise ValueError(f"policy {self.name!r} sets the env option(s) {traffic}: traffic, which the task or "
+                             f"scenario fixes; a policy may set only {sorted(allowed)}")
 
 
 def controller_policy(name: str, **kwargs: Any) -> Policy:
@@ -428,7 +436,7 @@ def _order(policy: str) -> tuple[int, str]:
 MARKS = {"mpc": "‡", "oracle": "†"}
 FOOTNOTES = {"‡": ("‡ mpc: causal, privileged (reads the simulator state; forecasts demand from detector flows and ramp "
                    "arrivals; knows an incident only once it has started)."),
-             "†": "† oracle: non-causal hindsight optimum (knows the day's demand and breakdown flows in advance)."}
+             "†": "† oracle: non-causal hindsight plan, the best found, not an optimum (knows the day's demand and breakdown flows in advance)."}
 
 
 def _pm(mean: float, ci: float, fmt: str = ".0f") -> str:

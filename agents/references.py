@@ -25,6 +25,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,7 +34,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 import ramp_env
-from agents import seeds as seed_ranges
+from agents import files, seeds as seed_ranges
 from agents.evaluation import (CLASSICAL, MTFC_CONTROLLERS, PLAN_KEYS, Policy, ReplayActor, plan_of, resolve_policy,
                                run_policy, run_task)
 from baselines.oracle import OracleParams, plan_task
@@ -44,6 +45,8 @@ from ramp_env.task import EnvConfig
 from ramp_env.vector_env import RampMeteringVectorEnv
 
 REFERENCES_DIR = Path(__file__).resolve().parent / "references"
+#: Where ``ramp-env references`` writes by default (the shipped files change only with ``--update-shipped``).
+RESULTS_DIR = Path("results/references")
 #: The data files' layout version (a change of layout, not of numbers).
 FORMAT = 1
 #: The policy name of the best known plan in the records.
@@ -72,12 +75,32 @@ SETUP = ReferenceSetup()
 
 
 # ------------------------------------------------------------------ what the references depend on
+#: Significant digits a float array keeps in a fingerprint: what defines a thing, not a CPU's last bits.
+FINGERPRINT_DIGITS = 12
+#: How far (relative) a recomputed TTS of a classical controller or a replayed plan may lie from the
+#: stored one on a machine other than the one that stored it (measured Intel Xeon -> AMD EPYC by
+#: scripts/recompute_shipped.py: at most 3e-15; a learned policy's float32 actions move more, see
+#: :data:`agents.leaderboard.REPLAY_RTOL`).
+RTOL_ELSEWHERE = 1e-9
+#: How far (relative) dark signals' TTS on day 0 may move from the stored fingerprint's on another
+#: machine (CPU maths in the last bits; docs/references_and_score.md, "Other machines").
+DARK_TTS_RTOL = 1e-6
+
+
 def _canonical(obj: Any) -> Any:
-    """A JSON-able, order-stable form of configs, networks and scenarios (arrays as their bytes' hash)."""
+    """A JSON-able, order-stable form of configs, networks and scenarios: a diagram as its
+    definition (:attr:`ramp_env.diagrams.Diagram.definition`: a law and its parameters, or its
+    samples' digest), not its tabulated speeds; other float arrays as their values to
+    :data:`FINGERPRINT_DIGITS` significant digits."""
+    if getattr(obj, "definition", ""):
+        return {"__type__": type(obj).__name__, "definition": obj.definition,
+                "vehicle_length_km": _canonical(getattr(obj, "vehicle_length_km", None))}
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         return {"__type__": type(obj).__name__, **{f.name: _canonical(getattr(obj, f.name)) for f in dataclasses.fields(obj)}}
     if isinstance(obj, np.ndarray):
-        return {"__array__": str(obj.dtype), "shape": list(obj.shape), "sha": hashlib.sha256(np.ascontiguousarray(obj).tobytes()).hexdigest()}
+        values = obj.ravel().tolist()
+        text = json.dumps([f"{v:.{FINGERPRINT_DIGITS}g}" if isinstance(v, float) else v for v in values])
+        return {"__array__": str(obj.dtype), "shape": list(obj.shape), "sha": hashlib.sha256(text.encode()).hexdigest()}
     if isinstance(obj, dict):
         return {str(k): _canonical(v) for k, v in sorted(obj.items(), key=lambda kv: str(kv[0]))}
     if isinstance(obj, (list, tuple)):
@@ -93,19 +116,33 @@ def _sha(obj: Any) -> str:
     return hashlib.sha256(json.dumps(_canonical(obj), sort_keys=True).encode()).hexdigest()[:16]
 
 
-def fingerprint(task: Task) -> dict[str, str]:
+def fingerprint(task: Task) -> dict[str, Any]:
     """What a task's references depend on: the ramp-env version, hashes of the task's env options,
-    of its network and scenario data and of its plant configuration, and dark signals' TTS on day 0
-    (veh h, to 6 decimals: a check that the plant's code still gives the same day), with ``sha``
-    over all of them."""
+    of its network and scenario (their definitions: files' values, laws and samples, not a fit's
+    last bits) and of its plant configuration, with ``sha`` over them; beside it, not hashed,
+    dark signals' TTS on day 0 (veh h: a check that the plant's code still gives the same day,
+    compared within :data:`DARK_TTS_RTOL` by :func:`fingerprint_mismatch`)."""
     cfg = EnvConfig(**task.env_options())
     network, scenario = cfg.network_and_scenario()
     if scenario.network is not None:  # the file's content is hashed as `network`; its absolute path varies by checkout
         scenario = dataclasses.replace(scenario, network=Path(scenario.network).name)
     records, _ = run_policy(resolve_policy(DARK, task.scenario), task.scenario, [0], env_overrides=task.env_options())
     parts = {"ramp_env": ramp_env.__version__, "options": _sha(task.env_options()), "network": _sha(network),
-             "scenario": _sha(scenario), "plant": _sha(cfg.sim_config()), "dark_tts_day0": f"{records[0]['tts']:.6f}"}
-    return {**parts, "sha": hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:16]}
+             "scenario": _sha(scenario), "plant": _sha(cfg.sim_config())}
+    return {**parts, "sha": hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:16],
+            "dark_tts_day0": float(records[0]["tts"])}
+
+
+def fingerprint_mismatch(stored: dict[str, Any], now: dict[str, Any]) -> str | None:
+    """Why a stored fingerprint does not describe the code's task now (the hashed parts that
+    differ, or dark signals' day-0 TTS beyond :data:`DARK_TTS_RTOL`), or None where it does."""
+    parts = [k for k in now if k not in ("sha", "dark_tts_day0") and stored.get(k) != now[k]]
+    if parts or stored.get("sha") != now["sha"]:
+        return f"{', '.join(parts) or 'sha'} differ ({stored.get('sha')} stored, {now['sha']} now)"
+    dark = stored.get("dark_tts_day0")
+    if not isinstance(dark, (int, float)) or abs(dark - now["dark_tts_day0"]) > DARK_TTS_RTOL * abs(now["dark_tts_day0"]):
+        return f"dark signals' TTS on day 0 is {now['dark_tts_day0']!r} veh h now, {dark!r} stored"
+    return None
 
 
 # ------------------------------------------------------------------ the policies
@@ -184,12 +221,18 @@ def merge_best(new: tuple[dict, dict[str, np.ndarray]], old: tuple[dict, dict[st
     """``new`` merged with the shipped ``old`` of the same fingerprint: on a day both hold, the
     reference of lower search objective (TTS + the storage penalty x veh h above storage) is kept
     (the reference only improves); a day only ``old`` holds is kept as it is, so days can be added
-    (the wall times add up). ``old`` is ignored when its fingerprint differs; ValueError when its
-    days were computed with other policies or another search (recompute them too)."""
+    (the wall times add up). ValueError, and nothing is dropped, when ``old`` has another
+    fingerprint (its task, plant or version differ: its days are not comparable) or when its days
+    were computed with other policies or another search (recompute them too)."""
     data, plan = new
-    if old is None or old[0]["fingerprint"]["sha"] != data["fingerprint"]["sha"]:
+    if old is None:
         return new
     old_data, old_plan = old
+    why = fingerprint_mismatch(old_data["fingerprint"], data["fingerprint"])
+    if why is not None:
+        raise ValueError(f"{data['task']}: the stored references (days {seed_ranges.format_seeds(old_data['days'])}) "
+                         f"were computed for another task definition or version ({why}); they are kept: write the new "
+                         "ones elsewhere (--out DIR), or remove the old files to replace them")
     only_old = [d for d in old_data["days"] if d not in data["days"]]
     if only_old and (old_data["policies"] != data["policies"] or old_data["search"] != data["search"]):
         raise ValueError(f"{data['task']}: the shipped days {seed_ranges.format_seeds(only_old)} were computed with "
@@ -215,7 +258,9 @@ def merge_best(new: tuple[dict, dict[str, np.ndarray]], old: tuple[dict, dict[st
         merged_plan[k] = np.stack(rows)
     wall = {k: data["wall_s"].get(k, 0.0) + (old_data["wall_s"].get(k, 0.0) if only_old else 0.0)
             for k in {*data["wall_s"], *(old_data["wall_s"] if only_old else ())}}
-    return {**data, "days": days, "records": records, "wall_s": wall}, merged_plan
+    mixed = old_data["machine"] != data["machine"] and (from_old or kept_old)
+    machine_ = {"mixed": [old_data["machine"], data["machine"]]} if mixed else data["machine"]
+    return {**data, "days": days, "records": records, "wall_s": wall, "machine": machine_}, merged_plan
 
 
 def paths(name: str, directory: Path = REFERENCES_DIR) -> tuple[Path, Path]:
@@ -223,13 +268,15 @@ def paths(name: str, directory: Path = REFERENCES_DIR) -> tuple[Path, Path]:
     return directory / f"{name}.json", directory / f"{name}_plan.npz"
 
 
-def write(data: dict, plan: dict[str, np.ndarray], directory: Path = REFERENCES_DIR) -> tuple[Path, Path]:
-    """Write a task's references (JSON, and the plan: greens in s, limits in km/h, float64)."""
-    directory.mkdir(parents=True, exist_ok=True)
-    js, npz = paths(data["task"], directory)
-    js.write_text(json.dumps(data, indent=1) + "\n")
-    np.savez_compressed(npz, days=np.asarray(data["days"], dtype=np.int64),
-                        **{k: np.asarray(v, dtype=np.float64) for k, v in plan.items()})
+def write(data: dict, plan: dict[str, np.ndarray], directory: Path = REFERENCES_DIR, stem: str | None = None
+          ) -> tuple[Path, Path]:
+    """Write a task's references (JSON, and the plan: greens in s, limits in km/h, float64) as
+    ``<stem>.json`` and ``<stem>_plan.npz`` (``stem`` default: the task's name), each file
+    atomically (:mod:`agents.files`), the plan first: the JSON names the days the plan holds."""
+    js, npz = paths(stem or data["task"], directory)
+    files.write_npz(npz, days=np.asarray(data["days"], dtype=np.int64),
+                    **{k: np.asarray(v, dtype=np.float64) for k, v in plan.items()})
+    files.write_json(js, data)
     return js, npz
 
 
@@ -263,19 +310,60 @@ def replay_reference(name: str, days: Sequence[int] | None = None, directory: Pa
     return run_task(replay_policy({k: v[rows] for k, v in plan.items()}), name, days)[0]
 
 
-def compute(names: Sequence[str], days: Sequence[int], setup: ReferenceSetup = SETUP, directory: Path = REFERENCES_DIR,
-            progress: Callable[[str], None] | None = None) -> list[tuple[Path, Path]]:
-    """Compute and write the references of the tasks ``names`` (only those: incremental), each
-    merged with the shipped one so a day's reference only improves."""
+def load_or_none(name: str, directory: Path) -> tuple[dict, dict[str, np.ndarray]] | None:
+    """:func:`load`, or None where ``directory`` holds no references of ``name``."""
+    return load(name, directory) if paths(name, directory)[0].is_file() else None
+
+
+def store(new: tuple[dict, dict[str, np.ndarray]], directory: Path) -> tuple[Path, Path]:
+    """Merge ``new`` into the references of its task in ``directory`` (:func:`merge_best`: a day's
+    reference only improves, no day is dropped) under the folder's lock, and write them atomically."""
+    with files.locked(directory):
+        return write(*merge_best(new, load_or_none(new[0]["task"], directory)), directory)
+
+
+def checkpoint_dir(name: str, out: Path) -> Path:
+    """The folder of task ``name``'s finished days of an unfinished run into ``out``."""
+    return Path(out) / f"{name}.days"
+
+
+def compute(names: Sequence[str], days: Sequence[int], setup: ReferenceSetup | None = None, out: Path = RESULTS_DIR,
+            ship: bool = False, progress: Callable[[str], None] | None = None) -> list[tuple[Path, Path]]:
+    """Compute the references of the tasks ``names`` (only those) on ``days``, one day at a time,
+    each finished day checkpointed in :func:`checkpoint_dir` (a rerun of an interrupted run
+    resumes there), then stored in ``out`` (:func:`store`) and, with ``ship``, in the package's
+    :data:`REFERENCES_DIR`, each merged with what is there. A day's result does not depend on the
+    other days computed with it (per-day search streams, batch-independent policies), so per-day
+    checkpoints give the batch's numbers. ``setup``: default :data:`SETUP`. Returns the files written."""
+    setup = setup or SETUP
+    say = progress or (lambda msg: None)
     written = []
     for name in names:
         task = get_task(name)
-        try:
-            old = load(name, directory)
-        except ValueError:
-            old = None
-        written.append(write(*merge_best(compute_task(task, days, setup, progress), old), directory))
+        parts = [_day(task, d, setup, checkpoint_dir(name, out), say) for d in days]
+        new = parts[0]
+        for part in parts[1:]:
+            new = merge_best(part, new)
+        written.append(store(new, Path(out)))
+        if ship:
+            written.append(store(new, REFERENCES_DIR))
+        shutil.rmtree(checkpoint_dir(name, out), ignore_errors=True)
     return written
+
+
+def _day(task: Task, day: int, setup: ReferenceSetup, folder: Path, say: Callable[[str], None]
+         ) -> tuple[dict, dict[str, np.ndarray]]:
+    """Day ``day`` of ``task``'s references: from its checkpoint in ``folder`` where one of the
+    same fingerprint and search lies there, else computed and checkpointed."""
+    stem = f"day-{day}"
+    found = load_or_none(stem, folder)
+    if found is not None and found[0]["search"] == dataclasses.asdict(setup.search) and \
+            fingerprint_mismatch(found[0]["fingerprint"], fingerprint(task)) is None:
+        say(f"{task.name}: day {day} from its checkpoint")
+        return found
+    data, plan = compute_task(task, [day], setup, lambda msg: say(f"{msg} (day {day})"))
+    write(data, plan, folder, stem)
+    return data, plan
 
 
 def parse_days(text: str | None) -> list[int]:

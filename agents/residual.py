@@ -24,6 +24,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvWrapper
 
+from agents.inference import predict_rows
 from baselines import CONTROLLERS, ControllerContext, Measurements, make_controller
 
 #: The env action kind under a residual agent: the greens themselves (s).
@@ -130,5 +131,5 @@ class ResidualActor:
 
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
         self.core.propose(info)
-        correction, _ = self.model.predict(self.normalize(self.core.observation(obs)), deterministic=True)
+        correction, _ = predict_rows(self.model, self.normalize(self.core.observation(obs)))
         return self.core.actions(correction)

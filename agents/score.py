@@ -10,30 +10,22 @@ TTS change against dark signals, 100 mean(TTS_dark - TTS_P) / mean(TTS_dark) (%,
 time spent) with its CI, and a violation where it is below :data:`ramp_env.suite.DO_NO_HARM_LIMIT_PCT`.
 The aggregate of a policy: its mean score over the tasks with room, and its count of violations.
 Only the submitted policies run; dark signals' and the reference's TTS come from the shipped files.
-Agents that are not warm starts of the references (:data:`SUBMITTABLE`) ship their run records as
-*submissions* (``agents/submissions/<policy>.json``, ``ramp-env score --policy P --submit``), scored
-from the files beside the references' policies on the leaderboard.
+Agents that are not warm starts of the references ship their run records as *submissions*
+(:mod:`agents.leaderboard`: checked before they are shown), scored from the files beside the
+references' policies on the leaderboard.
 """
 
 from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
 
-from agents.evaluation import CLASSICAL, MTFC_CONTROLLERS, PER_TASK_AGENTS, RECURRENT, RESIDUAL, SHARED, model_folder, run_task
+from agents.evaluation import CLASSICAL, MTFC_CONTROLLERS, PER_TASK_AGENTS, SHARED, model_folder, run_task
 from agents.references import DARK, REFERENCE, SETUP, load, task_policy
-from ramp_env.provenance import machine
 from ramp_env.suite import DO_NO_HARM_LIMIT_PCT, DO_NO_HARM_ROOM_PCT, get_task
-
-#: Shipped run records of agents scored like any new method (not warm starts of the references).
-SUBMISSIONS_DIR = Path(__file__).resolve().parent / "submissions"
-#: The shipped policy names that ship as submissions: the shared per-ramp PPO, the recurrent models.
-SUBMITTABLE = (SHARED, RECURRENT, RESIDUAL)
-
 
 def by_policy(records: Sequence[dict], policy: str, days: Sequence[int]) -> np.ndarray:
     """TTS (veh h) of ``policy`` on ``days``, in order; ValueError naming the missing days."""
@@ -147,28 +139,6 @@ def run_scores(policies: Sequence[str], tasks: Sequence[str], progress: Callable
     return rows, records, skipped
 
 
-def shipped_scores(tasks: Sequence[str], directory: Path = SUBMISSIONS_DIR) -> list[dict]:
-    """Score rows of every policy in the shipped references' records and in the shipped submissions
-    (:func:`write_submission`) on ``tasks`` (no runs): the leaderboard."""
-    rows = []
-    subs = [load_submission(p, directory) for p in submitted(directory)]
-    for name in tasks:
-        data = load(name)[0]
-        rows += score_records(data["records"], data, list(dict.fromkeys(r["policy"] for r in data["records"])))
-        for sub in subs:
-            if name in sub["tasks"]:
-                rows += score_records([r for r in sub["records"] if r["task"] == name], data, [sub["policy"]])
-    return rows
-
-
-def shipped_records(task: str, directory: Path = SUBMISSIONS_DIR) -> list[dict]:
-    """The run records of ``task`` in its shipped references and in every shipped submission."""
-    records = list(load(task)[0]["records"])
-    for policy in submitted(directory):
-        records += [r for r in load_submission(policy, directory)["records"] if r["task"] == task]
-    return records
-
-
 def best_classical(records: Sequence[dict], days: Sequence[int]) -> str:
     """The causal classical controller (:data:`agents.evaluation.CLASSICAL`, tuned and ``+mtfc`` ones
     included) of lowest mean TTS over ``days`` among ``records``."""
@@ -181,41 +151,6 @@ def paired_change_pct(a: np.ndarray, b: np.ndarray) -> tuple[float, tuple[float,
     paired bootstrap 95 % CI."""
     return (float(100.0 * (a - b).mean() / b.mean()),
             bootstrap_ci(lambda i: 100.0 * (a[i] - b[i]).mean(1) / b[i].mean(1), a.size))
-
-
-# ------------------------------------------------------------------ submissions
-def submission_path(policy: str, directory: Path = SUBMISSIONS_DIR) -> Path:
-    """The file of ``policy``'s shipped submission."""
-    return directory / f"{policy}.json"
-
-
-def write_submission(policy: str, tasks: Sequence[str], records: Sequence[dict], skipped: Sequence[str],
-                     directory: Path = SUBMISSIONS_DIR, command: str | None = None) -> Path:
-    """Ship the run records of a named policy that is not one of the references' warm starts (an
-    agent submitted like any new method: :data:`SUBMITTABLE`), with each task's reference
-    fingerprint (``sha``) and the machine, so a test can check and replay them; returns the file."""
-    if policy not in SUBMITTABLE:
-        raise ValueError(f"submission: {policy!r} is not a shipped policy name to submit; valid: {list(SUBMITTABLE)}")
-    ran = sorted({r["task"] for r in records})
-    data = {"policy": policy, "tasks": {t: load(t)[0]["fingerprint"]["sha"] for t in ran}, "skipped": list(skipped),
-            "machine": machine(), "command": command, "records": list(records)}
-    directory.mkdir(parents=True, exist_ok=True)
-    path = submission_path(policy, directory)
-    path.write_text(json.dumps(data, indent=1) + "\n")
-    return path
-
-
-def submitted(directory: Path = SUBMISSIONS_DIR) -> list[str]:
-    """The policies with a shipped submission."""
-    return sorted(p.stem for p in directory.glob("*.json"))
-
-
-def load_submission(policy: str, directory: Path = SUBMISSIONS_DIR) -> dict:
-    """A shipped submission (:func:`write_submission`); ValueError naming the shipped ones."""
-    path = submission_path(policy, directory)
-    if not path.is_file():
-        raise ValueError(f"no shipped submission of {policy!r}; shipped: {submitted(directory)}")
-    return json.loads(path.read_text())
 
 
 # ------------------------------------------------------------------ output
@@ -258,17 +193,22 @@ def markdown(rows: Sequence[dict]) -> str:
 def training_note(policy: str, tasks: Sequence[str]) -> str:
     """Steps and wall time (this project's 2-core machine) of the shipped models behind an agent
     policy on ``tasks`` (``ppo``, ``recurrent-ppo``, ``ppo-residual``: one model per task; ``ppo-shared``:
-    one for all); "" for the others."""
-    folders = [model_folder(policy, t) for t in tasks] if policy in (*PER_TASK_AGENTS, SHARED) else []
-    metas = [json.loads((f / "meta.json").read_text()) for f in dict.fromkeys(folders) if (f / "meta.json").is_file()]
+    one for all), naming the tasks whose shipped checkpoint is from the critic-only warm-up (its
+    actor untrained: ``actor_warmup_steps``); "" for the others."""
+    folders = {f: t for t in tasks for f in [model_folder(policy, t)]} if policy in (*PER_TASK_AGENTS, SHARED) else {}
+    metas = {t: json.loads((f / "meta.json").read_text()) for f, t in folders.items() if (f / "meta.json").is_file()}
     if not metas:
         return ""
-    steps = sorted(m["timesteps"] / 1e6 for m in metas)
-    minutes = sorted(m["wall_time_s"] / 60.0 for m in metas)
+    steps = sorted(m["timesteps"] / 1e6 for m in metas.values())
+    minutes = sorted(m["wall_time_s"] / 60.0 for m in metas.values())
+    untrained = [t for t, m in metas.items()
+                 if m.get("selected", {}).get("timestep", math.inf) <= m.get("actor_warmup_steps", 0)]
+    note = (f"; {', '.join(untrained)}: the shipped checkpoint ends the critic-only warm-up, its actor untrained"
+            if untrained else "")
     if len(metas) == 1:
-        return f"1 model, {steps[0]:.1f} M steps, {minutes[0]:.0f} min"
+        return f"1 model, {steps[0]:.1f} M steps, {minutes[0]:.0f} min{note}"
     span = (lambda v, fmt: f"{v[0]:{fmt}}" if f"{v[0]:{fmt}}" == f"{v[-1]:{fmt}}" else f"{v[0]:{fmt}}–{v[-1]:{fmt}}")
-    return f"{len(metas)} models, {span(steps, '.1f')} M steps, {span(minutes, '.0f')} min each"
+    return f"{len(metas)} models, {span(steps, '.1f')} M steps, {span(minutes, '.0f')} min each{note}"
 
 
 def aggregate_markdown(rows: Sequence[dict]) -> str:

@@ -21,6 +21,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from agents import seeds as seed_ranges
+from agents.inference import predict_rows
 from agents.training import check_run, evaluation_options, fit, preset_settings
 from ramp_env.actions import OccupancySetpoint
 from ramp_env.parallel_env import RampMeteringParallelEnv
@@ -195,7 +196,7 @@ class SharedActor:
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
         n, n_ramps = obs.shape[0], self.columns.shape[0]
         local = obs[:, self.columns].reshape(n * n_ramps, -1)  # rows (episode, ramp)
-        action = self.model.predict(self.normalize(local), deterministic=True)[0].reshape(n, n_ramps)
+        action = predict_rows(self.model, self.normalize(local))[0].reshape(n, n_ramps)
         if self.to_setpoint is not None:
             self.chosen_setpoint = self.to_setpoint(action)
         return action

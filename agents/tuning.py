@@ -6,10 +6,12 @@ Objective: the mean TTS (veh h) of the controller over the first ``days`` valida
 vector env (:func:`agents.evaluation.run_policy`). Search: the paper's (or the module's stated)
 values first, then CMA-ES (:class:`baselines.cmaes.BatchedCMAES`, seeded) in the unit box of the
 knobs (:data:`baselines.tuned.TUNABLE`) until ``trials`` evaluations are spent; the best trial
-wins, so the tuned controller is never worse than the default on the tuning days. The result is
-written to ``baselines/params/<context>-<policy>.json`` (:func:`ramp_env.suite.context_key`: the
-task's name, or ``<scenario>[-<plant>]``) with the env options, command, days, budget, objective
-values, date and ramp-env version.
+wins, so the tuned controller is never worse than the default on the tuning days. The result,
+``<context>-<policy>.json`` (:func:`ramp_env.suite.context_key`: the task's name, or
+``<scenario>[-<plant>]``) with the env options, command, days, budget, objective values, date and
+ramp-env version, is written into ``--out`` (default ``results/tuned``) and into the shipped
+``baselines/params/`` only with ``--update-shipped`` (:func:`store`: a shipped file is replaced
+only by a lower TTS on the same validation days).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from agents import seeds as seed_ranges
+from agents import files, seeds as seed_ranges
 from agents.seeds import format_seeds
 from ramp_env.plants import PLANTS
 
@@ -71,13 +73,12 @@ def objective(policy: str, env_options: Mapping[str, Any], seeds: Sequence[int],
 
 
 def tune(policy: str, env_options: Mapping[str, Any], trials: int = DEFAULT_TRIALS, days: int = DEFAULT_DAYS,
-         seed: int = 0, write: bool = True, progress: Callable[[str], None] | None = None, task: str | None = None) -> dict:
+         seed: int = 0, progress: Callable[[str], None] | None = None, task: str | None = None) -> dict:
     """Tune ``policy`` (a key of :data:`baselines.tuned.TUNABLE`) on the env ``env_options`` (a
     task's :meth:`~ramp_env.suite.Task.env_options`, or ``{"scenario": ..., "plant": ...}``; ``task``
-    names the task, for the record); returns the parameter file's content (and writes it unless
-    ``write`` is False)."""
+    names the task, for the record); returns the parameter file's content (:func:`store` writes it)."""
     from baselines.cmaes import BatchedCMAES
-    from baselines.tuned import TUNABLE, params_path
+    from baselines.tuned import TUNABLE
 
     if policy not in TUNABLE:
         raise ValueError(f"--policy: cannot tune {policy!r}; tunable: {list(TUNABLE)}")
@@ -125,11 +126,29 @@ def tune(policy: str, env_options: Mapping[str, Any], trials: int = DEFAULT_TRIA
         "command": command, "wall_s": round(time.perf_counter() - start, 1),
         "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"), "ramp_env_version": __version__,
     }
-    if write:
-        path = params_path(policy, context)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(result, indent=1) + "\n")
     return result
+
+
+def store(result: dict, directory: Path) -> tuple[Path, str]:
+    """Write the parameter file ``result`` (:func:`tune`) into ``directory`` as
+    ``<context>-<policy>.json``, atomically and under the folder's lock, unless a file there was
+    tuned on the same validation days to a TTS at least as low (then it is kept). Returns the
+    file and what was done ("wrote", or why it was kept)."""
+    from baselines.tuned import params_path
+
+    path = Path(directory) / params_path(result["tunes"], result["context"]).name
+    with files.locked(Path(directory)):
+        if path.is_file():
+            old = json.loads(path.read_text())
+            if old.get("validation_days") != result["validation_days"]:
+                raise ValueError(f"{path}: tuned on validation days {old.get('validation_days')}, this run on "
+                                 f"{result['validation_days']}: not comparable, so it is kept (tune with --days "
+                                 "matching it, or remove the file to replace it)")
+            if old["objective_tuned_vehh"] <= result["objective_tuned_vehh"]:
+                return path, (f"kept {path}: its {old['objective_tuned_vehh']:.2f} veh h ({old['budget']['trials']} trials) "
+                              f"is not worse than this run's {result['objective_tuned_vehh']:.2f}")
+        files.write_json(path, result)
+    return path, f"wrote {path}"
 
 
 def choices(text: str, valid: Sequence[str], option: str) -> list[str]:
@@ -145,8 +164,7 @@ def choices(text: str, valid: Sequence[str], option: str) -> list[str]:
 
 def tune_all(policies: Sequence[str], contexts: Sequence[tuple[str | None, Mapping[str, Any]]], trials: int,
              days: int, seed: int = 0, progress: Callable[[str], None] | None = None) -> list[dict]:
-    """:func:`tune` for every context x policy, one file each; ``contexts``: (task name or None,
-    env options) pairs."""
+    """:func:`tune` for every context x policy; ``contexts``: (task name or None, env options) pairs."""
     return [tune(p, options, trials, days, seed, progress=progress, task=task) for task, options in contexts
             for p in policies]
 
@@ -163,12 +181,5 @@ def summary_table(results: Sequence[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def written_paths(results: Sequence[dict]) -> list[Path]:
-    """The parameter files :func:`tune_all` wrote for ``results``."""
-    from baselines.tuned import params_path
-
-    return [params_path(r["tunes"], r["context"]) for r in results]
-
-
-__all__ = ["DEFAULT_DAYS", "DEFAULT_TRIALS", "choices", "context_of", "objective", "summary_table", "tune",
+__all__ = ["DEFAULT_DAYS", "DEFAULT_TRIALS", "choices", "context_of", "objective", "store", "summary_table", "tune",
            "tune_all", "validation_days"]

@@ -19,6 +19,7 @@ exponent are discussed in :mod:`ramp_env.plants.metanet`) or given in the networ
 from __future__ import annotations
 
 import csv
+import hashlib
 import math
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
@@ -56,12 +57,16 @@ class Diagram:
 
     ``speed_kmh[i]`` is the speed (km/h) at occupancy ``GRID_PCT[i]`` (%). Flows are per lane
     (veh/h/lane) and follow from the vehicle length (5.5 m: rho_max = 181.8 veh/km/lane).
+    ``definition``: what the curve was made from (a law and its parameters, or a digest of the
+    detector samples and the fit's settings; "" for a table given as it is). Fingerprints hash it
+    rather than the tabulated speeds, whose last bits depend on the CPU's maths (``exp``, sums).
     """
 
     speed_kmh: np.ndarray
     name: str = "diagram"
     source: str = ""
     vehicle_length_km: float = VEHICLE_LENGTH_KM
+    definition: str = ""
     flow_vehph_per_lane: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -120,6 +125,11 @@ class Diagram:
 
 
 # --------------------------------------------------------------------------- parametric laws
+def _law(law: str, **params: float) -> str:
+    """A law's :attr:`Diagram.definition`: its name and parameters (floats as their shortest repr)."""
+    return f"{law}(" + ", ".join(f"{k}={float(v)!r}" for k, v in params.items()) + ")"
+
+
 def greenshields(v_free_kmh: float = 110.0, name: str = "greenshields") -> Diagram:
     """Greenshields' law on occupancy, v = v_f (1 - To/100).
 
@@ -127,7 +137,8 @@ def greenshields(v_free_kmh: float = 110.0, name: str = "greenshields") -> Diagr
     veh/h/lane at 110 km/h, at 50 % occupancy), far above real motorways (about 2000-2200).
     """
     _check_positive("v_free_kmh", v_free_kmh)
-    return Diagram(v_free_kmh * (1.0 - GRID_PCT / 100.0), name=name, source="greenshields")
+    return Diagram(v_free_kmh * (1.0 - GRID_PCT / 100.0), name=name, source="greenshields",
+                   definition=_law("greenshields", v_free_kmh=v_free_kmh))
 
 
 def may(v_free_kmh: float = 110.0, critical_occupancy_pct: float = 12.0, a: float = 2.0, name: str = "may") -> Diagram:
@@ -139,7 +150,8 @@ def may(v_free_kmh: float = 110.0, critical_occupancy_pct: float = 12.0, a: floa
     _check_positive("v_free_kmh", v_free_kmh)
     _check_range("critical_occupancy_pct", critical_occupancy_pct, 0.0, 100.0)
     _check_positive("a", a)
-    return Diagram(v_free_kmh * np.exp(-((GRID_PCT / critical_occupancy_pct) ** a) / a), name=name, source="may")
+    return Diagram(v_free_kmh * np.exp(-((GRID_PCT / critical_occupancy_pct) ** a) / a), name=name, source="may",
+                   definition=_law("may", v_free_kmh=v_free_kmh, critical_occupancy_pct=critical_occupancy_pct, a=a))
 
 
 def triangular(
@@ -155,7 +167,9 @@ def triangular(
     w = v_free_kmh * critical_occupancy_pct / (jam_occupancy_pct - critical_occupancy_pct)
     with np.errstate(divide="ignore", invalid="ignore"):
         congested = np.where(GRID_PCT > 0, w * (jam_occupancy_pct / GRID_PCT - 1.0), np.inf)
-    return Diagram(np.clip(np.minimum(v_free_kmh, congested), 0.0, None), name=name, source="triangular")
+    return Diagram(np.clip(np.minimum(v_free_kmh, congested), 0.0, None), name=name, source="triangular",
+                   definition=_law("triangular", v_free_kmh=v_free_kmh, critical_occupancy_pct=critical_occupancy_pct,
+                                   jam_occupancy_pct=jam_occupancy_pct))
 
 
 @dataclass(frozen=True)
@@ -222,7 +236,7 @@ def hcm(v_free_kmh: float = 110.0, capacity_vehph_per_lane: float = 2100.0, spee
         jam_occupancy_pct: float = 80.0, name: str = "hcm") -> Diagram:
     """An :class:`HcmCurve` diagram (flat to the HCM breakpoint, parabolic to capacity, linear flow past it)."""
     curve = HcmCurve(v_free_kmh, capacity_vehph_per_lane, speed_ratio_at_capacity, jam_occupancy_pct)
-    return Diagram(curve.speed(GRID_PCT), name=name, source="hcm")
+    return Diagram(curve.speed(GRID_PCT), name=name, source="hcm", definition=repr(curve))
 
 
 #: Ground truth of the synthetic data set, one HCM-type curve per segment of the paper's network.
@@ -242,7 +256,7 @@ SYNTHETIC_GROUND_TRUTH: dict[str, HcmCurve] = {
 def synthetic_truth(name: str) -> Diagram:
     """The exact ground-truth diagram behind the synthetic samples of segment ``name``."""
     curve = _lookup(SYNTHETIC_GROUND_TRUTH, name, "synthetic segment")
-    return Diagram(curve.speed(GRID_PCT), name=name, source="synthetic ground truth")
+    return Diagram(curve.speed(GRID_PCT), name=name, source="synthetic ground truth", definition=repr(curve))
 
 
 def synthetic_samples(rng: np.random.Generator, curve: HcmCurve, n: int = 2000) -> tuple[np.ndarray, np.ndarray]:
@@ -344,7 +358,9 @@ def from_samples(
     k = int(round(smoothing_pct / GRID_STEP_PCT))
     if k > 0:
         speed = np.convolve(np.pad(speed, k, mode="edge"), np.full(2 * k + 1, 1.0 / (2 * k + 1)), mode="valid")
-    return Diagram(speed, name=name, source=f"{int(ok.sum())} detector samples")
+    settings = (np.asarray(bin_edges_pct, dtype=float).tobytes(), min_samples_per_bin, jam_occupancy_pct, smoothing_pct)
+    digest = hashlib.sha256(occ.tobytes() + spd.tobytes() + repr(settings).encode()).hexdigest()[:16]
+    return Diagram(speed, name=name, source=f"{int(ok.sum())} detector samples", definition=f"from_samples:{digest}")
 
 
 def _congested_line(o: np.ndarray, q: np.ndarray, w: np.ndarray, jam_occupancy_pct: float | None) -> tuple[float, float] | None:

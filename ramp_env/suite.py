@@ -23,9 +23,11 @@ DO_NO_HARM_ROOM_PCT = 2.0
 DO_NO_HARM_LIMIT_PCT = -0.5
 #: Env options that change what the agent sees, does or is paid, not the traffic it faces: two
 #: configs differing only in these run the same task (and a controller's tuned parameters carry
-#: over). Every other option (scenario, plant, network, demand scale, sensors, ...) is traffic context.
+#: over), and the only ones a policy, a model folder or a submission may set when it is scored.
+#: Every other option (scenario, plant, network, demand scale and its day-to-day variation,
+#: breakdown, sensors, ...) is traffic context, which the task fixes.
 AGENT_OPTIONS = frozenset({"observation", "history_cycles", "action", "metering", "reward_scale", "storage_penalty",
-                           "congestion_penalty", "reward_baseline", "demand_variation"})
+                           "congestion_penalty", "reward_baseline"})
 
 
 @dataclass(frozen=True)

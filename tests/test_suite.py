@@ -155,8 +155,10 @@ def test_tuning_a_task_reads_validation_days_only_and_writes_its_file(tmp_path, 
         return [{"tts": 900.0 + np.random.default_rng(len(seen)).random()} for _ in seeds], None
 
     monkeypatch.setattr(ev, "run_policy", fake_run)
-    assert main(["tune", "--task", "light", "--policy", "ip", "--trials", "7", "--days", "50", "--no-progress"]) == 0
+    assert main(["tune", "--task", "light", "--policy", "ip", "--trials", "7", "--days", "50", "--no-progress",
+                 "--out", str(tmp_path / "out"), "--update-shipped"]) == 0
     data = json.loads((tmp_path / "light-ip.json").read_text())
+    assert data == json.loads((tmp_path / "out" / "light-ip.json").read_text())
     assert data["context"] == data["task"] == "light" and data["budget"]["trials"] == 7
     assert {s for run in seen for s in run} == set(range(100, 150)) <= set(seed_ranges.VALIDATION)
     with pytest.raises(ValueError, match="validation days only"):

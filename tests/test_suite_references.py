@@ -11,13 +11,14 @@ import numpy as np
 import pytest
 
 import ramp_env
+from ramp_env import diagrams
 
 from agents import cli
 from agents.evaluation import MODEL_FOLDERS, MODELS_DIR, PER_TASK_AGENTS, RECURRENT, RESIDUAL, SHARED, run_task
-from agents.references import (DARK, REFERENCE, fingerprint, load, machine, merge_best, replay_reference,
-                               shipped_policies, shipped_tasks, task_policy)
-from agents.score import (aggregate, aggregate_markdown, bootstrap_ci, load_submission, markdown, resolve_on,
-                          run_scores, score_records, shipped_scores, submitted, task_score)
+from agents.leaderboard import REPLAY_RTOL, leaderboard_rows, load_submission, submitted
+from agents.references import (DARK, REFERENCE, RTOL_ELSEWHERE, fingerprint, fingerprint_mismatch, load, machine,
+                               merge_best, replay_reference, shipped_policies, shipped_tasks, task_policy)
+from agents.score import aggregate, aggregate_markdown, bootstrap_ci, markdown, resolve_on, run_scores, score_records, task_score
 from baselines.cmaes import BatchedCMAES, reflect
 from ramp_env.suite import DO_NO_HARM_ROOM_PCT, get_task
 
@@ -35,9 +36,9 @@ def test_references_ship_for_at_least_two_tasks():
 @pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_fingerprint_matches_the_code(name):
     stored = load(name)[0]["fingerprint"]
-    now = fingerprint(get_task(name))
-    assert stored == now, (f"the references of {name!r} were computed for another plant, task or version "
-                           f"({stored} != {now}): recompute them with `ramp-env references --tasks {name}`")
+    why = fingerprint_mismatch(stored, fingerprint(get_task(name)))
+    assert why is None, (f"the references of {name!r} were computed for another plant, task or version ({why}): "
+                         f"recompute them with `ramp-env references --tasks {name} --update-shipped`")
 
 
 def test_fingerprint_changes_with_the_plant_and_the_task():
@@ -60,33 +61,67 @@ def test_fingerprint_does_not_depend_on_where_the_files_lie(tmp_path):
     assert (here["network"], here["scenario"]) == (there["network"], there["scenario"])
 
 
-def _exact_here(data: dict) -> bool:
-    return data["machine"] == machine()
+def _same(stored: dict[int, float], now: dict[int, float], data: dict) -> None:
+    """Bit for bit on the machine that stored ``data``; elsewhere within :data:`RTOL_ELSEWHERE`."""
+    assert sorted(now) == sorted(stored)
+    if data["machine"] == machine():
+        assert now == stored
+    else:
+        for day, tts in stored.items():
+            assert now[day] == pytest.approx(tts, rel=RTOL_ELSEWHERE), day
 
 
 @pytest.mark.parametrize("name", SAMPLE)
-def test_replaying_the_shipped_best_known_plan_matches_its_tts_bit_for_bit(name):
+def test_replaying_the_shipped_best_known_plan_gives_its_tts(name):
     data, plan = load(name)
     days = data["days"][:SAMPLE_DAYS]
     replayed = {r["seed"]: r["tts"] for r in replay_reference(name, days)}
-    stored = {r["seed"]: r["tts"] for r in data["records"] if r["policy"] == REFERENCE and r["seed"] in days}
-    if not _exact_here(data):
-        pytest.skip(f"references computed on {data['machine']}, this is {machine()}: bit-for-bit on one machine only")
-    assert replayed == stored
+    _same({r["seed"]: r["tts"] for r in data["records"] if r["policy"] == REFERENCE and r["seed"] in days}, replayed, data)
     assert plan["green_s"].dtype == np.float64 and plan["green_s"].max() <= 40.0
     assert ("speed_limit_kmh" in plan) == bool(get_task(name).options.get("vsl"))
 
 
 @pytest.mark.parametrize("name", SAMPLE)
-def test_dark_signals_tts_recomputes_bit_for_bit(name):
+def test_dark_signals_tts_recomputes(name):
     data = load(name)[0]
     days = data["days"][:SAMPLE_DAYS]
     task = get_task(name)
     recs = run_task(task_policy(DARK, task), task, days)[0]
-    stored = {r["seed"]: r["tts"] for r in data["records"] if r["policy"] == DARK and r["seed"] in days}
-    if not _exact_here(data):
-        pytest.skip("bit-for-bit on the machine that computed the references only")
-    assert {r["seed"]: r["tts"] for r in recs} == stored
+    _same({r["seed"]: r["tts"] for r in data["records"] if r["policy"] == DARK and r["seed"] in days},
+          {r["seed"]: r["tts"] for r in recs}, data)
+
+
+def test_another_cpu_emulated_keeps_fingerprints_replays_and_scores(monkeypatch):
+    """Every diagram's tabulated speeds one ulp up (what another CPU's maths does to a fit's last
+    bits): the fingerprints still match, the plan and dark signals replay within RTOL_ELSEWHERE, the
+    scores hold."""
+    original = diagrams.Diagram.__post_init__
+    before = diagrams.synthetic_diagram("S4").speed_kmh.copy()
+
+    def nudged(self):
+        object.__setattr__(self, "speed_kmh", np.nextafter(np.asarray(self.speed_kmh, dtype=float), np.inf))
+        original(self)
+
+    monkeypatch.setattr(diagrams.Diagram, "__post_init__", nudged)
+    diagrams.synthetic_diagram.cache_clear()
+    try:
+        assert not np.array_equal(diagrams.synthetic_diagram("S4").speed_kmh, before)  # the plant did move
+        for name in SAMPLE:
+            data = load(name)[0]
+            assert fingerprint_mismatch(data["fingerprint"], fingerprint(get_task(name))) is None
+            days = data["days"][:SAMPLE_DAYS]
+            for policy, records in ((REFERENCE, replay_reference(name, days)),
+                                    (DARK, run_task(task_policy(DARK, get_task(name)), name, days)[0])):
+                stored = {r["seed"]: r["tts"] for r in data["records"] if r["policy"] == policy and r["seed"] in days}
+                for r in records:
+                    assert r["tts"] == pytest.approx(stored[r["seed"]], rel=RTOL_ELSEWHERE), (name, policy)
+            rows = score_records([{**r, "policy": "replayed"} for r in replay_reference(name, days)],
+                                 {**data, "days": days}, ["replayed"])
+            if not rows[0]["do_no_harm"]:
+                assert rows[0]["score"] == pytest.approx(1.0, abs=1e-9)
+    finally:
+        monkeypatch.undo()
+        diagrams.synthetic_diagram.cache_clear()
 
 
 @pytest.mark.parametrize("name", SHIPPED)
@@ -113,13 +148,14 @@ def test_dark_signals_score_zero_and_the_reference_one_by_construction():
     data = load(name)[0]
     dark_rows, records, skipped = run_scores([DARK], [name])
     assert not skipped
+    # on the machine that stored the references these are exact; elsewhere the last bits of TTS move
     if not get_task(name).do_no_harm:
-        assert dark_rows[0]["score"] == 0.0
-    assert dark_rows[0]["delta_tts_pct"] == 0.0 and not dark_rows[0]["violation"]
+        assert dark_rows[0]["score"] == pytest.approx(0.0, abs=1e-9)
+    assert dark_rows[0]["delta_tts_pct"] == pytest.approx(0.0, abs=1e-9) and not dark_rows[0]["violation"]
     replayed = [{**r, "policy": REFERENCE} for r in replay_reference(name)]
     ref_row = score_records(replayed, data, [REFERENCE])[0]
     if not ref_row["do_no_harm"]:
-        assert ref_row["score"] == 1.0
+        assert ref_row["score"] == pytest.approx(1.0, abs=1e-9)
     assert {r["seed"] for r in records} == set(data["days"])
 
 
@@ -167,7 +203,8 @@ def test_merge_keeps_the_better_reference_day():
     np.testing.assert_array_equal(merged_plan["green_s"][0], plan["green_s"][0])
     other = json.loads(json.dumps(data))
     other["fingerprint"] = {**other["fingerprint"], "sha": "changed"}
-    assert merge_best((worse, worse_plan), (other, plan))[0] is worse
+    with pytest.raises(ValueError, match="they are kept"):  # another task definition: refused, nothing dropped
+        merge_best((worse, worse_plan), (other, plan))
 
 
 def _subset(data: dict, plan: dict, days: list[int]) -> tuple[dict, dict]:
@@ -235,7 +272,7 @@ def test_score_skips_what_does_not_run_on_a_task():
 
 def test_the_readme_leaderboard_is_the_shipped_one():
     block = (ROOT / "README.md").read_text().split("<!-- table: leaderboard -->\n")[1].split("<!-- /table -->")[0]
-    assert block == aggregate_markdown(shipped_scores(SHIPPED)), (
+    assert block == aggregate_markdown(leaderboard_rows(SHIPPED)[0]), (
         "README.md's leaderboard differs from the shipped references: python scripts/readme_tables.py --only leaderboard")
 
 
@@ -279,10 +316,12 @@ def test_shipped_submissions_are_for_the_shipped_references_and_replay(policy):
         assert sha == load(task)[0]["fingerprint"]["sha"], f"{policy} on {task}: rerun `ramp-env score --policy {policy} --submit`"
     task = sorted(sub["tasks"])[0]
     stored = {r["seed"]: r["tts"] for r in sub["records"] if r["task"] == task}
-    if sub["machine"] != machine():
-        pytest.skip(f"submission run on {sub['machine']}: bit-for-bit on that machine only")
-    # the same batch of days as the score run: a network's float32 output may differ in the last bit with the batch size
-    assert {r["seed"]: r["tts"] for r in run_task(policy, task, sorted(stored))[0]} == stored
+    now = {r["seed"]: r["tts"] for r in run_task(policy, task, sorted(stored)[:3])[0]}
+    if sub["machine"] == machine():  # bit for bit on the machine that ran it, whatever the batch (row-wise inference)
+        assert now == {d: stored[d] for d in now}
+    else:
+        for day, tts in now.items():
+            assert tts == pytest.approx(stored[day], rel=REPLAY_RTOL["other machine"]), day
 
 
 @pytest.mark.parametrize("policy", [RECURRENT, RESIDUAL])
@@ -296,7 +335,7 @@ def test_the_per_task_models_of_a_submission_ship_with_it(policy):
 @pytest.mark.parametrize("policy", submitted())
 def test_the_leaderboard_scores_each_task_of_a_submission_from_that_tasks_records(policy):
     sub = load_submission(policy)
-    for row in (r for r in shipped_scores(list(sub["tasks"])) if r["policy"] == policy):
+    for row in (r for r in leaderboard_rows(list(sub["tasks"]))[0] if r["policy"] == policy):
         mine = [r["tts"] for r in sub["records"] if r["task"] == row["task"]]
         implied = row["dark_tts"] * (1.0 - row["delta_tts_pct"] / 100.0)  # the row's mean TTS, veh h
         assert implied == pytest.approx(np.mean(mine), rel=1e-9), row["task"]

@@ -49,10 +49,11 @@ def test_tuning_never_reads_a_test_seed(params_dir, monkeypatch):
         tuning.validation_days(101)
 
 
-def test_tune_writes_the_file_the_tuned_policy_reads(params_dir):
+def test_tune_writes_the_file_the_tuned_policy_reads(params_dir, tmp_path):
     assert main(["tune", "--policy", "alinea", "--scenario", "nominal", "--trials", "7", "--days", "3",
-                 "--no-progress"]) == 0
+                 "--no-progress", "--out", str(tmp_path / "out"), "--update-shipped"]) == 0
     data = json.loads((params_dir / "nominal-alinea.json").read_text())
+    assert data == json.loads((tmp_path / "out" / "nominal-alinea.json").read_text())
     assert data["validation_days"] == "100-102" and data["budget"]["trials"] == 7 and data["budget"]["days"] == 3
     assert data["command"].startswith("ramp-env tune --policy alinea --scenario nominal --plant ctm --trials 7 --days 3")
     assert data["objective_tuned_vehh"] <= data["objective_default_vehh"]  # the default is the first trial

@@ -1,0 +1,71 @@
+"""Safe writes of data files: atomic replacement and a lock against concurrent writers.
+
+Every file a command stores (references, tuned parameters, submissions) is written to a temporary
+file in the same folder and renamed over the old one (``os.replace``: a reader sees the old file
+or the new one, never half of one), and a read-merge-write of a folder's data runs under
+:func:`locked`, an exclusive ``flock`` on ``<folder>/.lock``, so two runs that add days to the same
+file both keep theirs.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import io
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+
+
+def write_bytes(path: Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically (a temporary file beside it, then a rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def write_text(path: Path, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically."""
+    return write_bytes(path, text.encode())
+
+
+def write_json(path: Path, data: Any) -> Path:
+    """Write ``data`` as indented JSON (a final newline) to ``path`` atomically."""
+    return write_text(path, json.dumps(data, indent=1) + "\n")
+
+
+def write_npz(path: Path, **arrays: np.ndarray) -> Path:
+    """Write ``arrays`` as a compressed ``.npz`` to ``path`` atomically."""
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **arrays)
+    return write_bytes(path, buffer.getvalue())
+
+
+@contextlib.contextmanager
+def locked(directory: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``directory`` (``<directory>/.lock``) for the ``with`` block; a
+    second writer waits for the first to finish."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    with open(directory / ".lock", "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)

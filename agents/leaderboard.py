@@ -1,0 +1,208 @@
+"""The leaderboard: the shipped references' records and the verified submissions, scored without runs.
+
+A *submission* (``ramp-env score --policy P --submit``) holds a method's run records on the
+references' test days with what it takes to check them (:data:`FORMAT` 2): the method (a policy name
+or model folder ``resolve_policy`` accepts, and the agent-side env options it ran with), the code
+version, each task's reference fingerprint (``sha``), the machine and the command. Before a row is
+shown :func:`check_submission` checks the file's format, that its fingerprints are those of the
+shipped references and that it covers every test day, and replays :data:`REPLAY_DAYS` sampled
+days per task (the sample seeded by the records' own digest) within :data:`REPLAY_RTOL` of the
+recorded TTS. A file that fails is named with its reason and left out; the rest of the leaderboard
+still builds (:func:`leaderboard_rows`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+import ramp_env
+from agents import files
+from agents.evaluation import RECURRENT, RESIDUAL, SHARED, run_task
+from agents.references import REFERENCES_DIR, load, load_or_none
+from agents.score import resolve_on, score_records
+from ramp_env.provenance import machine
+from ramp_env.suite import TASKS, get_task
+
+#: Shipped run records of agents scored like any new method (not warm starts of the references).
+SUBMISSIONS_DIR = Path(__file__).resolve().parent / "submissions"
+#: The shipped policy names that ship as submissions: the shared per-ramp PPO, the recurrent and residual models.
+SUBMITTABLE = (SHARED, RECURRENT, RESIDUAL)
+#: The submissions' layout version.
+FORMAT = 2
+#: Sampled days per task a check replays.
+REPLAY_DAYS = 2
+#: Relative TTS tolerance of a replayed day: on the machine that made the file (the same numbers but
+#: for the last bits), and on another (a learned policy's float32 actions move with the CPU: up to
+#: 4e-4 measured by scripts/recompute_shipped.py, docs/references_and_score.md "Other machines").
+REPLAY_RTOL = {"same machine": 1e-9, "other machine": 1e-2}
+#: The keys of a submission and their types; of each of its records.
+KEYS: dict[str, type | tuple[type, ...]] = {"format": int, "policy": str, "method": dict, "code_version": str, "tasks": dict,
+                                            "skipped": list, "machine": dict, "command": (str, type(None)), "records": list}
+RECORD_KEYS: dict[str, type | tuple[type, ...]] = {"policy": str, "task": str, "seed": int, "tts": (int, float),
+                                                   "excess": (int, float)}
+
+
+def submission_path(policy: str, directory: Path = SUBMISSIONS_DIR) -> Path:
+    """The file of ``policy``'s submission in ``directory``."""
+    return Path(directory) / f"{policy}.json"
+
+
+def submission(policy: str, records: Sequence[dict], skipped: Sequence[str], env_options: dict[str, Any] | None = None,
+               command: str | None = None) -> dict:
+    """The submission of ``policy`` (a name or model folder ``resolve_policy`` accepts) from its run
+    records on the shipped references' days (:data:`FORMAT`)."""
+    ran = sorted({r["task"] for r in records})
+    return {"format": FORMAT, "policy": policy, "method": {"policy": policy, "env_options": dict(env_options or {})},
+            "code_version": ramp_env.__version__, "tasks": {t: load(t)[0]["fingerprint"]["sha"] for t in ran},
+            "skipped": list(skipped), "machine": machine(), "command": command, "records": list(records)}
+
+
+def write_submission(policy: str, records: Sequence[dict], skipped: Sequence[str], directory: Path = SUBMISSIONS_DIR,
+                     command: str | None = None) -> Path:
+    """Write the submission of a named policy that is not one of the references' warm starts
+    (:data:`SUBMITTABLE`) atomically; returns the file."""
+    if policy not in SUBMITTABLE:
+        raise ValueError(f"submission: {policy!r} is not a shipped policy name to submit; valid: {list(SUBMITTABLE)}")
+    return files.write_json(submission_path(policy, directory), submission(policy, records, skipped, command=command))
+
+
+def submitted(directory: Path = SUBMISSIONS_DIR) -> list[str]:
+    """The policies with a submission file in ``directory``."""
+    return sorted(p.stem for p in Path(directory).glob("*.json"))
+
+
+def load_submission(policy: str, directory: Path = SUBMISSIONS_DIR) -> dict:
+    """A submission's content as stored (unchecked: :func:`check_submission`); ValueError naming
+    the shipped ones, or the file and its parse error."""
+    path = submission_path(policy, directory)
+    if not path.is_file():
+        raise ValueError(f"no shipped submission of {policy!r}; shipped: {submitted(directory)}")
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path}: not JSON ({err})") from None
+
+
+def _format_problem(data: Any) -> str | None:
+    if not isinstance(data, dict):
+        return "not a JSON object"
+    for key, kind in KEYS.items():
+        if key not in data:
+            return f"no {key!r} key"
+        if not isinstance(data[key], kind):
+            return f"{key!r} is a {type(data[key]).__name__}"
+    if data["format"] != FORMAT:
+        return f"format {data['format']}, this code reads format {FORMAT}"
+    if not isinstance(data["method"].get("policy"), str) or not isinstance(data["method"].get("env_options", {}), dict):
+        return "'method' needs 'policy' (a string) and 'env_options' (an object)"
+    for i, r in enumerate(data["records"]):
+        if not isinstance(r, dict):
+            return f"records[{i}] is not an object"
+        for key, kind in RECORD_KEYS.items():
+            if not isinstance(r.get(key), kind) or isinstance(r.get(key), bool):
+                return f"records[{i}].{key} is missing or not a {getattr(kind, '__name__', 'number')}"
+        if not (math.isfinite(r["tts"]) and r["tts"] > 0):
+            return f"records[{i}].tts is {r['tts']!r}"
+        if r["policy"] != data["policy"] or r["task"] not in data["tasks"]:
+            return f"records[{i}] is of policy {r['policy']!r} on task {r['task']!r}, not of the submission's"
+    return None
+
+
+def _sample(data: dict, task: str, days: Sequence[int], k: int) -> list[int]:
+    """``k`` of ``days``, drawn by a generator seeded from the records' digest: any edit of a record moves the sample."""
+    digest = hashlib.sha256(json.dumps(data["records"], sort_keys=True).encode() + task.encode()).digest()
+    rng = np.random.default_rng(int.from_bytes(digest[:8], "little"))
+    return sorted(int(d) for d in rng.choice(np.asarray(days), size=min(k, len(days)), replace=False))
+
+
+def check_submission(data: Any, replay: int = REPLAY_DAYS, references: Path = REFERENCES_DIR) -> str | None:
+    """Why the submission ``data`` cannot be shown (its format, a fingerprint that is not the
+    shipped references', missing or extra days, a replayed day off its recorded TTS by more than
+    :data:`REPLAY_RTOL`), or None where it holds. ``replay``: sampled days per task to rerun (0: none)."""
+    why = _format_problem(data)
+    if why is not None:
+        return why
+    rtol = REPLAY_RTOL["same machine" if data["machine"] == machine() else "other machine"]
+    for name, sha in data["tasks"].items():
+        if name not in TASKS:
+            return f"unknown task {name!r}"
+        refs = load_or_none(name, references)
+        if refs is None:
+            return f"no shipped references for task {name!r}"
+        ref_data = refs[0]
+        if sha != ref_data["fingerprint"]["sha"]:
+            return (f"task {name!r}: run against references of fingerprint {sha}, the shipped ones are "
+                    f"{ref_data['fingerprint']['sha']}")
+        tts = {r["seed"]: r["tts"] for r in data["records"] if r["task"] == name}
+        if sorted(tts) != ref_data["days"] or len(tts) != sum(r["task"] == name for r in data["records"]):
+            return f"task {name!r}: records on days {sorted(tts)}, the references' days are {ref_data['days']} (once each)"
+        if replay:
+            try:
+                policy, skip = resolve_on(data["method"]["policy"], get_task(name))
+            except ValueError as err:
+                return f"its method: {err}"
+            if policy is None:
+                return f"task {name!r}: the method does not run there ({skip})"
+            if data["method"].get("env_options"):  # Policy refuses any but the agent-side options
+                policy = dataclasses.replace(policy, env_options={**policy.env_options, **data["method"]["env_options"]})
+            days = _sample(data, name, ref_data["days"], replay)
+            for r in run_task(policy, get_task(name), days)[0]:
+                if abs(r["tts"] - tts[r["seed"]]) > rtol * tts[r["seed"]]:
+                    return (f"task {name!r} day {r['seed']}: replayed TTS {r['tts']:.2f} veh h, recorded "
+                            f"{tts[r['seed']]:.2f} (tolerance {rtol:g} relative)")
+    return None
+
+
+@lru_cache(maxsize=None)
+def _checked(path: str, digest: str, replay: int) -> tuple[dict | None, str | None]:
+    try:
+        data = json.loads(Path(path).read_text())
+    except json.JSONDecodeError as err:
+        return None, f"not JSON ({err})"
+    why = check_submission(data, replay)
+    return (None, why) if why is not None else (data, None)
+
+
+def verified_submissions(directory: Path = SUBMISSIONS_DIR, replay: int = REPLAY_DAYS) -> tuple[list[dict], list[str]]:
+    """The submissions in ``directory`` that pass :func:`check_submission`, and for each that does
+    not, ``"<file>: <why>"`` (checked once per file content and process)."""
+    good, left_out = [], []
+    for path in sorted(Path(directory).glob("*.json")):
+        data, why = _checked(str(path), hashlib.sha256(path.read_bytes()).hexdigest(), replay)
+        if why is None:
+            good.append(data)
+        else:
+            left_out.append(f"{path}: {why}")
+    return good, left_out
+
+
+def leaderboard_rows(tasks: Sequence[str], directory: Path = SUBMISSIONS_DIR, replay: int = REPLAY_DAYS
+                     ) -> tuple[list[dict], list[str]]:
+    """Score rows of every policy in the shipped references' records and in the verified
+    submissions of ``directory`` on ``tasks`` (no runs but the checks' replays), and the files
+    left out with why (:func:`verified_submissions`)."""
+    subs, left_out = verified_submissions(directory, replay)
+    rows = []
+    for name in tasks:
+        data = load(name)[0]
+        rows += score_records(data["records"], data, list(dict.fromkeys(r["policy"] for r in data["records"])))
+        for sub in subs:
+            if name in sub["tasks"]:
+                rows += score_records([r for r in sub["records"] if r["task"] == name], data, [sub["policy"]])
+    return rows, left_out
+
+
+def shipped_records(task: str, directory: Path = SUBMISSIONS_DIR) -> list[dict]:
+    """The run records of ``task`` in its shipped references and in every verified submission."""
+    records = list(load(task)[0]["records"])
+    for sub in verified_submissions(directory)[0]:
+        records += [r for r in sub["records"] if r["task"] == task]
+    return records
