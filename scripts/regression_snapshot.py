@@ -5,11 +5,14 @@ recomputed and compared with stored values (``tests/test_regression_snapshot.py`
     python scripts/regression_snapshot.py --write    # refresh them after an intended change of the numbers
 
 The subset: the classical controllers on test days 0-4 of ``nominal`` and ``lane-drop`` (the
-Results table's rows), three of them on METANET (the METANET table), and Hegyi's benchmark without
-control. Per run: TTS (veh h), TTD (veh km), the largest ramp queue (veh), breakdowns. A change
-that moves any of them by more than 1e-9 relative fails: if the change was meant (a plant
-recalibration, a new breakdown model), refresh the snapshot with ``--write`` and re-run the
-results tables of docs/ (``python scripts/readme_tables.py``).
+Results table's rows), three of them on METANET (the METANET table), Hegyi's benchmark without
+control, and the headline's policies on ``nominal`` (HERO, the tuned controllers, ``mpc`` and the
+shipped ``ppo`` on days 0-2, the ``oracle`` on days 0-1). Per run: TTS (veh h), TTD (veh km), the
+largest ramp queue (veh), breakdowns. A change that moves any of them by more than 1e-9 relative
+fails; on a machine other than the one that stored the snapshot (its ``machine``), a learned
+policy's float32 actions and a search's path may move more (:data:`LOOSE`). If the change was meant
+(a plant recalibration, a new breakdown model), refresh the snapshot with ``--write`` and re-run
+the results tables of docs/ (``python scripts/readme_tables.py``).
 """
 
 from __future__ import annotations
@@ -29,9 +32,14 @@ CASES = (
     ("ctm", "lane-drop", CLASSICAL, range(5)),
     ("metanet", "nominal", ("no-metering", "alinea", "ip"), range(5)),
     ("metanet", "hegyi2005", ("no-metering",), range(1)),
+    ("ctm", "nominal", ("hero", "alinea-tuned", "pi-alinea-tuned", "ip-tuned", "hero-tuned", "mpc", "ppo"), range(3)),
+    ("ctm", "nominal", ("oracle",), range(2)),
 )
 FIELDS = ("tts", "ttd", "max_queue", "breakdowns")
 RTOL = 1e-9
+#: Relative tolerances on another machine where a run may move more than :data:`RTOL`: a float32
+#: network's actions (measured up to 9.2e-4 of TTS, docs/references_and_score.md) and a search's path.
+LOOSE = {"ppo": 1e-2, "oracle": 1e-2}
 
 
 def compute() -> dict[str, dict[str, float]]:
@@ -48,16 +56,26 @@ def compute() -> dict[str, dict[str, float]]:
     return values
 
 
-def differences(now: dict, stored: dict) -> list[str]:
-    """One line per run or field that is missing or differs by more than :data:`RTOL` (relative)."""
+def differences(now: dict, stored: dict, same_machine: bool = True) -> list[str]:
+    """One line per run or field that is missing or differs by more than :data:`RTOL` (relative;
+    :data:`LOOSE` for its policy when not ``same_machine``). The breakdown count of a loose run may differ."""
     lines = [f"{key}: missing now" for key in sorted(set(stored) - set(now))]
     lines += [f"{key}: not in the snapshot" for key in sorted(set(now) - set(stored))]
     for key in sorted(set(now) & set(stored)):
-        for f in FIELDS:
+        rtol = RTOL if same_machine else LOOSE.get(key.split("/")[2], RTOL)
+        for f in FIELDS if rtol == RTOL else FIELDS[:-1]:
             a, b = now[key][f], stored[key].get(f, math.nan)
-            if not math.isclose(a, b, rel_tol=RTOL, abs_tol=RTOL):
+            if not math.isclose(a, b, rel_tol=rtol, abs_tol=RTOL):
                 lines.append(f"{key} {f}: {a!r} now, {b!r} stored")
     return lines
+
+
+def machine() -> dict[str, str]:
+    """This machine (:func:`ramp_env.provenance.machine`)."""
+    sys.path.insert(0, str(ROOT))
+    from ramp_env.provenance import machine as this
+
+    return this()
 
 
 def main() -> int:
@@ -66,10 +84,11 @@ def main() -> int:
     args = ap.parse_args()
     now = compute()
     if args.write:
-        STORED.write_text(json.dumps(now, indent=1, sort_keys=True) + "\n")
+        STORED.write_text(json.dumps({"machine": machine(), "runs": now}, indent=1, sort_keys=True) + "\n")
         print(f"wrote {len(now)} runs to {STORED}")
         return 0
-    diff = differences(now, json.loads(STORED.read_text()))
+    stored = json.loads(STORED.read_text())
+    diff = differences(now, stored["runs"], stored["machine"] == machine())
     print("\n".join(diff) if diff else f"regression snapshot: {len(now)} runs as stored")
     return 1 if diff else 0
 
