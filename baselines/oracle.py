@@ -1,4 +1,4 @@
-"""``oracle``: the hindsight optimum of each day, a non-causal reference (it knows the day in advance).
+"""``oracle``: the best plan of each day found in hindsight (not an optimum), a non-causal reference (it knows the day in advance).
 
 Per day, the green of every ramp is piecewise constant over blocks (``block_s``, 10 min: 24 blocks
 x 3 ramps), dark signals included (:mod:`baselines.planning`); the override rule of the env stays

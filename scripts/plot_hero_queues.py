@@ -48,7 +48,8 @@ def main() -> None:
     ap.add_argument("--day", type=int, default=100, help="demand-day seed (a validation day, 100-199)")
     ap.add_argument("--scenario", default="nominal")
     ap.add_argument("--plant", "--model", dest="plant", default="ctm", choices=tuple(PLANTS))
-    ap.add_argument("--out", default="docs/figures/hero_vs_alinea_day100.png")
+    ap.add_argument("--out", default="results/hero_vs_alinea_day100.png",
+                    help="the figure (docs/figures/hero_vs_alinea_day100.png is the shipped one)")
     args = ap.parse_args()
     import matplotlib
 

@@ -83,7 +83,7 @@ def results_table(out: Path) -> str:
                      f"{r['max_queue']:.0f} |")
     above = any(r["time_above_storage"] > 0 for r in summary)
     lines += ["", "TTS gain: no metering minus the policy on the same day (paired), positive = less time spent; "
-              "mean ± 95 % CI across days. † non-causal hindsight optimum; ‡ causal but privileged (reads the "
+              "mean ± 95 % CI across days. † non-causal hindsight plan (the best plan found, not an optimum); ‡ causal but privileged (reads the "
               "simulator state). " + ("Some policy kept a queue above its storage on some day (see `summary.md`)."
                                       if above else "No policy kept a queue above its storage on any day."),
               "", against_best_classical(out, ("ppo",))]

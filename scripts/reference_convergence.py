@@ -48,8 +48,10 @@ def main() -> int:
     ap.add_argument("--days", default="100-109", help="validation days (>= 100)")
     ap.add_argument("--seeds", type=int, default=4, help="search seeds of the shipped search (budgets x1 ... x seeds)")
     ap.add_argument("--no-old", action="store_true", help="skip the old boundary handling's search")
-    ap.add_argument("--out", default=str(ROOT / "docs" / "reference_convergence.json"), help="the numbers (JSON)")
-    ap.add_argument("--figure", default=str(ROOT / "docs" / "figures" / "reference_convergence.png"), help="the curve")
+    ap.add_argument("--out", default="results/reference_convergence.json",
+                    help="the numbers (JSON; docs/reference_convergence.json is the shipped one)")
+    ap.add_argument("--figure", default="results/reference_convergence.png",
+                    help="the curve (docs/figures/reference_convergence.png is the shipped one)")
     args = ap.parse_args()
     days = seed_ranges.parse_seeds(args.days)
     if min(days) < 100:

@@ -1,6 +1,7 @@
 """Run every reference controller on both scenarios over test seeds and confront the paper's claims.
 
-    python scripts/reproduce_paper_claims.py [--seeds 0-19] [--out docs/paper_claims.md]
+    python scripts/reproduce_paper_claims.py [--seeds 0-19] [--out results/paper_claims.md]
+    python scripts/reproduce_paper_claims.py --seeds 0-19 --out docs/paper_claims.md   # the shipped page
 
 Writes a Markdown report (table: mean +/- 95 % CI of TTS, TTD, mean speed, max queue, paired TTS
 gain over ALINEA on the same seeds; then each claim with the figures that test it and its verdict
@@ -71,7 +72,8 @@ VERDICT_RULE = ("Verdicts: a claim that a difference has a sign is **reproduced*
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seeds", default="0-19", help="test seeds (default 0-19)")
-    ap.add_argument("--out", default="docs/paper_claims.md", help="Markdown report path (records: same name .json)")
+    ap.add_argument("--out", default="results/paper_claims.md", help="Markdown report path (records: same name .json; "
+                    "default results/paper_claims.md; docs/paper_claims.md is the shipped page)")
     args = ap.parse_args()
     seeds = parse_seeds(args.seeds)
     net = paper_network()

@@ -1,6 +1,6 @@
 """A documented, budgeted search of PPO settings on validation days (never test days).
 
-    python scripts/tune_ppo.py [--scenario nominal] [--timesteps 3000000] [--out docs/ppo_search.md]
+    python scripts/tune_ppo.py [--scenario nominal] [--timesteps 3000000] [--out results/ppo_search.md]
 
 One-at-a-time ablation around a base setting (then the changes that helped, together): each
 trial trains PPO (``agents.training.train``,
@@ -55,7 +55,7 @@ def main() -> None:
     ap.add_argument("--timesteps", type=int, default=3_000_000)
     ap.add_argument("--trials", default="all", help="comma-separated trial indices, or all")
     ap.add_argument("--runs", default="runs/search", help="folder for the trained models")
-    ap.add_argument("--out", default="docs/ppo_search.md")
+    ap.add_argument("--out", default="results/ppo_search.md", help="the report (docs/ppo_search.md is the shipped one)")
     args = ap.parse_args()
     days = list(VALIDATION[:20])
     refs = {}

@@ -150,3 +150,22 @@ def test_the_offsets_script_measures_the_base_against_itself_and_a_constant_corr
     assert set(rows) == {0.0, 1.0} and rows[0.0]["change_pct"] == 0.0
     base = [r["tts"] for r in run_task("hero-tuned", "nominal", [100, 101], env_overrides={"action": "seconds"})[0]]
     assert rows[0.0]["tts_vehh"] == round(float(np.mean(base)), 1) and rows[1.0]["tts_vehh"] != rows[0.0]["tts_vehh"]
+
+
+def test_the_documented_constant_corrections_are_the_scripts():
+    """docs/agents.md's figures of a constant correction to hero-tuned on nominal, rerun (validation days 100-119)."""
+    import re
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, str(root / "scripts" / "residual_offsets.py")], capture_output=True, text=True,
+                         check=True).stdout
+    rows = {r["correction_s"]: r for r in json.loads(out)["offsets"]}
+    text = (root / "docs" / "agents.md").read_text()
+    quoted = re.search(r"<!-- offsets -->(.*?)<!-- /offsets -->", text, re.S).group(1)
+    expected = ", ".join(f"{rows[c]['change_pct']:+.1f} % at {'+' if c > 0 else '−'}{abs(c):g} s ({rows[c]['tts_vehh']:.1f} veh·h)"
+                         for c in (0.5, -0.5, 1.0, -1.0))
+    assert quoted == expected
+    assert f"against {rows[0.0]['tts_vehh']:.1f} veh·h without it" in text
