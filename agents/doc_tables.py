@@ -262,6 +262,35 @@ def vsl_suite_table() -> str:
     return table(("task", "comparison", "ΔTTS (veh·h)", "days"), rows)
 
 
+#: The rows of docs/vsl.md's Hegyi table: label -> the runs (metering, metering + VSL) of
+#: ``scripts/hegyi_vsl_benchmark.py`` (None: not run).
+HEGYI_ROWS = {"none": ("no-control", None), "alinea / alinea+mtfc": ("alinea", "alinea+mtfc"),
+              "mpc (replan 320 s, CMA-ES 16 × 8)": ("mpc metering", "mpc metering+vsl"),
+              "mpc, dark signals allowed (rate up to 1)": ("mpc-dark metering", "mpc-dark metering+vsl"),
+              "oracle (600 s blocks)": ("oracle metering", "oracle metering+vsl"),
+              "oracle (360 s blocks)": ("oracle-360s metering", "oracle-360s metering+vsl")}
+HEGYI_FILE = Path(__file__).resolve().parents[1] / "docs" / "hegyi_vsl.json"
+
+
+def hegyi_vsl_table() -> str:
+    """docs/vsl.md's Hegyi benchmark (``hegyi2005``, METANET, one deterministic day): TTS (veh·h) of
+    each controller without control, with metering, with metering + VSL, from the shipped
+    ``docs/hegyi_vsl.json`` (``python scripts/hegyi_vsl_benchmark.py --out docs/hegyi_vsl.json``),
+    and the machine it was run on."""
+    import json
+
+    data = json.loads(HEGYI_FILE.read_text())
+    tts = {r["run"]: r["tts_vehh"] for r in data["runs"]}
+    cell = (lambda run: "—" if run is None or run not in tts else f"{tts[run]:.1f}")  # noqa: E731
+    rows = [("none", cell("no-control"), "—", "—")]
+    rows += [(label, "—", cell(m), cell(v)) for label, (m, v) in HEGYI_ROWS.items() if label != "none"]
+    m = data["machine"]
+    gain = tts["mpc metering+vsl"] - tts["mpc metering"]
+    return (table(("controller", "no control", "metering", "metering + VSL"), rows)
+            + f"\nRun on {m['cpu']} (numpy {m['numpy']}, numba {m['numba']}); mpc's VSL gain there: {gain:+.1f} veh·h "
+              f"({100 * gain / tts['mpc metering']:+.1f} %).\n")
+
+
 #: Issue 26's bar on a task with room: score and paired TTS change against the best classical.
 AGENT_TARGET_SCORE, AGENT_TARGET_CHANGE_PCT = 0.7, -3.0
 
@@ -312,6 +341,7 @@ GENERATED: dict[str, Callable[[], str]] = {
     "leaderboard": leaderboard_table,
     "references": references_table,
     "vsl-suite": vsl_suite_table,
+    "hegyi-vsl": hegyi_vsl_table,
     "agents": agents_table,
 }
 

@@ -1,12 +1,21 @@
 """The Hegyi benchmark with both actuators (issue 25): ``hegyi2005`` on METANET, no control,
 metering only and metering + VSL (mpc; the classical alinea / alinea+mtfc beside them), one
-deterministic day; prints one JSON line per run. Usage: python scripts/hegyi_vsl_benchmark.py [names...]"""
+deterministic day; prints one JSON line per run and writes them, with the machine, to ``--out``.
+
+    python scripts/hegyi_vsl_benchmark.py [--out results/hegyi_vsl.json] [names...]
+    python scripts/hegyi_vsl_benchmark.py --out docs/hegyi_vsl.json      # the numbers docs/vsl.md shows
+
+The rows with speed limits depend on the CPU: the CMA-ES of mpc and oracle draws from the
+eigenvectors LAPACK returns, and OpenBLAS picks its kernel by CPU, so on another machine the search
+takes another path (docs/vsl.md states the measured spread)."""
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 import time
+from pathlib import Path
 
 from agents.evaluation import MpcActor, OracleActor, Policy, resolve_policy, run_policy
 from baselines.mpc import MpcParams
@@ -36,10 +45,28 @@ def policy(name: str) -> Policy:
     return resolve_policy(name, "hegyi2005")
 
 
-if __name__ == "__main__":
-    for label in sys.argv[1:] or RUNS:
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("runs", nargs="*", help=f"rows to run (default all): {list(RUNS)}")
+    ap.add_argument("--out", default="results/hegyi_vsl.json", help="JSON of the rows and the machine")
+    args = ap.parse_args(argv)
+    unknown = [r for r in args.runs if r not in RUNS]
+    if unknown:
+        ap.error(f"unknown run(s) {unknown}; valid: {list(RUNS)}")
+    from agents import files
+    from ramp_env.provenance import machine
+
+    rows = []
+    for label in args.runs or RUNS:
         name, vsl = RUNS[label]
         t0 = time.perf_counter()
         rec = run_policy(policy(name), "hegyi2005", [0], env_overrides={"plant": "metanet", "vsl": vsl})[0][0]
-        print(json.dumps({"run": label, "tts_vehh": round(rec["tts"], 2), "max_queue_veh": round(rec["max_queue"], 1),
-                          "wall_s": round(time.perf_counter() - t0, 1)}), flush=True)
+        rows.append({"run": label, "tts_vehh": round(rec["tts"], 2), "max_queue_veh": round(rec["max_queue"], 1),
+                     "wall_s": round(time.perf_counter() - t0, 1)})
+        print(json.dumps(rows[-1]), flush=True)
+        files.write_json(Path(args.out), {"machine": machine(), "runs": rows})  # after every row: a long run keeps what it has
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,7 +1,8 @@
 """Regenerate every results table of the documentation (and the figures beside them) from the commands behind them.
 
-    python scripts/readme_tables.py                      # every table: ~1 h of CPU (test days 0-99 for Results)
-    python scripts/readme_tables.py --only map-ctm       # one table (names: see TABLES)
+    python scripts/readme_tables.py --write              # every table: ~1 h of CPU (test days 0-99 for Results)
+    python scripts/readme_tables.py --only map-ctm --write   # one table (names: see TABLES)
+    python scripts/readme_tables.py --only leaderboard   # without --write: run, and say which blocks would change
     python scripts/readme_tables.py --seeds 0-1 --docs /tmp/x/docs --results /tmp/x/results --figures /tmp/x/figs
     python scripts/readme_tables.py --no-run             # rewrite the blocks from the results already in results/
                                                          # a quick check on a scratch copy (--docs: a copy of docs/)
@@ -9,7 +10,8 @@
 Each table sits in a page of the documentation site (``docs/``, :attr:`Table.page`) between
 ``<!-- table: NAME -->`` and ``<!-- /table -->``; the script runs the table's command (the same
 ``ramp-env`` / script call the page quotes, printed as it runs), writes its results under
-``--results``, rewrites the block, and copies the table's figures into ``--figures``. Sign convention of every table: TTS gain = no metering minus policy, positive =
+``--results``, and with ``--write`` rewrites the block and copies the table's figures into
+``--figures`` (without it, nothing shipped changes: it says which blocks differ). Sign convention of every table: TTS gain = no metering minus policy, positive =
 less time spent. The policies of each table are listed once, in :data:`POLICIES`: a new policy
 (HERO, a tuned controller) is one line there.
 """
@@ -237,6 +239,8 @@ def main() -> int:
                     help="do not run the commands: rewrite the blocks from the results already under --results")
     ap.add_argument("--docs", default=str(ROOT / "docs"),
                     help="the documentation pages to rewrite, and where paper_claims.md and .json go (default docs/)")
+    ap.add_argument("--write", action="store_true", help="rewrite the pages and copy the figures (default: only say "
+                    "which blocks differ from what the pages hold)")
     args = ap.parse_args()
     names = list(TABLES) if args.only is None else args.only.split(",")
     unknown = [n for n in names if n not in TABLES]
@@ -248,6 +252,7 @@ def main() -> int:
         if TABLES[name].format is not None:
             page = readme if TABLES[name].page == README else docs / TABLES[name].page
             replace_block(page.read_text(), name, "", str(page))
+    differs: list[str] = []
     for name in names:
         table = TABLES[name]
         seeds = args.seeds or table.seeds
@@ -259,9 +264,15 @@ def main() -> int:
             run(command)
         if table.format is not None:
             page = readme if table.page == README else docs / table.page
-            page.write_text(replace_block(page.read_text(), name, table.format(out), str(page)))
-        if name == "results-ctm":
+            new = replace_block(page.read_text(), name, table.format(out), str(page))
+            if new != page.read_text():
+                differs.append(name)
+                if args.write:
+                    page.write_text(new)
+        if name == "results-ctm" and args.write:
             readme.write_text(replace_headline(readme.read_text(), headline_figures(out)))
+        if not args.write:
+            continue
         for produced, final in table.figures:
             if (out / produced).is_file():  # a day figure of a policy mix without setpoints may be absent
                 (figures / final).parent.mkdir(parents=True, exist_ok=True)
@@ -269,7 +280,10 @@ def main() -> int:
         for produced in table.docs:
             docs.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(out.parent / produced, docs / produced)
-    print(f"rewrote the tables of {docs}", file=sys.stderr)
+    if args.write:
+        print(f"rewrote the tables of {docs}", file=sys.stderr)
+    else:
+        print(f"blocks that differ from the pages: {differs or 'none'} (--write rewrites them)", file=sys.stderr)
     return 0
 
 

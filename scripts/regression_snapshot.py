@@ -12,7 +12,7 @@ largest ramp queue (veh), breakdowns. A change that moves any of them by more th
 fails; on a machine other than the one that stored the snapshot (its ``machine``), a learned
 policy's float32 actions and a search's path may move more (:data:`LOOSE`). If the change was meant
 (a plant recalibration, a new breakdown model), refresh the snapshot with ``--write`` and re-run
-the results tables of docs/ (``python scripts/readme_tables.py``).
+the results tables of docs/ (``python scripts/readme_tables.py --write``).
 """
 
 from __future__ import annotations

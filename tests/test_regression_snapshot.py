@@ -4,7 +4,7 @@ recomputed against stored values.
 It checks that nothing moved, not that the values are right: after an intended change of the
 numbers (a plant recalibration, a new breakdown model), refresh the stored values with
 ``python scripts/regression_snapshot.py --write`` and regenerate the results tables of docs/ with
-``python scripts/readme_tables.py``.
+``python scripts/readme_tables.py --write``.
 """
 
 from __future__ import annotations

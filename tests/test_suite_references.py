@@ -273,7 +273,7 @@ def test_score_skips_what_does_not_run_on_a_task():
 def test_the_readme_leaderboard_is_the_shipped_one():
     block = (ROOT / "README.md").read_text().split("<!-- table: leaderboard -->\n")[1].split("<!-- /table -->")[0]
     assert block == aggregate_markdown(leaderboard_rows(SHIPPED)[0]), (
-        "README.md's leaderboard differs from the shipped references: python scripts/readme_tables.py --only leaderboard")
+        "README.md's leaderboard differs from the shipped references: python scripts/readme_tables.py --only leaderboard --write")
 
 
 def test_leaderboard_scores_every_shipped_policy_from_the_files(tmp_path, capsys):

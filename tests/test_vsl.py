@@ -4,6 +4,9 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -337,3 +340,22 @@ def test_the_oracle_with_vsl_warm_starts_from_mtfc_and_from_the_metering_only_op
     (first, lim1), (second, lim2) = calls
     assert not lim1 and lim2 and first == set(ev.CLASSICAL) | {"alinea+mtfc", "hero+mtfc"}
     assert second == first | {"oracle (metering)"}
+
+
+def test_the_hegyi_table_of_the_docs_recomputes(tmp_path):
+    """docs/hegyi_vsl.json (docs/vsl.md's table, generated at the build): the rows without a search
+    and mpc's metering row recompute within 1e-9 on any machine; mpc with speed limits bit for bit on
+    the machine that made the file (elsewhere its CMA-ES may take another path: docs/vsl.md)."""
+    from tests.conftest import load_script
+    from ramp_env.provenance import machine
+
+    shipped = json.loads((Path(__file__).resolve().parents[1] / "docs" / "hegyi_vsl.json").read_text())
+    stored = {r["run"]: r["tts_vehh"] for r in shipped["runs"]}
+    runs = ["no-control", "alinea", "alinea+mtfc", "mpc metering", "mpc metering+vsl"]
+    assert load_script("hegyi_vsl_benchmark").main(["--out", str(tmp_path / "h.json"), *runs]) == 0
+    now = {r["run"]: r["tts_vehh"] for r in json.loads((tmp_path / "h.json").read_text())["runs"]}
+    for run in runs[:4]:
+        assert now[run] == pytest.approx(stored[run], rel=1e-9), run
+    if shipped["machine"] == machine():
+        assert now["mpc metering+vsl"] == stored["mpc metering+vsl"]
+    assert now["mpc metering+vsl"] < now["mpc metering"]  # the speed limits' gain, on every machine
