@@ -8,8 +8,10 @@ that a refactor or an optimisation of the kernels changed no bit.
 One line per case: both plants, the breakdown models, the merge rules, the override off, dark
 signals, both scenarios, the serial (n < 32) and the parallel driver, random greens (dark ones
 included) and random active masks. Digests depend on the machine (BLAS, CPU, numpy and numba
-versions): compare runs of one machine only. ``--write`` stores them with the machine they come from
-(:data:`STORED`); ``tests/test_trajectory_digests.py`` compares against them on that machine.
+versions): compare runs of one machine only. Beside each digest a *checksum*, the sum of every float
+row array over the day, moves only in its last bits on another CPU: compared within
+:data:`CHECKSUM_RTOL` there. ``--write`` stores both with the machine they come from (:data:`STORED`);
+``tests/test_trajectory_digests.py`` compares the digests on that machine, the checksums on any.
 """
 
 from __future__ import annotations
@@ -43,32 +45,40 @@ CASES = (
 )
 
 
-def digest(scenario: str, config: SimConfig, n: int) -> str:
-    """Digest of every row array of a simulator running ``n`` days of ``scenario`` to the end."""
+#: How far (relative) a case's checksum may move on another machine (the plant's floats move by about 1e-15).
+CHECKSUM_RTOL = 1e-9
+
+
+def digest(scenario: str, config: SimConfig, n: int) -> tuple[str, float]:
+    """Digest of every row array of a simulator running ``n`` days of ``scenario`` to the end, and the
+    checksum: the sum of its float arrays over every cycle."""
     sim = Simulator(paper_network(), load_scenario(scenario), config, n=n)
     sim.reset([np.random.default_rng(i) for i in range(n)])
     rng = np.random.default_rng(99)
     h = hashlib.sha256()
-    cycle = 0
+    cycle, checksum = 0, 0.0
     while not sim.done.all():
         green = rng.uniform(10.0, 45.0, (n, 3))  # below the minimum, above the maximum, dark (>= 40 s)
         active = (rng.random(n) < 0.9) & ~sim.done
         sim.step(green, active if cycle % 3 else (None if not sim.done.any() else ~sim.done))
         for _, a in sorted(sim.row_arrays().items()):
             h.update(np.ascontiguousarray(a).tobytes())
+            if np.issubdtype(a.dtype, np.floating):
+                checksum += float(np.sum(a, dtype=np.float64))
         cycle += 1
-    return h.hexdigest()
+    return h.hexdigest(), checksum
 
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--write", action="store_true", help=f"store the digests and this machine in {STORED.name}")
     write = ap.parse_args().write
-    digests = {}
+    digests, checksums = {}, {}
     for label, scenario, config, n in CASES:
-        digests[label] = digest(scenario, config, n)
-        print(f"{label:72s} {digests[label]}")
+        digests[label], checksums[label] = digest(scenario, config, n)
+        print(f"{label:72s} {digests[label]} {checksums[label]!r}")
     if write:
         STORED.write_text(json.dumps({"note": "bit-for-bit regression: SHA-256 of every simulator row array, cycle by cycle "
-                                      "(scripts/trajectory_digest.py); valid on this machine only",
-                                      "machine": machine(), "digests": digests}, indent=2) + "\n")
+                                      "(scripts/trajectory_digest.py); valid on this machine only; the checksums on any "
+                                      f"machine within {CHECKSUM_RTOL:g}", "machine": machine(), "digests": digests,
+                                      "checksums": checksums}, indent=2) + "\n")
