@@ -1,9 +1,9 @@
 """Generate the ``corridor`` task's network and scenario by a stated rule, and print its sizing arithmetic.
 
-    python scripts/make_corridor.py [--check]
+    python scripts/make_corridor.py [--write]
 
-Writes ``ramp_env/data/corridor_network.toml`` and ``ramp_env/data/corridor_scenario.toml``
-deterministically (``--check``: compare with the shipped files instead, exit 1 if they differ).
+Compares ``ramp_env/data/corridor_network.toml`` and ``ramp_env/data/corridor_scenario.toml`` with
+what the rule gives (exit 1 if they differ); ``--write`` writes them (deterministically).
 No published corridor geometry (segment lengths, lanes, ramp positions) was reachable while
 writing this, so the corridor is *generated*, not modelled on a real site; the rule:
 
@@ -54,6 +54,7 @@ from pathlib import Path
 
 import numpy as np
 
+from agents import files
 from ramp_env.network import network_from_dict
 from ramp_env.scenarios import load_scenario, scenario_from_dict
 from ramp_env.signals import SIGNAL
@@ -225,19 +226,18 @@ def report(net_doc: dict, scen_doc: dict) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--check", action="store_true", help="compare with the shipped files instead of writing them")
+    ap.add_argument("--write", action="store_true", help="write the shipped files (default: compare with them)")
     args = ap.parse_args()
     net_doc, scen_doc = solve()
     texts = {DATA / "corridor_network.toml": render(net_doc, NETWORK_HEADER),
              DATA / "corridor_scenario.toml": render(scen_doc, SCENARIO_HEADER)}
     for path, text in texts.items():
         tomllib.loads(text)  # the rendering must parse
-        if args.check:
-            if not path.is_file() or path.read_text() != text:
-                print(f"{path.name} differs from what the rule gives: rerun scripts/make_corridor.py", file=sys.stderr)
-                sys.exit(1)
-        else:
-            path.write_text(text)
+        if args.write:
+            files.write_text(path, text)
+        elif not path.is_file() or path.read_text() != text:
+            print(f"{path.name} differs from what the rule gives: rerun scripts/make_corridor.py --write", file=sys.stderr)
+            sys.exit(1)
     report(net_doc, scen_doc)
 
 

@@ -36,7 +36,7 @@ def corridor():
 def test_the_shipped_files_are_what_the_rule_gives(tmp_path, monkeypatch):
     make = load_script("make_corridor")
     monkeypatch.setattr(make, "DATA", tmp_path)
-    monkeypatch.setattr("sys.argv", ["make_corridor.py"])
+    monkeypatch.setattr("sys.argv", ["make_corridor.py", "--write"])
     make.main()
     for name in ("corridor_network.toml", "corridor_scenario.toml"):
         shipped = (Path(__file__).resolve().parents[1] / "ramp_env" / "data" / name).read_text()

@@ -220,3 +220,18 @@ def test_tune_writes_to_out_and_never_replaces_a_better_shipped_file(tmp_path):
     worse = {**result, "objective_tuned_vehh": result["objective_tuned_vehh"] + 1.0}
     files.write_json(tmp_path / "ship" / "nominal-alinea.json", worse)
     assert tuning.store(result, tmp_path / "ship")[1].startswith("wrote")
+
+
+def test_the_data_generators_check_by_default_and_write_only_when_asked(monkeypatch, capsys):
+    """scripts/generate_synthetic_detectors.py and scripts/make_corridor.py compare with the shipped
+    files unless given --write (the shipped samples are what the seed gives, on this machine too)."""
+    from conftest import load_script
+
+    data = Path(__file__).resolve().parents[1] / "ramp_env" / "data"
+    before = _shipped_bytes(data)
+    monkeypatch.setattr("sys.argv", ["generate_synthetic_detectors.py"])
+    assert load_script("generate_synthetic_detectors").main() == 0
+    assert "is what seed" in capsys.readouterr().out
+    monkeypatch.setattr("sys.argv", ["make_corridor.py"])
+    load_script("make_corridor").main()
+    assert _shipped_bytes(data) == before
