@@ -595,14 +595,19 @@ def cmd_references(args: argparse.Namespace) -> int:
 def cmd_score(args: argparse.Namespace) -> int:
     from agents.evaluation import write_results
     from agents.references import shipped_tasks
-    from agents.leaderboard import SUBMITTABLE, write_submission
+    from agents.leaderboard import SUBMITTABLE, check_name, write_submission
     from agents.score import aggregate, markdown, run_scores
     from ramp_env.suite import task_names
 
     tasks = shipped_tasks() if args.tasks == "shipped" else task_names(args.tasks)
     policies = [p for p in args.policy.split(",") if p]
-    if args.submit and (len(policies) != 1 or policies[0] not in SUBMITTABLE):
-        raise ValueError(f"--submit: one shipped policy name of {list(SUBMITTABLE)}, got {policies}")
+    if args.submit and args.name is None and (len(policies) != 1 or policies[0] not in SUBMITTABLE):
+        raise ValueError(f"--submit: one shipped policy name of {list(SUBMITTABLE)}, got {policies} "
+                         "(your own method: --submit --name NAME)")
+    if args.submit and args.name is not None:
+        if len(policies) != 1:
+            raise ValueError(f"--submit --name: one policy, got {policies}")
+        check_name(args.name)
     rows, records, skipped = run_scores(policies, tasks, progress=None if (args.json or args.no_progress)
                                         else (lambda msg: print(msg, file=sys.stderr)))
     for why in skipped:
@@ -613,7 +618,11 @@ def cmd_score(args: argparse.Namespace) -> int:
     if args.out:
         write_results(records, rows, Path(args.out), markdown=table)
     if args.submit:
-        path = write_submission(policies[0], records, skipped, command=" ".join(["ramp-env", *args.argv]))
+        command = " ".join(["ramp-env", *args.argv])
+        if args.name is None:
+            path = write_submission(policies[0], records, skipped, command=command)
+        else:
+            path = write_submission(policies[0], records, skipped, Path(args.submissions), command, name=args.name)
         print(f"wrote {path}", file=sys.stderr)
     if args.json:
         print(json.dumps({"tasks": rows, "aggregate": aggregate(rows), "skipped": skipped}))
@@ -624,14 +633,14 @@ def cmd_score(args: argparse.Namespace) -> int:
 
 def cmd_leaderboard(args: argparse.Namespace) -> int:
     from agents.references import shipped_tasks
-    from agents.leaderboard import leaderboard_rows
+    from agents.leaderboard import SUBMISSIONS_DIR, leaderboard_rows
     from agents.score import markdown, plot_scores
     from ramp_env.suite import task_names
 
     tasks = shipped_tasks() if args.tasks == "shipped" else task_names(args.tasks)
     if not tasks:
         raise ValueError("no shipped references: make them with `ramp-env references --tasks all`")
-    rows, left_out = leaderboard_rows(tasks)
+    rows, left_out = leaderboard_rows(tasks, [SUBMISSIONS_DIR, *(Path(d) for d in args.submissions)])
     for why in left_out:
         print(f"left out {why}", file=sys.stderr)
     out = Path(args.out)
@@ -863,20 +872,31 @@ def build_parser() -> argparse.ArgumentParser:
                                                       "every task whose references ship)")
     p.add_argument("--json", action="store_true", help="print the scores as JSON instead of a markdown table")
     p.add_argument("--out", default=None, help="also write the records (runs.json, runs.csv) and the table here")
-    p.add_argument("--submit", action="store_true", help="ship the records as the policy's submission "
-                   "(agents/submissions/<policy>.json, on the leaderboard); one shipped policy name: ppo-shared, recurrent-ppo "
-                   "or ppo-residual")
+    p.add_argument("--submit", action="store_true", help="write the records as a verifiable submission: of a shipped "
+                   "agent (ppo-shared, recurrent-ppo or ppo-residual) into agents/submissions/, or with --name of "
+                   "your own method into --submissions")
+    p.add_argument("--name", default=None, help="with --submit: the name your method's submission and rows carry")
+    p.add_argument("--submissions", default="results/submissions", help="with --submit --name: the folder of the "
+                   "submission (default results/submissions; show it with ramp-env leaderboard --submissions DIR)")
     p.add_argument("--no-progress", action="store_true", help="no progress messages")
     p.set_defaults(func=cmd_score)
 
     p = sub.add_parser("leaderboard", help="scores of every shipped policy from the shipped references (no runs)")
     p.add_argument("--tasks", default="shipped", help="comma-separated task names, 'all', or 'shipped' (default)")
     p.add_argument("--out", default="results/leaderboard", help="folder for leaderboard.md, .json, .png")
+    p.add_argument("--submissions", action="append", default=[], metavar="DIR",
+                   help="also the submissions in DIR (ramp-env score --submit --name ...), checked like the shipped "
+                        "ones; repeatable")
     p.set_defaults(func=cmd_leaderboard)
 
     p = sub.add_parser("warmup", help="compile the numba kernels into numba's cache (the first run's 5-7 s)")
     p.set_defaults(func=cmd_warmup)
     return ap
+
+
+#: The optional packages a command may need -> the extra of pyproject.toml that installs them.
+EXTRAS = {"stable_baselines3": "rl", "torch": "rl", "tqdm": "rl", "rich": "rl", "tensorboard": "rl",
+          "pettingzoo": "marl", "supersuit": "marl", "ray": "ray", "matplotlib": "plot", "sb3_contrib": "clients"}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -887,6 +907,13 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except ValueError as exc:
         print(f"ramp-env: error: {exc}", file=sys.stderr)
+        return 2
+    except ModuleNotFoundError as exc:
+        extra = EXTRAS.get((exc.name or "").split(".")[0])
+        if extra is None:
+            raise
+        print(f"ramp-env: error: {args.command} needs the optional package {exc.name!r}: "
+              f"pip install \"ramp-env[{extra}]\"", file=sys.stderr)
         return 2
     except KeyboardInterrupt:  # every file is written atomically: none is left half-written
         print(f"ramp-env: {args.command} interrupted; the files it had finished are kept", file=sys.stderr)

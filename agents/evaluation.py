@@ -178,13 +178,16 @@ def plan_of(result) -> dict[str, np.ndarray]:
 class Policy:
     """A named policy: the env options it needs, and how to build its actor for a vector env whose
     episodes were just reset with ``seeds``. ``privileged`` actors return greens (s) and step the
-    env with :meth:`RampMeteringVectorEnv.step_greens`; ``causal`` is False for the oracle."""
+    env with :meth:`RampMeteringVectorEnv.step_greens`; ``causal`` is False for the oracle;
+    ``check(venv)`` says why it cannot run on an env (None: it can)."""
 
     name: str
     env_options: dict[str, Any]
     build: Callable[[RampMeteringVectorEnv, Sequence[int]], Any]
     privileged: bool = False
     causal: bool = True
+    #: Why the policy cannot run on an env (e.g. a model's spaces), or None: checked before it runs.
+    check: Callable[[RampMeteringVectorEnv], str | None] | None = None
 
     def __post_init__(self) -> None:
         # what the agent sees, does and is paid, and the actuators it drives; never the traffic (a task fixes it)
@@ -218,12 +221,59 @@ def resolve_policy(name: str, scenario: str, task: str | None = None) -> Policy:
         return _ppo_policy(path, name)
     if name == SHARED:
         return _ppo_policy(model_folder(SHARED, ""), SHARED)
+    if ":" in name:
+        return callable_policy(name)
     path = Path(name)
     if path.is_file() and path.suffix == ".zip":
         path = path.parent
     if path.is_dir() and (path / "model.zip").is_file():
         return _ppo_policy(path, str(name))
-    raise ValueError(f"unknown policy {name!r}: valid are {list(POLICY_NAMES)} or a PPO model folder/zip")
+    raise ValueError(f"unknown policy {name!r}: valid are {list(POLICY_NAMES)}, a model folder (model.zip inside), "
+                     "or PKG.MODULE:FACTORY / path/to/file.py:FACTORY (docs/getting_started.md, 'Score your method')")
+
+
+def callable_policy(spec: str) -> Policy:
+    """An outside method as a policy: ``spec`` is ``PKG.MODULE:FACTORY`` (importable) or
+    ``path/to/file.py:FACTORY``. ``FACTORY(venv)`` gets the task's vector env
+    (:class:`~ramp_env.vector_env.RampMeteringVectorEnv`: its spaces, ``task.observation_layout()``,
+    ``task.network``) and returns an actor with ``act(observations, infos) -> actions`` over the
+    batch and, optionally, ``reset(seeds)`` (the days about to run). ``FACTORY.env_options`` (a dict,
+    optional) asks for agent-side env options (observation, history, action kind: anything else is
+    refused, naming it); the records carry ``spec`` as the policy's name."""
+    import importlib
+    import importlib.util
+
+    target, _, attr = spec.rpartition(":")
+    if not target or not attr:
+        raise ValueError(f"policy {spec!r}: give PKG.MODULE:FACTORY or path/to/file.py:FACTORY")
+    if target.endswith(".py"):
+        path = Path(target)
+        if not path.is_file():
+            raise ValueError(f"policy {spec!r}: no file {path}")
+        module_spec = importlib.util.spec_from_file_location(path.stem, path)
+        module = importlib.util.module_from_spec(module_spec)
+        module_spec.loader.exec_module(module)
+    else:
+        try:
+            module = importlib.import_module(target)
+        except ImportError as err:
+            raise ValueError(f"policy {spec!r}: cannot import {target!r} ({err})") from None
+    factory = getattr(module, attr, None)
+    if not callable(factory):
+        raise ValueError(f"policy {spec!r}: {target} has no callable {attr!r}")
+    options = getattr(factory, "env_options", {})
+    if not isinstance(options, dict):
+        raise ValueError(f"policy {spec!r}: {attr}.env_options must be a dict, got {type(options).__name__}")
+
+    def build(venv: RampMeteringVectorEnv, seeds: Sequence[int]) -> Any:
+        actor = factory(venv)
+        if not callable(getattr(actor, "act", None)):
+            raise ValueError(f"policy {spec!r}: {attr}(venv) returned {type(actor).__name__}, which has no act(observations, infos)")
+        if callable(getattr(actor, "reset", None)):
+            actor.reset([int(s) for s in seeds])
+        return actor
+
+    return Policy(spec, dict(options), build)
 
 
 def model_folder(name: str, key: str) -> Path:
@@ -239,10 +289,10 @@ def _scenario_key(scenario: str) -> str:
 
 
 def _ppo_policy(path: Path, name: str) -> Policy:
-    from agents.training import load_trained
+    from agents.training import load_trained, read_meta
 
     model, normalize, options = load_trained(path)
-    meta = json.loads((path / "meta.json").read_text())
+    meta = read_meta(path)
     if meta.get("face") == "per-ramp":
         from agents.shared import SharedActor, face_of
 
@@ -252,8 +302,18 @@ def _ppo_policy(path: Path, name: str) -> Policy:
 
         spec = ResidualSpec(**meta["residual"])
         return Policy(name, options, lambda venv, seeds: ResidualActor(model, normalize, venv, spec))
-    return Policy(name, options,
-                  lambda venv, seeds: PpoActor(model, normalize, venv.task.action_type, venv.task.n_ramps))
+    return Policy(name, options, lambda venv, seeds: PpoActor(model, normalize, venv.task.action_type, venv.task.n_ramps),
+                  check=lambda venv: spaces_mismatch(model, venv))
+
+
+def spaces_mismatch(model, venv: RampMeteringVectorEnv) -> str | None:
+    """Why a model's observation or action space does not fit ``venv``'s (shapes), or None."""
+    for what, mine, env in (("observation", model.observation_space, venv.single_observation_space),
+                            ("action", model.action_space, venv.single_action_space)):
+        if getattr(mine, "shape", None) != getattr(env, "shape", None):
+            return (f"the model's {what} space has shape {mine.shape}, the env's {env.shape} (a model trained for "
+                    f"another task, network or agent options)")
+    return None
 
 
 TRACE_KEYS = ("time_h", "occupancy_pct", "flow_vehph", "speed_kmh", "green_s", "queue_m", "queue_veh",
@@ -275,12 +335,15 @@ def run_policy(policy: Policy, scenario: str, seeds: Sequence[int], trace: bool 
     if task is not None and getattr(task_of(venv.config), "name", None) != task:
         raise ValueError(f"task {task!r}: the env options {options} (policy {policy.name!r}'s included) are not "
                          f"the task's {dict(get_task(task).options)}")
+    why = policy.check(venv) if policy.check is not None else None
+    if why is not None:
+        raise ValueError(f"policy {policy.name!r}{f' on task {task!r}' if task else ''}: {why}")
     obs, info = venv.reset(seed=[int(s) for s in seeds])
     actor = policy.build(venv, seeds)
     step = venv.step_greens if policy.privileged else venv.step
     series: dict[str, list] = {}
     while True:
-        setpoint = actor.setpoint  # the setpoints used for this cycle (a controller's state before it acts)
+        setpoint = getattr(actor, "setpoint", None)  # the setpoints used this cycle (a controller's state before it acts)
         action = actor.act(obs, info)
         if setpoint is None:  # or those an agent chose as its action
             setpoint = getattr(actor, "chosen_setpoint", None)

@@ -66,12 +66,34 @@ def submission(policy: str, records: Sequence[dict], skipped: Sequence[str], env
 
 
 def write_submission(policy: str, records: Sequence[dict], skipped: Sequence[str], directory: Path = SUBMISSIONS_DIR,
-                     command: str | None = None) -> Path:
-    """Write the submission of a named policy that is not one of the references' warm starts
-    (:data:`SUBMITTABLE`) atomically; returns the file."""
-    if policy not in SUBMITTABLE:
-        raise ValueError(f"submission: {policy!r} is not a shipped policy name to submit; valid: {list(SUBMITTABLE)}")
-    return files.write_json(submission_path(policy, directory), submission(policy, records, skipped, command=command))
+                     command: str | None = None, name: str | None = None) -> Path:
+    """Write the submission of ``policy`` atomically; returns the file. Without ``name``: a shipped
+    policy that is not one of the references' warm starts (:data:`SUBMITTABLE`), as
+    ``<policy>.json``. With ``name``: any method (a model folder, ``MODULE:FACTORY``), its records
+    and file named ``name`` (:func:`check_name`)."""
+    if name is None:
+        if policy not in SUBMITTABLE:
+            raise ValueError(f"submission: {policy!r} is not a shipped policy name to submit; valid: {list(SUBMITTABLE)} "
+                             "(or give --name NAME for your own method)")
+        return files.write_json(submission_path(policy, directory), submission(policy, records, skipped, command=command))
+    check_name(name)
+    data = submission(policy, [{**r, "policy": name} for r in records], skipped, command=command)
+    return files.write_json(submission_path(name, directory), {**data, "policy": name})
+
+
+def check_name(name: str) -> None:
+    """ValueError unless ``name`` can name a submission: letters, digits, ``.``, ``_``, ``-``, and
+    none of the names the shipped references' and submissions' rows already carry."""
+    import re
+
+    from agents.evaluation import CLASSICAL, MTFC_CONTROLLERS, POLICY_NAMES
+    from agents.references import REFERENCE
+
+    taken = {*POLICY_NAMES, *CLASSICAL, *MTFC_CONTROLLERS, REFERENCE, *SUBMITTABLE}
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}", name):
+        raise ValueError(f"--name: {name!r}: letters, digits, '.', '_', '-' (at most 64, a letter or digit first)")
+    if name in taken:
+        raise ValueError(f"--name: {name!r} is a shipped policy's name; taken: {sorted(taken)}")
 
 
 def submitted(directory: Path = SUBMISSIONS_DIR) -> list[str]:
@@ -184,12 +206,21 @@ def verified_submissions(directory: Path = SUBMISSIONS_DIR, replay: int = REPLAY
     return good, left_out
 
 
-def leaderboard_rows(tasks: Sequence[str], directory: Path = SUBMISSIONS_DIR, replay: int = REPLAY_DAYS
+def leaderboard_rows(tasks: Sequence[str], directories: Sequence[Path] = (SUBMISSIONS_DIR,), replay: int = REPLAY_DAYS
                      ) -> tuple[list[dict], list[str]]:
     """Score rows of every policy in the shipped references' records and in the verified
-    submissions of ``directory`` on ``tasks`` (no runs but the checks' replays), and the files
-    left out with why (:func:`verified_submissions`)."""
-    subs, left_out = verified_submissions(directory, replay)
+    submissions of ``directories`` (the shipped folder, and yours) on ``tasks`` (no runs but the
+    checks' replays), and the files left out with why (:func:`verified_submissions`; a name
+    already shown is left out too)."""
+    subs, left_out = [], []
+    for directory in directories:
+        good, bad = verified_submissions(Path(directory), replay)
+        left_out += bad
+        for sub in good:
+            if any(s["policy"] == sub["policy"] for s in subs):
+                left_out.append(f"{submission_path(sub['policy'], directory)}: the name {sub['policy']!r} is shown already")
+            else:
+                subs.append(sub)
     rows = []
     for name in tasks:
         data = load(name)[0]

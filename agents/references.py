@@ -354,10 +354,11 @@ def compute(names: Sequence[str], days: Sequence[int], setup: ReferenceSetup | N
 def _day(task: Task, day: int, setup: ReferenceSetup, folder: Path, say: Callable[[str], None]
          ) -> tuple[dict, dict[str, np.ndarray]]:
     """Day ``day`` of ``task``'s references: from its checkpoint in ``folder`` where one of the
-    same fingerprint and search lies there, else computed and checkpointed."""
+    same fingerprint, search and policies lies there, else computed and checkpointed."""
     stem = f"day-{day}"
     found = load_or_none(stem, folder)
     if found is not None and found[0]["search"] == dataclasses.asdict(setup.search) and \
+            found[0]["policies"] == shipped_policies(task) and \
             fingerprint_mismatch(found[0]["fingerprint"], fingerprint(task)) is None:
         say(f"{task.name}: day {day} from its checkpoint")
         return found

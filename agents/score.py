@@ -26,6 +26,7 @@ import numpy as np
 from agents.evaluation import CLASSICAL, MTFC_CONTROLLERS, PER_TASK_AGENTS, SHARED, model_folder, run_task
 from agents.references import DARK, REFERENCE, SETUP, load, task_policy
 from ramp_env.suite import DO_NO_HARM_LIMIT_PCT, DO_NO_HARM_ROOM_PCT, get_task
+from ramp_env.vector_env import RampMeteringVectorEnv
 
 def by_policy(records: Sequence[dict], policy: str, days: Sequence[int]) -> np.ndarray:
     """TTS (veh h) of ``policy`` on ``days``, in order; ValueError naming the missing days."""
@@ -125,6 +126,11 @@ def run_scores(policies: Sequence[str], tasks: Sequence[str], progress: Callable
     shipped = {name: load(name)[0] for name in tasks}
     resolved = {(t, p): resolve_on(p, get_task(t)) for t in tasks for p in policies}
     skipped = [why for policy, why in resolved.values() if policy is None]
+    for (t, p), (policy, _) in resolved.items():  # every model against every task's spaces, before any run
+        if policy is not None and policy.check is not None:
+            why = policy.check(RampMeteringVectorEnv(1, **get_task(t).env_options(**policy.env_options)))
+            if why is not None:
+                raise ValueError(f"policy {p!r} on task {t!r}: {why}")
     rows, records = [], []
     for name, data in shipped.items():
         task = get_task(name)

@@ -221,21 +221,55 @@ def _has_progress_bar() -> bool:
     return importlib.util.find_spec("tqdm") is not None and importlib.util.find_spec("rich") is not None
 
 
+#: The keys of a model folder's ``meta.json`` that loading reads, with their types; ``train``
+#: writes them and more (docs/training.md, "Model folders").
+META_KEYS: dict[str, type | tuple[type, ...]] = {"env_options": dict, "algo": str, "face": str, "residual": dict,
+                                                 "observation_scope": str, "timesteps": int, "wall_time_s": (int, float)}
+
+
+def read_meta(path: str | Path) -> dict[str, Any]:
+    """A model folder's ``meta.json``, checked (each error names the file and the field), or, where
+    the folder has none (a model saved by your own SB3 code), the defaults: the training env options
+    :data:`TRAIN_ENV_OPTIONS` and ``algo`` ``"ppo"``."""
+    file = Path(path) / "meta.json"
+    if not file.is_file():
+        return {"env_options": dict(TRAIN_ENV_OPTIONS), "algo": "ppo"}
+    try:
+        meta = json.loads(file.read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{file}: not JSON ({err})") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"{file}: a JSON object is expected, got {type(meta).__name__}")
+    if "env_options" not in meta:
+        raise ValueError(f"{file}: 'env_options' (the env options the model was trained with, an object) is missing")
+    for key, kind in META_KEYS.items():
+        if key in meta and not isinstance(meta[key], kind) or isinstance(meta.get(key), bool):
+            raise ValueError(f"{file}: {key!r} must be a {getattr(kind, '__name__', 'number')}, got {meta[key]!r}")
+    if meta.get("algo", "ppo") not in ALGORITHMS:
+        raise ValueError(f"{file}: 'algo' {meta['algo']!r} is not one of {list(ALGORITHMS)}")
+    if meta.get("face", "per-ramp") != "per-ramp":
+        raise ValueError(f"{file}: 'face' {meta['face']!r}: the only face a model folder names is 'per-ramp'")
+    return meta
+
+
 def load_trained(path: str | Path) -> tuple[Any, Callable[[np.ndarray], np.ndarray], dict[str, Any]]:
-    """(PPO model, observation normaliser, env options) of a trained model folder."""
+    """(model, observation normaliser, agent-side env options) of a model folder: ``model.zip``
+    (required), ``vecnormalize.pkl`` (observation statistics; without it observations go in as the
+    env gives them) and ``meta.json`` (:func:`read_meta`)."""
     import pickle
 
     path = Path(path)
-    for name in ("model.zip", "vecnormalize.pkl", "meta.json"):
-        if not (path / name).is_file():
-            raise ValueError(f"{path} is not a trained model folder: {name} is missing")
-    meta = json.loads((path / "meta.json").read_text())
+    if not (path / "model.zip").is_file():
+        raise ValueError(f"{path} is not a model folder: model.zip is missing")
+    meta = read_meta(path)
     model = algorithm_class(meta.get("algo", "ppo")).load(path / "model.zip", device="cpu")
-    with open(path / "vecnormalize.pkl", "rb") as fh:
-        vecnorm = pickle.load(fh)  # the VecNormalize statistics (SB3 pickles them without the venv)
+    normalize: Callable[[np.ndarray], np.ndarray] = lambda obs: obs  # noqa: E731
+    if (path / "vecnormalize.pkl").is_file():
+        with open(path / "vecnormalize.pkl", "rb") as fh:
+            normalize = pickle.load(fh).normalize_obs  # the VecNormalize statistics (SB3 pickles them without the venv)
     options = dict(meta["env_options"])
     # training-only: the reward; and the traffic (scenario, plant, demand scale, sensors: every option
     # but the agent-side ones), which is the evaluation's choice
     for key in ("reward_baseline", "congestion_penalty", "storage_penalty"):
         options.pop(key, None)
-    return model, vecnorm.normalize_obs, {k: v for k, v in options.items() if k in AGENT_OPTIONS}
+    return model, normalize, {k: v for k, v in options.items() if k in AGENT_OPTIONS}

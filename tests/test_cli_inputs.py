@@ -121,3 +121,17 @@ def test_your_own_motorway_walkthrough(tmp_path, monkeypatch, capsys):
     figures = sorted(p.name for p in (tmp_path / "my_motorway" / "figures").iterdir())
     assert figures == ["my-peak_day0_ramp_flows.png", "my-peak_day0_ramps.png", "my-peak_day0_segments.png",
                        "my-peak_day0_setpoints.png", "my-peak_day0_spacetime.png"]
+
+
+def test_a_command_that_needs_an_extra_names_it_in_one_line(monkeypatch, capsys):
+    """`ramp-env score --policy ppo` without the marl extra once ended in a raw ModuleNotFoundError."""
+    import agents.cli as cli_module
+
+    def needs_pettingzoo(args):
+        raise ModuleNotFoundError("No module named 'pettingzoo'", name="pettingzoo")
+
+    monkeypatch.setattr(cli_module, "cmd_tasks", needs_pettingzoo)  # build_parser binds the command at each call
+    assert cli_module.main(["tasks"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ['ramp-env: error: tasks needs the optional package \'pettingzoo\': pip install "ramp-env[marl]"']
+

@@ -76,7 +76,7 @@ def test_a_forged_submission_is_named_and_left_out_and_the_rest_still_builds(tmp
     (folder / "wrong-sha.json").write_text(json.dumps(wrong_sha))
     (folder / "broken.json").write_text("{not json")
     (folder / "no-method.json").write_text(json.dumps({k: v for k, v in real.items() if k != "method"}))
-    rows, left_out = leaderboard_rows([task], folder, replay=1)
+    rows, left_out = leaderboard_rows([task], [folder], replay=1)
     why = {Path(w.split(": ", 1)[0]).name: w.split(": ", 1)[1] for w in left_out}
     assert set(why) == {"forged.json", "wrong-sha.json", "broken.json", "no-method.json"}
     assert "replayed TTS" in why["forged.json"] and "fingerprint 0000000000000000" in why["wrong-sha.json"]
