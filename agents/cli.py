@@ -386,7 +386,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     out = train(scenario, args.timesteps, args.preset, args.out, seed=args.seed, eval_every_steps=args.eval_every,
                 progress_bar=not args.no_progress, env_options=env_options, command=" ".join(["ramp-env", *args.argv]),
                 algo=args.algo, residual=residual, ppo_overrides=_ppo_overrides(args.ppo),
-                actor_warmup_steps=args.actor_warmup)
+                actor_warmup_steps=args.actor_warmup, resume=args.resume)
     print(json.dumps(json.loads((out / "meta.json").read_text()), indent=2))
     return 0
 
@@ -754,7 +754,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--timesteps", type=_positive_int, default=6_000_000, help="environment steps (40 s signal cycles)")
     p.add_argument("--preset", default="setpoint", choices=("default", "fast", "setpoint"),
                    help="SB3 defaults on 8 envs, the batched preset, or the shipped agents' setting (default)")
-    p.add_argument("--out", default="runs/ppo", help="output folder (model.zip, vecnormalize.pkl, meta.json, logs)")
+    p.add_argument("--out", default="runs/ppo", help="output folder (model.zip, vecnormalize.pkl, meta.json, logs; "
+                   "best/ and last/ at every validation)")
+    p.add_argument("--resume", action="store_true", help="continue the unfinished run in --out from its last/ "
+                   "(give the same options; the training days continue)")
     p.add_argument("--seed", type=_non_negative_int, default=0, help="training seed (policy init and training demand days)")
     p.add_argument("--algo", default="ppo", choices=tuple(ALGORITHMS),
                    help="ppo (default) or recurrent-ppo (sb3-contrib's RecurrentPPO: an LSTM policy)")
@@ -915,8 +918,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"ramp-env: error: {args.command} needs the optional package {exc.name!r}: "
               f"pip install \"ramp-env[{extra}]\"", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:  # every file is written atomically: none is left half-written
-        print(f"ramp-env: {args.command} interrupted; the files it had finished are kept", file=sys.stderr)
+    except KeyboardInterrupt as exc:  # every file is written atomically: none is left half-written
+        print(f"ramp-env: {args.command} interrupted; {exc or 'the files it had finished are kept'}", file=sys.stderr)
         return 130
 
 

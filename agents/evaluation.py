@@ -228,6 +228,9 @@ def resolve_policy(name: str, scenario: str, task: str | None = None) -> Policy:
         path = path.parent
     if path.is_dir() and (path / "model.zip").is_file():
         return _ppo_policy(path, str(name))
+    if path.is_dir() and (path / "last" / "model.zip").is_file():
+        raise ValueError(f"{path}: training incomplete (no model.zip yet): score {path / 'best'} or {path / 'last'}, "
+                         f"or finish it with `ramp-env train --resume --out {path}` (and the same options)")
     raise ValueError(f"unknown policy {name!r}: valid are {list(POLICY_NAMES)}, a model folder (model.zip inside), "
                      "or PKG.MODULE:FACTORY / path/to/file.py:FACTORY (docs/getting_started.md, 'Score your method')")
 

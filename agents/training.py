@@ -7,6 +7,15 @@ statistics) and ``meta.json`` (scenario, env options, preset, timesteps, seed, w
 checkpoint with the lowest validation TTS (model selection on validation days, never test days)
 and its observation statistics; ``last_model.zip`` is where training ended.
 
+While it runs, every validation leaves two scorable model folders, ``best/`` (the best so far)
+and ``last/`` (the model at that validation), each with its ``meta.json`` (``"complete": false``);
+the top-level ``model.zip`` and ``meta.json`` appear when training ends, so a folder without them
+is an unfinished run (scoring it says so). ``resume=True`` (``ramp-env train --resume``) continues
+an unfinished run from ``last/``: its model, optimizer and observation statistics, the step count,
+the best validation so far, and training days drawn after the ones already used (the same seed's
+stream of days, continued; not bit for bit the uninterrupted run: the rollout in flight at the
+interruption is lost).
+
 Seeds: training episodes draw their demand days from ``agents.seeds.TRAIN`` (one new day per
 episode), the evaluation callback uses the first days of ``agents.seeds.VALIDATION``; test
 seeds (``agents.seeds.TEST``) are never seen in training.
@@ -24,7 +33,7 @@ from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
-from agents import seeds as seed_ranges
+from agents import files, seeds as seed_ranges
 from ramp_env.suite import AGENT_OPTIONS
 
 if TYPE_CHECKING:
@@ -69,7 +78,7 @@ def train(scenario: str = "nominal", timesteps: int = 2_000_000, preset: str = "
           seed: int = 0, eval_episodes: int = 20, eval_every_steps: int = 100_000, progress_bar: bool = True,
           env_options: dict[str, Any] | None = None, ppo_overrides: dict[str, Any] | None = None, verbose: int = 0,
           select: str = "best", command: str | None = None, algo: str = "ppo", residual: "ResidualSpec | None" = None,
-          actor_warmup_steps: int = 0) -> Path:
+          actor_warmup_steps: int = 0, resume: bool = False) -> Path:
     """Train PPO (or another of :data:`ALGORITHMS`) on ``scenario``; returns the output folder (see
     the module docstring).
 
@@ -77,7 +86,7 @@ def train(scenario: str = "nominal", timesteps: int = 2_000_000, preset: str = "
     preset (its ``env`` and ``ppo``); ``select``: ship the ``best`` validation checkpoint or the
     ``last`` model; ``command``: the command line, kept in ``meta.json``; ``residual``: train a
     correction to a classical controller's greens (:mod:`agents.residual`; the env action is then
-    ``seconds``), kept in ``meta.json`` as ``residual``; ``actor_warmup_steps``: see :func:`fit`.
+    ``seconds``), kept in ``meta.json`` as ``residual``; ``actor_warmup_steps``, ``resume``: see :func:`fit`.
     """
     from ramp_env.sb3_vec_env import RampMeteringVecEnv
 
@@ -90,7 +99,8 @@ def train(scenario: str = "nominal", timesteps: int = 2_000_000, preset: str = "
 
         options["action"] = BASE_ACTION
     start = seed_ranges.TRAIN.start + seed * 10_000_000
-    venv = RampMeteringVecEnv(n_envs, step_infos=False, demand_seeds=range(start, start + 10_000_000), **options)
+    used = unfinished_run(out_dir, resume).get("training_days_drawn", 0) if resume else 0
+    venv = RampMeteringVecEnv(n_envs, step_infos=False, demand_seeds=range(start + used, start + 10_000_000), **options)
     venv.seed(seed)
     eval_days = list(seed_ranges.VALIDATION[:eval_episodes])
     eval_env = RampMeteringVecEnv(len(eval_days), step_infos=False, demand_seeds=eval_days, **evaluation_options(options))
@@ -103,7 +113,24 @@ def train(scenario: str = "nominal", timesteps: int = 2_000_000, preset: str = "
         meta["residual"] = dataclasses.asdict(residual)
     return fit(venv, eval_env, len(eval_days), ppo_kwargs, out_dir, meta, timesteps=timesteps, seed=seed,
                eval_every_steps=eval_every_steps, progress_bar=progress_bar, verbose=verbose, select=select,
-               reward_scale=options.get("reward_scale", 0.1), algo=algo, actor_warmup_steps=actor_warmup_steps)
+               reward_scale=options.get("reward_scale", 0.1), algo=algo, actor_warmup_steps=actor_warmup_steps,
+               resume=resume, days_drawn_before=used)
+
+
+def unfinished_run(out_dir: str | Path, resume: bool) -> dict[str, Any]:
+    """``last/meta.json`` of the unfinished run in ``out_dir`` to resume ({} where ``out_dir`` is
+    new); ValueError where resuming finds nothing to resume, or a new run would start beside one."""
+    out = Path(out_dir)
+    last = out / "last" / "meta.json"
+    if resume:
+        if (out / "meta.json").is_file() and json.loads((out / "meta.json").read_text()).get("complete", True):
+            raise ValueError(f"--resume: {out} holds a finished run (its meta.json): nothing to resume")
+        if not last.is_file():
+            raise ValueError(f"--resume: no {last} (a run leaves it at its first validation): nothing to resume")
+        return json.loads(last.read_text())
+    if last.is_file() or (out / "model.zip").is_file():
+        raise ValueError(f"{out} holds a run already: --resume continues an unfinished one; or give another --out")
+    return {}
 
 
 def preset_settings(preset: str, env_options: dict[str, Any] | None = None, ppo_overrides: dict[str, Any] | None = None
@@ -130,13 +157,15 @@ def evaluation_options(options: dict[str, Any]) -> dict[str, Any]:
 
 def fit(venv, eval_env, eval_episodes: int, ppo_kwargs: dict[str, Any], out_dir: str | Path, meta: dict[str, Any],
         timesteps: int, seed: int = 0, eval_every_steps: int = 100_000, progress_bar: bool = True, verbose: int = 0,
-        select: str = "best", reward_scale: float = 0.1, algo: str = "ppo", actor_warmup_steps: int = 0) -> Path:
+        select: str = "best", reward_scale: float = 0.1, algo: str = "ppo", actor_warmup_steps: int = 0,
+        resume: bool = False, days_drawn_before: int = 0) -> Path:
     """PPO (``algo``: one of :data:`ALGORITHMS`) on the SB3 VecEnv ``venv`` (observations and rewards normalised), validated every
     ``eval_every_steps`` on ``eval_env`` (``eval_episodes`` episodes, one per row); writes the
     model folder (module docstring) with ``meta`` and the run's facts in ``meta.json``.
     ``actor_warmup_steps``: for the first this many steps only the critic learns (the actor's
     parameters frozen), so that a residual agent's value function knows its base controller's
-    returns before the policy moves."""
+    returns before the policy moves. ``resume``: continue the unfinished run in ``out_dir`` from its
+    ``last/`` (module docstring); ``days_drawn_before``: the training days its first part drew."""
     from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
@@ -163,20 +192,46 @@ def fit(venv, eval_env, eval_episodes: int, ppo_kwargs: dict[str, Any], out_dir:
         def _on_step(self) -> bool:
             return True
 
-    class SaveNormalization(BaseCallback):
-        """Saves the training env's observation statistics next to each new best model."""
+    def partial_meta(step: int, **more: Any) -> dict[str, Any]:
+        drawn = getattr(raw, "days_drawn", None)  # the training env's days (a per-ramp face has none)
+        return {**meta, "algo": algo, "timesteps": int(step), "complete": False,
+                "wall_time_s": round(time.perf_counter() - t0 + previous.get("wall_time_s", 0.0), 1), **more,
+                **({"training_days_drawn": days_drawn_before + drawn} if drawn is not None else {})}
 
-        def __init__(self, path: Path):
+    class SaveNormalization(BaseCallback):
+        """Saves the training env's observation statistics and a meta.json next to each new best model."""
+
+        def __init__(self, folder: Path):
             super().__init__()
-            self.path = path
+            self.folder = folder
 
         def _on_step(self) -> bool:
-            self.model.get_vec_normalize_env().save(str(self.path))
+            self.model.get_vec_normalize_env().save(str(self.folder / "vecnormalize.pkl"))
             self.best_step = self.num_timesteps
+            tts = round(-float(evaluation.best_mean_reward) / reward_scale, 1)
+            files.write_json(self.folder / "meta.json", partial_meta(self.num_timesteps, validation_tts_vehh=tts))
+            return True
+
+    class SaveLast(BaseCallback):
+        """After every validation: the model, its statistics and a meta.json in ``last/`` (scorable, resumable)."""
+
+        def __init__(self, folder: Path):
+            super().__init__()
+            self.folder = folder
+
+        def _on_step(self) -> bool:
+            self.folder.mkdir(exist_ok=True)
+            self.model.save(self.folder / "model.zip")
+            self.model.get_vec_normalize_env().save(str(self.folder / "vecnormalize.pkl"))
+            files.write_json(self.folder / "meta.json", partial_meta(
+                self.num_timesteps, best_validation_reward=float(evaluation.best_mean_reward),
+                best_timestep=int(getattr(on_best, "best_step", 0))))
             return True
 
     out = Path(out_dir)
+    previous = unfinished_run(out, resume)
     out.mkdir(parents=True, exist_ok=True)
+    raw = venv
     n_envs = venv.num_envs
     gamma = ppo_kwargs.get("gamma", 0.99)
     venv = VecNormalize(VecMonitor(venv), norm_obs=True, norm_reward=True, gamma=gamma)  # VecMonitor: episode returns
@@ -184,10 +239,13 @@ def fit(venv, eval_env, eval_episodes: int, ppo_kwargs: dict[str, Any], out_dir:
     eval_freq = max(1, eval_every_steps // n_envs)
     best_dir = out / "best"
     best_dir.mkdir(exist_ok=True)
-    on_best = SaveNormalization(best_dir / "vecnormalize.pkl")
+    on_best = SaveNormalization(best_dir)
     evaluation = EvalCallback(eval_env, n_eval_episodes=eval_episodes, eval_freq=eval_freq, log_path=str(out / "eval"),
                               best_model_save_path=str(best_dir), callback_on_new_best=on_best, deterministic=True,
-                              verbose=verbose)
+                              verbose=verbose, callback_after_eval=SaveLast(out / "last"))
+    if previous:  # the best validation so far stays the bar a new best must clear
+        evaluation.best_mean_reward = previous["best_validation_reward"]
+        on_best.best_step = previous["best_timestep"]
     callbacks = [
         CheckpointCallback(save_freq=max(1, 5 * eval_every_steps // n_envs), save_path=str(out / "checkpoints"),
                            name_prefix="ppo", save_vecnormalize=True),
@@ -196,10 +254,23 @@ def fit(venv, eval_env, eval_episodes: int, ppo_kwargs: dict[str, Any], out_dir:
     ]
     tb = str(out / "tb") if importlib.util.find_spec("tensorboard") else None
     ppo_kwargs = {**ppo_kwargs, "policy_kwargs": {**ALGORITHMS[algo][3], **ppo_kwargs.get("policy_kwargs", {})}}
-    model = algorithm_class(algo)(ALGORITHMS[algo][2], venv, seed=seed, device="cpu", tensorboard_log=tb, verbose=verbose, **ppo_kwargs)
+    if previous:
+        venv = VecNormalize.load(str(out / "last" / "vecnormalize.pkl"), venv.venv)
+        model = algorithm_class(algo).load(out / "last" / "model.zip", env=venv, device="cpu", tensorboard_log=tb,
+                                           verbose=verbose)
+    else:
+        model = algorithm_class(algo)(ALGORITHMS[algo][2], venv, seed=seed, device="cpu", tensorboard_log=tb,
+                                      verbose=verbose, **ppo_kwargs)
     t0 = time.perf_counter()
-    model.learn(total_timesteps=timesteps, callback=callbacks, progress_bar=progress_bar and _has_progress_bar())
-    wall = time.perf_counter() - t0
+    try:
+        model.learn(total_timesteps=timesteps - model.num_timesteps, callback=callbacks, reset_num_timesteps=not previous,
+                    progress_bar=progress_bar and _has_progress_bar())
+    except KeyboardInterrupt:
+        kept = json.loads((out / "last" / "meta.json").read_text())["timesteps"] if (out / "last" / "meta.json").is_file() else 0
+        raise KeyboardInterrupt(f"kept {out / 'last'} ({kept} steps) and {out / 'best'}, both scorable; "
+                                f"--resume continues from {kept} steps" if kept else
+                                f"no validation had run: nothing kept in {out}") from None
+    wall = time.perf_counter() - t0 + previous.get("wall_time_s", 0.0)
     model.save(out / "last_model.zip")
     venv.save(str(out / "vecnormalize.pkl"))
     selected = {"model": "last", "timestep": int(model.num_timesteps)}
@@ -212,8 +283,9 @@ def fit(venv, eval_env, eval_episodes: int, ppo_kwargs: dict[str, Any], out_dir:
         shutil.copyfile(out / "last_model.zip", out / "model.zip")
     meta = {**meta, "algo": algo, **({"actor_warmup_steps": actor_warmup_steps} if actor_warmup_steps else {}),
             "timesteps": int(model.num_timesteps), "ppo": ppo_kwargs, "wall_time_s": round(wall, 1),
-            "selected": selected}
-    (out / "meta.json").write_text(json.dumps(meta, indent=2))
+            "selected": selected, "complete": True, **({"resumed_at": previous["timesteps"]} if previous else {}),
+            **({"training_days_drawn": days_drawn_before + raw.days_drawn} if hasattr(raw, "days_drawn") else {})}
+    files.write_text(out / "meta.json", json.dumps(meta, indent=2))
     return out
 
 

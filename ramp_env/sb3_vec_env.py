@@ -46,6 +46,11 @@ class RampMeteringVecEnv(VecEnv):
         self._actions: np.ndarray | None = None
         super().__init__(num_envs, self.task.observation_space, self.task.action_space)
 
+    @property
+    def days_drawn(self) -> int:
+        """How many demand days the episodes since the last :meth:`reset` took from ``demand_seeds``."""
+        return self._next_day
+
     # ------------------------------------------------------------------ episodes
     def seed(self, seed: int | Sequence[int] | None = None) -> Sequence[int | None]:
         """Seeds of the sub-envs for the next :meth:`reset`: from one int (a SeedSequence, as the

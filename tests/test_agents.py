@@ -191,3 +191,37 @@ def test_paper_claim_verdicts_say_reproduced_only_where_the_ci_excludes_zero():
     assert claims.sign_verdict(+50.0, 20.0, -1) == "not reproduced (opposite sign, significant)"
     assert claims.sign_verdict(0.0, 0.0, -1) == "not reproduced (no difference)"
     assert claims.closeness_verdict(1.0, 8.0).startswith("consistent") and claims.closeness_verdict(30.0, 8.0).startswith("not")
+
+
+def test_training_interrupted_by_sigint_keeps_scorable_folders_and_resumes_to_the_same_steps(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from agents.evaluation import resolve_policy, run_task
+
+    out = tmp_path / "run"
+    argv = [sys.executable, "-m", "agents.cli", "train", "--task", "nominal", "--preset", "fast", "--timesteps", "57600",
+            "--eval-every", "5760", "--out", str(out), "--no-progress"]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 240
+    while not (out / "last" / "meta.json").is_file() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines()[-1].startswith("ramp-env: train interrupted; kept ") and "--resume continues" in err
+    kept = json.loads((out / "last" / "meta.json").read_text())
+    assert kept["complete"] is False and 0 < kept["timesteps"] < 57600
+    with pytest.raises(ValueError, match="training incomplete"):
+        resolve_policy(str(out), "nominal")
+    assert run_task(str(out / "last"), "nominal", [0])[0][0]["tts"] > 0  # the interrupted run's model scores
+    again = subprocess.run(argv, capture_output=True, text=True)
+    assert again.returncode == 2 and "holds a run already" in again.stderr
+    resumed = subprocess.run([*argv, "--resume"], capture_output=True, text=True)
+    assert resumed.returncode == 0, resumed.stderr
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["complete"] and meta["timesteps"] == 57600 and meta["resumed_at"] == kept["timesteps"]
+    assert meta["training_days_drawn"] > kept["training_days_drawn"]
+    assert run_task(str(out), "nominal", [0])[0][0]["tts"] > 0
