@@ -143,3 +143,11 @@ def test_your_own_submission_reaches_the_leaderboard_beside_the_shipped_rows(tmp
     capsys.readouterr()
     assert cli.main(["score", "--policy", spec, "--tasks", "nominal", "--submit", "--name", "hero-tuned"]) == 2
     assert "a shipped policy's name" in capsys.readouterr().err
+
+
+def test_the_model_folder_page_names_every_key_loading_reads():
+    from agents.training import META_KEYS
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "training.md").read_text()
+    for key in META_KEYS:
+        assert f"| `{key}` |" in page, key
