@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
@@ -246,7 +247,9 @@ def measure(model: str = "ctm", network: str | None = None, scenario: str = "nom
         add("speed_at_capacity", f"segments ({key})", v)
     tts = tr["tts"].sum(axis=0)  # (days, columns)
     add("origin_share", "network", float(tts[:, 1].sum() / tts.sum()), ".3f")
-    return {"model": model, "scenario": scenario, "network": network or "paper", "seeds": [int(s) for s in seeds],
+    ran = network if network is not None else EnvConfig(scenario=scenario).network_and_scenario()[1].network
+    return {"model": model, "scenario": scenario, "network": Path(ran).name if ran is not None else "the paper's",
+            "seeds": [int(s) for s in seeds],
             "rows": rows, "bottlenecks": per}
 
 
@@ -272,7 +275,8 @@ def markdown(card: dict[str, Any]) -> str:
     """The card as a markdown table, with the product-limit breakdown probabilities beneath."""
     from agents.seeds import format_seeds
 
-    head = (f"Plant card: **{card['model']}** on `{card['scenario']}` ({card['network']} network), no metering, "
+    where = card["network"] if card["network"] == "the paper's" else f"`{card['network']}`"
+    head = (f"Plant card: **{card['model']}** on `{card['scenario']}` ({where} network), no metering, "
             f"days {format_seeds(card['seeds'])}\n\n| figure | where | value | target | source | met |\n|---|---|---|---|---|---|")
     lines = [head]
     for r in card["rows"]:

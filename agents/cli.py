@@ -414,6 +414,9 @@ def cmd_tune(args: argparse.Namespace) -> int:
         if args.scenario is not None or args.plant is not None:
             raise ValueError("--task and --scenario/--plant: give one of them (a task names its scenario and plant)")
         contexts = [(name, get_task(name).env_options()) for name in task_names(args.task)]
+        if args.update_shipped and any(get_task(name).source is not None for name, _ in contexts):
+            raise ValueError("--update-shipped: a task file's tuned parameters go to --out (its params folder), never "
+                             "into the package")
     else:
         scenarios = choices(args.scenario or "all", TUNE_SCENARIOS, "--scenario")
         plants = choices(args.plant or "ctm", PLANTS, "--plant")
@@ -599,7 +602,8 @@ def cmd_score(args: argparse.Namespace) -> int:
     from agents.score import aggregate, markdown, run_scores
     from ramp_env.suite import task_names
 
-    tasks = shipped_tasks() if args.tasks == "shipped" else task_names(args.tasks)
+    references = Path(args.references)
+    tasks = shipped_tasks(references) if args.tasks == "shipped" else task_names(args.tasks)
     policies = [p for p in args.policy.split(",") if p]
     if args.submit and args.name is None and (len(policies) != 1 or policies[0] not in SUBMITTABLE):
         raise ValueError(f"--submit: one shipped policy name of {list(SUBMITTABLE)}, got {policies} "
@@ -609,7 +613,7 @@ def cmd_score(args: argparse.Namespace) -> int:
             raise ValueError(f"--submit --name: one policy, got {policies}")
         check_name(args.name)
     rows, records, skipped = run_scores(policies, tasks, progress=None if (args.json or args.no_progress)
-                                        else (lambda msg: print(msg, file=sys.stderr)))
+                                        else (lambda msg: print(msg, file=sys.stderr)), references=references)
     for why in skipped:
         print(f"skipped: {why}", file=sys.stderr)
     if not rows:
@@ -622,7 +626,8 @@ def cmd_score(args: argparse.Namespace) -> int:
         if args.name is None:
             path = write_submission(policies[0], records, skipped, command=command)
         else:
-            path = write_submission(policies[0], records, skipped, Path(args.submissions), command, name=args.name)
+            path = write_submission(policies[0], records, skipped, Path(args.submissions), command, name=args.name,
+                                    references=references)
         print(f"wrote {path}", file=sys.stderr)
     if args.json:
         print(json.dumps({"tasks": rows, "aggregate": aggregate(rows), "skipped": skipped}))
@@ -637,10 +642,12 @@ def cmd_leaderboard(args: argparse.Namespace) -> int:
     from agents.score import markdown, plot_scores
     from ramp_env.suite import task_names
 
-    tasks = shipped_tasks() if args.tasks == "shipped" else task_names(args.tasks)
+    references = Path(args.references)
+    tasks = shipped_tasks(references) if args.tasks == "shipped" else task_names(args.tasks)
     if not tasks:
-        raise ValueError("no shipped references: make them with `ramp-env references --tasks all`")
-    rows, left_out = leaderboard_rows(tasks, [SUBMISSIONS_DIR, *(Path(d) for d in args.submissions)])
+        raise ValueError(f"no references in {references}: make them with `ramp-env references --tasks ...`")
+    rows, left_out = leaderboard_rows(tasks, [SUBMISSIONS_DIR, *(Path(d) for d in args.submissions)],
+                                      references=references)
     for why in left_out:
         print(f"left out {why}", file=sys.stderr)
     out = Path(args.out)
@@ -856,7 +863,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("tasks", help="the benchmark suite's tasks (names for --task), as a Markdown table")
     p.set_defaults(func=cmd_tasks)
 
-    from agents.references import SETUP
+    from agents.references import REFERENCES_DIR, SETUP
 
     p = sub.add_parser("references", help="compute the references of suite tasks (dark signals, best known plan, "
                                           "every shipped causal policy) into --out, one checkpoint a day")
@@ -879,6 +886,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "agent (ppo-shared, recurrent-ppo or ppo-residual) into agents/submissions/, or with --name of "
                    "your own method into --submissions")
     p.add_argument("--name", default=None, help="with --submit: the name your method's submission and rows carry")
+    p.add_argument("--references", default=str(REFERENCES_DIR), help="the references' folder (default: the shipped "
+                   "ones; a task file's: ramp-env references --tasks FILE --out DIR)")
     p.add_argument("--submissions", default="results/submissions", help="with --submit --name: the folder of the "
                    "submission (default results/submissions; show it with ramp-env leaderboard --submissions DIR)")
     p.add_argument("--no-progress", action="store_true", help="no progress messages")
@@ -887,6 +896,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("leaderboard", help="scores of every shipped policy from the shipped references (no runs)")
     p.add_argument("--tasks", default="shipped", help="comma-separated task names, 'all', or 'shipped' (default)")
     p.add_argument("--out", default="results/leaderboard", help="folder for leaderboard.md, .json, .png")
+    p.add_argument("--references", default=str(REFERENCES_DIR), help="the references' folder (default: the shipped ones)")
     p.add_argument("--submissions", action="append", default=[], metavar="DIR",
                    help="also the submissions in DIR (ramp-env score --submit --name ...), checked like the shipped "
                         "ones; repeatable")
@@ -907,6 +917,10 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     args.argv = argv
     try:
+        if getattr(args, "task", None):  # a task file's path becomes its task's name (records, file names)
+            from ramp_env.suite import task_names
+
+            args.task = ",".join(task_names(args.task))
         return args.func(args)
     except ValueError as exc:
         print(f"ramp-env: error: {exc}", file=sys.stderr)

@@ -20,7 +20,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+import importlib
+from typing import Any, Callable
 
 from ramp_env.actions import ACTION_TYPES
 from ramp_env.info import ENTRIES
@@ -291,6 +292,25 @@ def hegyi_vsl_table() -> str:
               f"({100 * gain / tts['mpc metering']:+.1f} %).\n")
 
 
+def toml_schema(module: Any) -> str:
+    """The TOML schema block of a loader module's docstring (after ``... schema ...::``), as a fenced block."""
+    doc = module.__doc__ or ""
+    body = doc.split("::\n", 1)[1]
+    lines = []
+    for line in body.splitlines()[1:]:
+        if line and not line.startswith("    "):
+            break
+        lines.append(line[4:])
+    return "```toml\n" + "\n".join(lines).strip("\n") + "\n```\n"
+
+
+def task_file_table() -> str:
+    """A task file's keys (:data:`ramp_env.suite.TASK_FILE_KEYS`), what each holds."""
+    from ramp_env.suite import TASK_FILE_KEYS
+
+    return table(("key", "what it holds"), [(f"`{k}`", v) for k, v in TASK_FILE_KEYS.items()])
+
+
 #: Issue 26's bar on a task with room: score and paired TTS change against the best classical.
 AGENT_TARGET_SCORE, AGENT_TARGET_CHANGE_PCT = 0.7, -3.0
 
@@ -342,6 +362,9 @@ GENERATED: dict[str, Callable[[], str]] = {
     "references": references_table,
     "vsl-suite": vsl_suite_table,
     "hegyi-vsl": hegyi_vsl_table,
+    "network-schema": lambda: toml_schema(importlib.import_module("ramp_env.network")),
+    "scenario-schema": lambda: toml_schema(importlib.import_module("ramp_env.scenarios")),
+    "task-file": task_file_table,
     "agents": agents_table,
 }
 

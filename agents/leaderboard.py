@@ -29,7 +29,7 @@ from agents.evaluation import RECURRENT, RESIDUAL, SHARED, run_task
 from agents.references import REFERENCES_DIR, load, load_or_none
 from agents.score import resolve_on, score_records
 from ramp_env.provenance import machine
-from ramp_env.suite import TASKS, get_task
+from ramp_env.suite import FILE_TASKS, TASKS, get_task
 
 #: Shipped run records of agents scored like any new method (not warm starts of the references).
 SUBMISSIONS_DIR = Path(__file__).resolve().parent / "submissions"
@@ -56,17 +56,17 @@ def submission_path(policy: str, directory: Path = SUBMISSIONS_DIR) -> Path:
 
 
 def submission(policy: str, records: Sequence[dict], skipped: Sequence[str], env_options: dict[str, Any] | None = None,
-               command: str | None = None) -> dict:
+               command: str | None = None, references: Path = REFERENCES_DIR) -> dict:
     """The submission of ``policy`` (a name or model folder ``resolve_policy`` accepts) from its run
-    records on the shipped references' days (:data:`FORMAT`)."""
+    records on the days of the references in ``references`` (:data:`FORMAT`)."""
     ran = sorted({r["task"] for r in records})
     return {"format": FORMAT, "policy": policy, "method": {"policy": policy, "env_options": dict(env_options or {})},
-            "code_version": ramp_env.__version__, "tasks": {t: load(t)[0]["fingerprint"]["sha"] for t in ran},
+            "code_version": ramp_env.__version__, "tasks": {t: load(t, references)[0]["fingerprint"]["sha"] for t in ran},
             "skipped": list(skipped), "machine": machine(), "command": command, "records": list(records)}
 
 
 def write_submission(policy: str, records: Sequence[dict], skipped: Sequence[str], directory: Path = SUBMISSIONS_DIR,
-                     command: str | None = None, name: str | None = None) -> Path:
+                     command: str | None = None, name: str | None = None, references: Path = REFERENCES_DIR) -> Path:
     """Write the submission of ``policy`` atomically; returns the file. Without ``name``: a shipped
     policy that is not one of the references' warm starts (:data:`SUBMITTABLE`), as
     ``<policy>.json``. With ``name``: any method (a model folder, ``MODULE:FACTORY``), its records
@@ -77,7 +77,7 @@ def write_submission(policy: str, records: Sequence[dict], skipped: Sequence[str
                              "(or give --name NAME for your own method)")
         return files.write_json(submission_path(policy, directory), submission(policy, records, skipped, command=command))
     check_name(name)
-    data = submission(policy, [{**r, "policy": name} for r in records], skipped, command=command)
+    data = submission(policy, [{**r, "policy": name} for r in records], skipped, command=command, references=references)
     return files.write_json(submission_path(name, directory), {**data, "policy": name})
 
 
@@ -145,23 +145,27 @@ def _sample(data: dict, task: str, days: Sequence[int], k: int) -> list[int]:
     return sorted(int(d) for d in rng.choice(np.asarray(days), size=min(k, len(days)), replace=False))
 
 
-def check_submission(data: Any, replay: int = REPLAY_DAYS, references: Path = REFERENCES_DIR) -> str | None:
+def check_submission(data: Any, replay: int = REPLAY_DAYS, references: Path = REFERENCES_DIR,
+                     tasks: Sequence[str] | None = None) -> str | None:
     """Why the submission ``data`` cannot be shown (its format, a fingerprint that is not the
-    shipped references', missing or extra days, a replayed day off its recorded TTS by more than
-    :data:`REPLAY_RTOL`), or None where it holds. ``replay``: sampled days per task to rerun (0: none)."""
+    references' in ``references``, missing or extra days, a replayed day off its recorded TTS by
+    more than :data:`REPLAY_RTOL`), or None where it holds. ``replay``: sampled days per task to
+    rerun (0: none); ``tasks``: check (and show) only these of its tasks (default: all)."""
     why = _format_problem(data)
     if why is not None:
         return why
     rtol = REPLAY_RTOL["same machine" if data["machine"] == machine() else "other machine"]
     for name, sha in data["tasks"].items():
-        if name not in TASKS:
-            return f"unknown task {name!r}"
+        if tasks is not None and name not in tasks:
+            continue
+        if name not in TASKS and name not in FILE_TASKS:
+            return f"unknown task {name!r} (a task file's: name the file in --tasks)"
         refs = load_or_none(name, references)
         if refs is None:
-            return f"no shipped references for task {name!r}"
+            return f"no references for task {name!r} in {references}"
         ref_data = refs[0]
         if sha != ref_data["fingerprint"]["sha"]:
-            return (f"task {name!r}: run against references of fingerprint {sha}, the shipped ones are "
+            return (f"task {name!r}: run against references of fingerprint {sha}, those in {references} are "
                     f"{ref_data['fingerprint']['sha']}")
         tts = {r["seed"]: r["tts"] for r in data["records"] if r["task"] == name}
         if sorted(tts) != ref_data["days"] or len(tts) != sum(r["task"] == name for r in data["records"]):
@@ -184,21 +188,29 @@ def check_submission(data: Any, replay: int = REPLAY_DAYS, references: Path = RE
 
 
 @lru_cache(maxsize=None)
-def _checked(path: str, digest: str, replay: int) -> tuple[dict | None, str | None]:
+def _checked(path: str, digest: str, replay: int, references: str, tasks: tuple[str, ...] | None
+             ) -> tuple[dict | None, str | None]:
     try:
         data = json.loads(Path(path).read_text())
     except json.JSONDecodeError as err:
         return None, f"not JSON ({err})"
-    why = check_submission(data, replay)
+    if tasks is not None and isinstance(data, dict) and isinstance(data.get("tasks"), dict) and not set(data["tasks"]) & set(tasks):
+        return None, None  # none of the tasks shown: nothing to check, nothing to show
+    why = check_submission(data, replay, Path(references), tasks)
     return (None, why) if why is not None else (data, None)
 
 
-def verified_submissions(directory: Path = SUBMISSIONS_DIR, replay: int = REPLAY_DAYS) -> tuple[list[dict], list[str]]:
-    """The submissions in ``directory`` that pass :func:`check_submission`, and for each that does
-    not, ``"<file>: <why>"`` (checked once per file content and process)."""
+def verified_submissions(directory: Path = SUBMISSIONS_DIR, replay: int = REPLAY_DAYS, references: Path = REFERENCES_DIR,
+                         tasks: Sequence[str] | None = None) -> tuple[list[dict], list[str]]:
+    """The submissions in ``directory`` that pass :func:`check_submission` against the references
+    in ``references`` (on ``tasks``, default all of theirs; a submission for none of ``tasks`` is
+    passed over), and for each that does not, ``"<file>: <why>"`` (checked once per file content and process)."""
     good, left_out = [], []
     for path in sorted(Path(directory).glob("*.json")):
-        data, why = _checked(str(path), hashlib.sha256(path.read_bytes()).hexdigest(), replay)
+        data, why = _checked(str(path), hashlib.sha256(path.read_bytes()).hexdigest(), replay, str(references),
+                             None if tasks is None else tuple(tasks))
+        if data is None and why is None:
+            continue
         if why is None:
             good.append(data)
         else:
@@ -206,15 +218,15 @@ def verified_submissions(directory: Path = SUBMISSIONS_DIR, replay: int = REPLAY
     return good, left_out
 
 
-def leaderboard_rows(tasks: Sequence[str], directories: Sequence[Path] = (SUBMISSIONS_DIR,), replay: int = REPLAY_DAYS
-                     ) -> tuple[list[dict], list[str]]:
-    """Score rows of every policy in the shipped references' records and in the verified
-    submissions of ``directories`` (the shipped folder, and yours) on ``tasks`` (no runs but the
-    checks' replays), and the files left out with why (:func:`verified_submissions`; a name
-    already shown is left out too)."""
+def leaderboard_rows(tasks: Sequence[str], directories: Sequence[Path] = (SUBMISSIONS_DIR,), replay: int = REPLAY_DAYS,
+                     references: Path = REFERENCES_DIR) -> tuple[list[dict], list[str]]:
+    """Score rows of every policy in the references' records (``references``: the shipped ones by
+    default) and in the verified submissions of ``directories`` (the shipped folder, and yours) on
+    ``tasks`` (no runs but the checks' replays), and the files left out with why
+    (:func:`verified_submissions`; a name already shown is left out too)."""
     subs, left_out = [], []
     for directory in directories:
-        good, bad = verified_submissions(Path(directory), replay)
+        good, bad = verified_submissions(Path(directory), replay, references, tasks)
         left_out += bad
         for sub in good:
             if any(s["policy"] == sub["policy"] for s in subs):
@@ -223,7 +235,7 @@ def leaderboard_rows(tasks: Sequence[str], directories: Sequence[Path] = (SUBMIS
                 subs.append(sub)
     rows = []
     for name in tasks:
-        data = load(name)[0]
+        data = load(name, references)[0]
         rows += score_records(data["records"], data, list(dict.fromkeys(r["policy"] for r in data["records"])))
         for sub in subs:
             if name in sub["tasks"]:

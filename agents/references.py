@@ -116,6 +116,13 @@ def _sha(obj: Any) -> str:
     return hashlib.sha256(json.dumps(_canonical(obj), sort_keys=True).encode()).hexdigest()[:16]
 
 
+def task_options(task: Task) -> dict[str, Any]:
+    """``task``'s env options with its scenario and network files by name: their content is hashed
+    apart (``network``, ``scenario``), and where they lie differs by checkout."""
+    return {k: Path(v).name if k in ("scenario", "network") and str(v).endswith(".toml") else v
+            for k, v in task.env_options().items()}
+
+
 def fingerprint(task: Task) -> dict[str, Any]:
     """What a task's references depend on: the ramp-env version, hashes of the task's env options,
     of its network and scenario (their definitions: files' values, laws and samples, not a fit's
@@ -127,7 +134,7 @@ def fingerprint(task: Task) -> dict[str, Any]:
     if scenario.network is not None:  # the file's content is hashed as `network`; its absolute path varies by checkout
         scenario = dataclasses.replace(scenario, network=Path(scenario.network).name)
     records, _ = run_policy(resolve_policy(DARK, task.scenario), task.scenario, [0], env_overrides=task.env_options())
-    parts = {"ramp_env": ramp_env.__version__, "options": _sha(task.env_options()), "network": _sha(network),
+    parts = {"ramp_env": ramp_env.__version__, "options": _sha(task_options(task)), "network": _sha(network),
              "scenario": _sha(scenario), "plant": _sha(cfg.sim_config())}
     return {**parts, "sha": hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:16],
             "dark_tts_day0": float(records[0]["tts"])}
@@ -209,7 +216,7 @@ def compute_task(task: Task, days: Sequence[int], setup: ReferenceSetup = SETUP,
         r["source"] = source
     records += ref
     data = {
-        "format": FORMAT, "task": task.name, "env_options": _canonical(task.env_options()), "days": [int(d) for d in days],
+        "format": FORMAT, "task": task.name, "env_options": _canonical(task_options(task)), "days": [int(d) for d in days],
         "fingerprint": fingerprint(task), "machine": machine(), "search": dataclasses.asdict(setup.search),
         "policies": shipped_policies(task), "wall_s": wall, "records": records,
     }
@@ -338,6 +345,9 @@ def compute(names: Sequence[str], days: Sequence[int], setup: ReferenceSetup | N
     setup = setup or SETUP
     say = progress or (lambda msg: None)
     written = []
+    files_ = [get_task(n).source for n in names if get_task(n).source is not None]
+    if ship and files_:
+        raise ValueError(f"--update-shipped: {[str(f) for f in files_]} are task files: their references go to --out only")
     for name in names:
         task = get_task(name)
         parts = [_day(task, d, setup, checkpoint_dir(name, out), say) for d in days]

@@ -19,12 +19,13 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
 
 from agents.evaluation import CLASSICAL, MTFC_CONTROLLERS, PER_TASK_AGENTS, SHARED, model_folder, run_task
-from agents.references import DARK, REFERENCE, SETUP, load, task_policy
+from agents.references import DARK, REFERENCE, REFERENCES_DIR, SETUP, load, task_policy
 from ramp_env.suite import DO_NO_HARM_LIMIT_PCT, DO_NO_HARM_ROOM_PCT, get_task
 from ramp_env.vector_env import RampMeteringVectorEnv
 
@@ -118,12 +119,13 @@ def resolve_on(name: str, task) -> tuple[object | None, str | None]:
     return policy, None
 
 
-def run_scores(policies: Sequence[str], tasks: Sequence[str], progress: Callable[[str], None] | None = None
-               ) -> tuple[list[dict], list[dict], list[str]]:
-    """Run ``policies`` (names or PPO model paths) on every task's reference days; returns (score
-    rows, records, the skipped pairs and why: :func:`resolve_on`). Unknown tasks or policies, or
-    tasks without shipped references, raise ValueError before anything runs."""
-    shipped = {name: load(name)[0] for name in tasks}
+def run_scores(policies: Sequence[str], tasks: Sequence[str], progress: Callable[[str], None] | None = None,
+               references: Path = REFERENCES_DIR) -> tuple[list[dict], list[dict], list[str]]:
+    """Run ``policies`` (names, model folders, ``MODULE:FACTORY``) on every task's reference days
+    (the references in ``references``: the shipped ones by default); returns (score rows, records,
+    the skipped pairs and why: :func:`resolve_on`). Unknown tasks or policies, tasks without
+    references there, or a model that does not fit a task raise ValueError before anything runs."""
+    shipped = {name: load(name, references)[0] for name in tasks}
     resolved = {(t, p): resolve_on(p, get_task(t)) for t in tasks for p in policies}
     skipped = [why for policy, why in resolved.values() if policy is None]
     for (t, p), (policy, _) in resolved.items():  # every model against every task's spaces, before any run

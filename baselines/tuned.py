@@ -97,8 +97,13 @@ TUNED = tuple(f"{p}-tuned" for p in TUNABLE)
 
 
 def params_path(policy: str, context: str) -> Path:
-    """The shipped parameter file of ``policy`` (a key of :data:`TUNABLE`) for the traffic ``context``."""
-    return PARAMS_DIR / f"{context}-{policy}.json"
+    """The parameter file of ``policy`` (a key of :data:`TUNABLE`) for the traffic ``context``: the
+    shipped one, or for a task read from a task file, the one in its ``params`` folder."""
+    from ramp_env.suite import FILE_TASKS
+
+    task = FILE_TASKS.get(context)
+    folder = task.params_dir if task is not None and task.params_dir is not None else PARAMS_DIR
+    return folder / f"{context}-{policy}.json"
 
 
 def shipped() -> list[str]:

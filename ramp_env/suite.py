@@ -43,6 +43,11 @@ class Task:
     sizing: str
     do_no_harm: bool = False
     extra: Mapping[str, Any] = field(default_factory=dict)
+    #: The task file it was read from (:func:`load_task_file`); None for a suite task.
+    source: Path | None = None
+    #: Where the tuned controllers' parameters of a task file lie (``<context>-<policy>.json``;
+    #: None: the shipped ``baselines/params/``).
+    params_dir: Path | None = None
 
     def env_options(self, **overrides: Any) -> dict[str, Any]:
         """The task's env options with ``overrides`` on top (a new dict)."""
@@ -109,11 +114,81 @@ TASKS: dict[str, Task] = {t.name: t for t in (
 )}
 
 
+#: The tasks read from task files in this process (:func:`load_task_file`), by name: found by
+#: name like the suite's, never among :data:`TASKS` (``all`` is the suite).
+FILE_TASKS: dict[str, Task] = {}
+#: A task file's keys (TOML), with what each holds; ``[options]`` holds env options
+#: (:class:`ramp_env.task.EnvConfig` fields), paths relative to the task file.
+TASK_FILE_KEYS = {
+    "name": "required: the task's name (letters, digits, '-', '_'; not a suite task's): in records, file names, --task",
+    "tests": "what the task tests (one line)",
+    "sizing": "the physical rule it was sized by (one line; scripts/size_scenarios.py prints the arithmetic)",
+    "do_no_harm": "true for a day light enough that metering should stay out of the way (informative: the score "
+                  "decides from its references' room, as for the suite)",
+    "params": "folder of its tuned controllers' parameters, relative to the file (ramp-env tune --task FILE --out it)",
+    "options": "required table: the env options, e.g. scenario = \"scenario.toml\", network = \"network.toml\", "
+               "demand_scale, plant, sensor_noise (paths relative to the file)",
+}
+
+
 def get_task(name: str) -> Task:
-    """The task called ``name``; ValueError listing the valid names."""
-    if name not in TASKS:
-        raise ValueError(f"task: unknown task {name!r}; valid: {list(TASKS)}")
-    return TASKS[name]
+    """The task called ``name`` (a suite task, or one read from a task file), or read from the task
+    file ``name`` (a path ending in ``.toml``: :func:`load_task_file`); ValueError listing the valid names."""
+    if name in TASKS:
+        return TASKS[name]
+    if name in FILE_TASKS:
+        return FILE_TASKS[name]
+    if str(name).endswith(".toml"):
+        return load_task_file(name)
+    raise ValueError(f"task: unknown task {name!r}; valid: {list(TASKS)}, or a task file (.toml)")
+
+
+def load_task_file(path: str | Path) -> Task:
+    """Read, check and register (:data:`FILE_TASKS`) the task file ``path`` (TOML,
+    :data:`TASK_FILE_KEYS`); its scenario and network paths are taken from the file's folder.
+    ValueError naming the file and the key at fault."""
+    import re
+    import tomllib
+
+    from ramp_env.network import no_unknown_keys
+    from ramp_env.task import EnvConfig
+
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"task file not found: {path}")
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as err:
+        raise ValueError(f"{path}: not TOML ({err})") from None
+    no_unknown_keys(str(path), data, set(TASK_FILE_KEYS))
+    name, options = data.get("name"), data.get("options")
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}", name):
+        raise ValueError(f"{path}: name: {TASK_FILE_KEYS['name']}; got {name!r}")
+    if name in TASKS:
+        raise ValueError(f"{path}: name {name!r} is a suite task's; valid names are any other")
+    if not isinstance(options, dict):
+        raise ValueError(f"{path}: [options] is required: {TASK_FILE_KEYS['options']}")
+    for key in ("tests", "sizing", "params"):
+        if not isinstance(data.get(key, ""), str):
+            raise ValueError(f"{path}: {key} must be a string, got {data[key]!r}")
+    if not isinstance(data.get("do_no_harm", False), bool):
+        raise ValueError(f"{path}: do_no_harm must be true or false, got {data['do_no_harm']!r}")
+    options = {k: str(path.parent / v) if k in ("scenario", "network") and isinstance(v, str) and v.endswith(".toml")
+               else v for k, v in options.items()}
+    try:
+        config = EnvConfig.from_kwargs(options)
+        config.network_and_scenario()
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{path}: [options]: {err}") from None
+    bad = sorted(set(options) & AGENT_OPTIONS)
+    if bad:
+        raise ValueError(f"{path}: [options] {bad}: what the agent sees, does or is paid is the agent's choice, not the task's")
+    task = Task(name, "ramp_env/RampMetering-v2", options, data.get("tests", ""), data.get("sizing", ""),
+                data.get("do_no_harm", False), source=path.resolve(),
+                params_dir=(path.parent / data["params"]).resolve() if "params" in data else None)
+    FILE_TASKS[name] = task
+    return task
 
 
 def _plain(value: Any) -> Any:
@@ -138,7 +213,8 @@ def task_of(config: Any) -> Task | None:
     equal its traffic options (:func:`traffic_options`; agent-side options may differ), or None."""
     mine = traffic_options(config)
     # the task's options through the config class, so that normalised values (sensor_faults=True) compare equal
-    return next((t for t in TASKS.values() if traffic_options(type(config)(**t.options)) == mine), None)
+    return next((t for t in (*TASKS.values(), *FILE_TASKS.values()) if traffic_options(type(config)(**t.options)) == mine),
+                None)
 
 
 #: Options that add an actuator without changing the traffic: part of a task, not of the context
@@ -179,8 +255,7 @@ def tasks_markdown() -> str:
 
 
 def task_names(text: str) -> list[str]:
-    """Task names from a comma-separated list, ``all`` for every task; ValueError on an unknown one."""
+    """Task names from a comma-separated list of names and task files, ``all`` for every suite
+    task; ValueError on an unknown one. A task file's entry becomes its task's name."""
     names = list(TASKS) if text.strip() == "all" else [t.strip() for t in text.split(",") if t.strip()]
-    for name in names:
-        get_task(name)
-    return names
+    return [get_task(name).name for name in names]
