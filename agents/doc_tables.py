@@ -301,7 +301,7 @@ def toml_schema(module: Any) -> str:
         if line and not line.startswith("    "):
             break
         lines.append(line[4:])
-    return "```toml\n" + "\n".join(lines).strip("\n") + "\n```\n"
+    return "```text\n" + "\n".join(lines).strip("\n") + "\n```\n"
 
 
 def task_file_table() -> str:
