@@ -197,7 +197,7 @@ def leaderboard_table() -> str:
     note = (f"\n\nNo references ship yet for {', '.join(f'`{t}`' for t in missing)}." if missing else "")
     rows, left_out = leaderboard_rows(tasks)
     note += "".join(f"\n\nLeft out: `{why}`." for why in left_out)
-    return markdown(rows) + note + "\n"
+    return markdown(rows, cis_apart=True) + note + "\n"
 
 
 def references_table() -> str:

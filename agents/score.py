@@ -166,26 +166,38 @@ def _ci(ci: Sequence[float] | None, fmt: str) -> str:
     return "" if ci is None or not all(math.isfinite(c) for c in ci) else f" [{ci[0]:{fmt}}, {ci[1]:{fmt}}]"
 
 
-def cell(row: dict) -> str:
-    """A table cell: the score [95 % CI], or on a do-no-harm task the TTS change % [CI] (✗ a violation)."""
+def cell(row: dict, ci: bool = True) -> str:
+    """A table cell: the score [95 % CI], or on a do-no-harm task the TTS change % [CI] (✗ a violation);
+    without ``ci``, the value alone."""
     if row["do_no_harm"]:
-        return f"{row['delta_tts_pct']:+.2f} %{_ci(row['delta_tts_pct_ci95'], '+.2f')}" + (" ✗" if row["violation"] else "")
-    return f"{row['score']:.2f}{_ci(row['score_ci95'], '.2f')}"
+        return (f"{row['delta_tts_pct']:+.2f} %{_ci(row['delta_tts_pct_ci95'], '+.2f') if ci else ''}"
+                + (" ✗" if row["violation"] else ""))
+    return f"{row['score']:.2f}{_ci(row['score_ci95'], '.2f') if ci else ''}"
 
 
-def markdown(rows: Sequence[dict]) -> str:
-    """Policies x tasks, with the aggregate and a line on each task's room."""
+def ci_cell(row: dict) -> str:
+    """The 95 % CI of a cell (:func:`cell`) alone."""
+    key = "delta_tts_pct_ci95" if row["do_no_harm"] else "score_ci95"
+    return _ci(row[key], "+.2f" if row["do_no_harm"] else ".2f").strip() or "—"
+
+
+def markdown(rows: Sequence[dict], cis_apart: bool = False) -> str:
+    """Policies x tasks, with the aggregate and a line on each task's room; ``cis_apart``: the
+    95 % CIs in a second table of the same rows and columns (a narrower page)."""
     tasks = list(dict.fromkeys(r["task"] for r in rows))
     by = {(r["task"], r["policy"]): r for r in rows}
     agg = aggregate(rows)
     first = {t: next(r for r in rows if r["task"] == t) for t in tasks}
-    lines = ["| policy | " + " | ".join(f"{t}{' (do no harm)' if first[t]['do_no_harm'] else ''}"
-                                        for t in tasks) + " | mean score (tasks with room) | do-no-harm violations |",
-             "|---" * (len(tasks) + 3) + "|"]
+    head = "| policy | " + " | ".join(f"{t}{' (do no harm)' if first[t]['do_no_harm'] else ''}" for t in tasks)
+    lines = [head + " | mean score (tasks with room) | do-no-harm violations |", "|---" * (len(tasks) + 3) + "|"]
+    labels = {a["policy"]: f"{a['policy']} †" if a["policy"] == REFERENCE else a["policy"] for a in agg}
     for a in agg:
-        cells = [cell(by[(t, a["policy"])]) if (t, a["policy"]) in by else "—" for t in tasks]
-        label = f"{a['policy']} †" if a["policy"] == REFERENCE else a["policy"]
-        lines.append(f"| {label} | " + " | ".join(cells) + f" | {a['mean_score']:.2f} | {a['violations']} |")
+        cells = [cell(by[(t, a["policy"])], ci=not cis_apart) if (t, a["policy"]) in by else "—" for t in tasks]
+        lines.append(f"| {labels[a['policy']]} | " + " | ".join(cells) + f" | {a['mean_score']:.2f} | {a['violations']} |")
+    if cis_apart:
+        lines += ["", "Their 95 % CIs (paired bootstrap over the days):", "", head + " |", "|---" * (len(tasks) + 1) + "|"]
+        lines += [f"| {labels[a['policy']]} | " + " | ".join(ci_cell(by[(t, a["policy"])]) if (t, a["policy"]) in by
+                                                            else "—" for t in tasks) + " |" for a in agg]
     lines += ["", "Score: mean(TTS_dark − TTS_policy) / mean(TTS_dark − TTS_reference) on the reference's test days "
               "(0 = dark signals, 1 = the best known plan), [paired bootstrap 95 % CI]. Do-no-harm tasks (the reference gain's "
               f"95 % CI reaches below {DO_NO_HARM_ROOM_PCT:g} % of dark signals' TTS): TTS change vs dark signals, %, positive = less time "

@@ -156,7 +156,7 @@ def shell_lines() -> list[tuple[str, str]]:
     """(page, command line) of every shell block's commands, comments dropped."""
     lines = []
     for page, code, _ in code_blocks(("bash", "sh", "console")):
-        for line in code.splitlines():
+        for line in code.replace("\\\n", " ").splitlines():  # a continued line is one command
             line = line.split(" # ")[0].strip()
             if line and not line.startswith("#"):
                 lines.append((page, line))
@@ -180,7 +180,7 @@ def test_shell_line_is_valid(page, line):
             assert any(command.split(" #")[0].strip() == ci.split(" #")[0].strip() for ci in CI_INSTALL), \
                 f"{page}: {command!r} is not what .ci/run installs"
         else:
-            assert argv[0] in ("python3", ".", "pytest", "sphinx-build"), f"{page}: unknown command {argv[0]!r}"
+            assert argv[0] in ("python3", ".", "pytest", "sphinx-build", "cd"), f"{page}: unknown command {argv[0]!r}"
 
 
 def test_readme_is_short_and_its_links_resolve():
