@@ -46,9 +46,12 @@ def _colour(name: str, k: int) -> str:
 
 
 def _label(name: str) -> str:
-    """A policy's name in a figure; a trained model's folder as ``ppo (folder)``."""
+    """A policy's name in a figure; an outside method ``.../file.py:factory`` as ``file.py:factory``,
+    a trained model's folder as ``model (folder)``."""
+    if ":" in name:
+        return Path(name).name
     if "/" in name:
-        return f"ppo ({Path(name).name})"
+        return f"model ({Path(name).name})"
     return {"oracle": "oracle (hindsight)", "mpc": "mpc (privileged)"}.get(name, name)
 
 

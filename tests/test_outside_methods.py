@@ -63,11 +63,13 @@ def test_an_importable_module_factory_is_a_policy_and_may_ask_only_for_agent_opt
         "not_an_actor = lambda venv: 42\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     sys.modules.pop("my_method", None)
-    constant = {r["seed"]: r["tts"] for r in run_task("my_method:make", "nominal", [0, 1])[0]}
-    fixed = {r["seed"]: r["tts"] for r in run_task(Policy("fixed", {"action": "seconds"}, lambda venv, seeds: type(
-        "A", (), {"act": lambda self, o, i: __import__("numpy").full((o.shape[0], 3), 22.0, "float32")})()), "nominal",
-        [0, 1])[0]}
-    assert constant == fixed
+    _, records, _ = run_scores(["my_method:make"], ["nominal", "heavy"])  # as `ramp-env score --policy my_method:make`
+    for task in ("nominal", "heavy"):
+        days = load(task)[0]["days"]
+        fixed = {r["seed"]: r["tts"] for r in run_task(Policy("fixed", {"action": "seconds"}, lambda venv, seeds: type(
+            "A", (), {"act": lambda self, o, i: __import__("numpy").full((o.shape[0], 3), 22.0, "float32")})()), task,
+            days)[0]}
+        assert {r["seed"]: r["tts"] for r in records if r["task"] == task} == fixed, task
     with pytest.raises(ValueError, match=r"\['demand_scale'\]: traffic"):
         resolve_policy("my_method:cheat", "nominal")
     with pytest.raises(ValueError, match="no act"):
