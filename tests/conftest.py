@@ -1,4 +1,11 @@
-"""Shared helpers: small networks and scenarios for physics tests."""
+"""Shared helpers: small networks and scenarios for physics tests; the ``slow`` marker.
+
+The inner loop is ``pytest -m "not slow"`` (under a minute on 2 cores); the full suite, what CI
+runs, is plain ``pytest``. ``slow``: a test of more than about a second on 2 cores (measured with
+``pytest --durations=0``), marked where it is defined, and every test of the outside RL clients
+(``tests/clients/``) and of the docs' generated tables (the ``generated`` fixture builds them all,
+the leaderboard's submission checks included).
+"""
 
 from __future__ import annotations
 
@@ -83,3 +90,10 @@ def rng():
 
 
 __all__ = ["road", "constant_scenario", "make_sim", "run_cycles", "OnRamp"]
+
+
+def pytest_collection_modifyitems(items) -> None:
+    for item in items:
+        if "clients" in Path(str(item.fspath)).parts or "generated" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.slow)
+

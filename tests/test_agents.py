@@ -27,6 +27,7 @@ def test_seed_ranges_are_disjoint_and_parse():
         parse_seeds("a-b")
 
 
+@pytest.mark.slow
 def test_tiny_training_run_writes_a_loadable_model(tiny_model):
     meta = json.loads((tiny_model / "meta.json").read_text())
     assert meta["timesteps"] >= 2048 and meta["scenario"] == "nominal"
@@ -88,6 +89,7 @@ def test_cli_evaluate_json(capsys):
         assert {"policy", "scenario", "seed", "tts", "ttd", "mean_speed"} <= set(r)
 
 
+@pytest.mark.slow
 def test_cli_evaluate_oracle_and_mpc_records_with_the_oracle_below_every_policy(capsys):
     argv = ["evaluate", "--policy", "oracle,mpc,alinea,no-metering", "--scenario", "nominal", "--seeds", "0-1", "--json"]
     assert cli.main(argv) == 0
@@ -100,6 +102,7 @@ def test_cli_evaluate_oracle_and_mpc_records_with_the_oracle_below_every_policy(
             assert by[("oracle", seed)]["tts"] <= by[(p, seed)]["tts"] + 1e-9
 
 
+@pytest.mark.slow
 def test_cli_compare_plot_and_simulate(tmp_path, tiny_model, capsys):
     out = tmp_path / "res"
     assert cli.main(["compare", "--seeds", "0-1", "--policies", f"no-metering,alinea,ip,{tiny_model}",
@@ -134,6 +137,7 @@ def test_cli_map_writes_the_table_and_figure_and_rebuilds_from_its_runs(tmp_path
     assert map_table(map_rows(records, "nominal")) == table  # the map is a function of its runs
 
 
+@pytest.mark.slow
 def test_cli_train_and_bench(tmp_path, capsys):
     assert cli.main(["train", "--timesteps", "512", "--out", str(tmp_path / "m"), "--eval-every", "256", "--no-progress"]) == 0
     assert (tmp_path / "m" / "model.zip").is_file()
@@ -193,6 +197,7 @@ def test_paper_claim_verdicts_say_reproduced_only_where_the_ci_excludes_zero():
     assert claims.closeness_verdict(1.0, 8.0).startswith("consistent") and claims.closeness_verdict(30.0, 8.0).startswith("not")
 
 
+@pytest.mark.slow
 def test_training_interrupted_by_sigint_keeps_scorable_folders_and_resumes_to_the_same_steps(tmp_path):
     import signal
     import subprocess

@@ -84,6 +84,7 @@ def test_plot_writes_to_its_out_folder_not_into_the_results(tmp_path):
     assert (tmp_path / "figs" / "comparison.png").is_file()
 
 
+@pytest.mark.slow
 def test_quickstart_and_controller_example_run_as_written(capsys):
     exec(compile(doc_block("rl-quickstart"), "docs:rl-quickstart", "exec"), {})
     exec(compile(doc_block("controller-example"), "docs:controller-example", "exec"), {})
@@ -99,6 +100,7 @@ def test_multi_agent_example_runs_as_written():
     assert scope["model"].num_timesteps >= 5_000 and scope["venv"].num_envs == 12
 
 
+@pytest.mark.slow
 def test_your_own_motorway_walkthrough(tmp_path, monkeypatch, capsys):
     """Every line of the walkthrough, as docs/your_own_motorway.md writes it (outputs under a temporary folder)."""
     monkeypatch.chdir(ROOT)

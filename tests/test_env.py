@@ -181,6 +181,7 @@ def test_pickling_roundtrip_continues_identically():
     assert a[1] == b[1]
 
 
+@pytest.mark.slow
 def test_async_vector_env_builds_from_the_registry():
     venv = gym.make_vec("ramp_env/RampMetering-v2", num_envs=2, vectorization_mode="async",
                         vector_kwargs={"context": "spawn"})

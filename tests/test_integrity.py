@@ -59,6 +59,7 @@ def _copy_submissions(tmp_path: Path) -> Path:
     return folder
 
 
+@pytest.mark.slow
 def test_a_forged_submission_is_named_and_left_out_and_the_rest_still_builds(tmp_path):
     folder = _copy_submissions(tmp_path)
     real = load_submission("ppo-residual")
@@ -95,6 +96,7 @@ def test_a_submission_missing_days_or_with_foreign_records_is_refused():
     assert "tts" in check_submission({**real, "records": [{**real["records"][0], "tts": float("nan")}]}, replay=0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("policy", submitted())
 def test_every_shipped_submission_passes_its_check(policy):
     assert check_submission(load_submission(policy)) is None
@@ -125,6 +127,7 @@ def _store_day(args: tuple[str, int, str]) -> None:
     references.store(_part(data, plan, [day]), Path(folder))
 
 
+@pytest.mark.slow
 def test_concurrent_writers_both_keep_their_days(tmp_path):
     """Two `references` runs into one folder once both said "wrote", and one's day was lost."""
     name = SHIPPED[0]
@@ -147,6 +150,7 @@ def test_an_atomic_write_leaves_the_old_file_when_it_fails(tmp_path):
     assert json.loads(path.read_text()) == {"kept": True} and [p.name for p in tmp_path.iterdir()] == ["a.json"]
 
 
+@pytest.mark.slow
 def test_per_day_references_are_the_batchs(tmp_path):
     task = get_task("light")
     batch = references.compute_task(task, [0, 1], TINY)
@@ -159,6 +163,7 @@ def test_per_day_references_are_the_batchs(tmp_path):
     assert not references.checkpoint_dir("light", tmp_path).exists()
 
 
+@pytest.mark.slow
 def test_an_interrupted_references_run_resumes_from_its_checkpoints(tmp_path, monkeypatch, capsys):
     real = references.compute_task
     calls = []
@@ -181,6 +186,7 @@ def test_an_interrupted_references_run_resumes_from_its_checkpoints(tmp_path, mo
     assert load("light", tmp_path)[0]["days"] == [0, 1]
 
 
+@pytest.mark.slow
 def test_references_write_to_out_and_merge_into_the_shipped_files_only_when_asked(tmp_path, monkeypatch):
     shipped = _shipped_bytes(references.REFERENCES_DIR)
     references.compute(["light"], [0], TINY, out=tmp_path / "out")

@@ -131,6 +131,7 @@ def test_a_bad_meta_json_names_its_field(tmp_path):
         resolve_policy(str(folder), "nominal")
 
 
+@pytest.mark.slow
 def test_your_own_submission_reaches_the_leaderboard_beside_the_shipped_rows(tmp_path, capsys):
     spec = f"{EXAMPLES / 'hand_written'}.py:make"
     subs = tmp_path / "subs"

@@ -9,6 +9,8 @@ numbers (a plant recalibration, a new breakdown model), refresh the stored value
 
 from __future__ import annotations
 
+import pytest
+
 import json
 from pathlib import Path
 
@@ -18,6 +20,7 @@ from conftest import load_script
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
+@pytest.mark.slow
 def test_regression_snapshot_of_the_documented_numbers():
     snap = load_script("regression_snapshot")
     stored = json.loads(snap.STORED.read_text())

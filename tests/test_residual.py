@@ -138,6 +138,7 @@ def test_the_train_command_refuses_bad_options_by_name(tmp_path, capsys, argv, m
     assert not (tmp_path / "x").exists()
 
 
+@pytest.mark.slow
 def test_the_offsets_script_measures_the_base_against_itself_and_a_constant_correction():
     import subprocess
     import sys
@@ -152,6 +153,7 @@ def test_the_offsets_script_measures_the_base_against_itself_and_a_constant_corr
     assert rows[0.0]["tts_vehh"] == round(float(np.mean(base)), 1) and rows[1.0]["tts_vehh"] != rows[0.0]["tts_vehh"]
 
 
+@pytest.mark.slow
 def test_the_documented_constant_corrections_are_the_scripts():
     """docs/agents.md's figures of a constant correction to hero-tuned on nominal, rerun (validation days 100-119)."""
     import re

@@ -68,6 +68,7 @@ def test_the_actor_on_the_vector_env_acts_as_the_model_on_each_agents_local_view
     assert records[0]["tts"] == info["R1"]["kpis"]["tts_vehh"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scope", ["local", "neighbours"])
 def test_tiny_shared_training_writes_a_model_that_runs_on_a_motorway_it_never_saw(tmp_path, scope):
     out = train_shared(["nominal", "light"], 2000, tmp_path / "shared", copies=1, eval_days_per_task=1,
@@ -81,6 +82,7 @@ def test_tiny_shared_training_writes_a_model_that_runs_on_a_motorway_it_never_sa
     assert [r["tts"] for r in first] == [r["tts"] for r in again] and first[0]["tts"] > 0
 
 
+@pytest.mark.slow
 def test_a_recurrent_model_trains_and_runs_through_the_same_harness(tmp_path):
     out = train("nominal", 500, "fast", tmp_path / "rppo", eval_episodes=1, eval_every_steps=10_000, progress_bar=False,
                 algo="recurrent-ppo", ppo_overrides={"n_steps": 8, "batch_size": 128, "n_epochs": 1,

@@ -270,12 +270,14 @@ def test_score_skips_what_does_not_run_on_a_task():
     assert "| p | 0.50" in table and "— |" in table
 
 
+@pytest.mark.slow
 def test_the_readme_leaderboard_is_the_shipped_one():
     block = (ROOT / "README.md").read_text().split("<!-- table: leaderboard -->\n")[1].split("<!-- /table -->")[0]
     assert block == aggregate_markdown(leaderboard_rows(SHIPPED)[0]), (
         "README.md's leaderboard differs from the shipped references: python scripts/readme_tables.py --only leaderboard --write")
 
 
+@pytest.mark.slow
 def test_leaderboard_scores_every_shipped_policy_from_the_files(tmp_path, capsys):
     assert cli.main(["leaderboard", "--out", str(tmp_path)]) == 0
     rows = json.loads((tmp_path / "leaderboard.json").read_text())
@@ -308,6 +310,7 @@ def test_the_shared_policy_ships_with_its_submission():
     assert (MODELS_DIR / "shared" / "model.zip").is_file() == (SHARED in submitted())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("policy", submitted())
 def test_shipped_submissions_are_for_the_shipped_references_and_replay(policy):
     sub = load_submission(policy)
@@ -332,6 +335,7 @@ def test_the_per_task_models_of_a_submission_ship_with_it(policy):
     assert shipped == {MODEL_FOLDERS.get(t, t) for t in tasks}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("policy", submitted())
 def test_the_leaderboard_scores_each_task_of_a_submission_from_that_tasks_records(policy):
     sub = load_submission(policy)

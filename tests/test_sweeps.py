@@ -24,11 +24,13 @@ def test_grid_toml_and_its_errors(tmp_path):
         grid_from_toml(tmp_path / "none.toml")
 
 
+@pytest.mark.slow
 def test_a_small_grid_on_local_ray_gives_the_serial_records():
     grid = Grid(("no-metering", "alinea", "ip"), ("nominal", "lane-drop"), (0, 1), (1.0, 1.1))
     assert run_ray(grid, num_cpus=2) == run_serial(grid)
 
 
+@pytest.mark.slow
 def test_sweep_prints_the_records_evaluate_prints(capsys):
     argv = ["--policy", "no-metering,alinea", "--scenario", "lane-drop", "--seeds", "0-1", "--json"]
     assert cli.main(["evaluate", *argv]) == 0

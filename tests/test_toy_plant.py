@@ -107,6 +107,7 @@ def toy(monkeypatch):
     monkeypatch.setitem(PLANTS, "toy", ToyPlant)  # the one registry line
 
 
+@pytest.mark.slow
 def test_a_toy_third_plant_runs_behind_every_face_after_one_registry_line(toy):
     from ramp_env.env import RampMeteringEnv
     from ramp_env.sb3_vec_env import RampMeteringVecEnv

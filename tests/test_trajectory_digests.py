@@ -17,6 +17,7 @@ import pytest
 from conftest import load_script
 
 
+@pytest.mark.slow
 def test_bit_for_bit_regression_of_every_trajectory_digest():
     td = load_script("trajectory_digest")
     stored = json.loads(td.STORED.read_text())

@@ -108,6 +108,7 @@ class _Planned(Exception):
     pass
 
 
+@pytest.mark.slow
 def test_oracle_warm_starts_from_every_classical_controller_and_the_tuned_ones_where_they_ship(monkeypatch):
     import agents.evaluation as ev
     import baselines.oracle as oracle

@@ -316,6 +316,7 @@ def test_the_oracle_with_limits_is_never_worse_than_its_warm_starts_and_replays_
     assert info["kpis"]["tts_vehh"][0] == pytest.approx(res.objective[0], rel=1e-12)
 
 
+@pytest.mark.slow
 def test_the_oracle_with_vsl_warm_starts_from_mtfc_and_from_the_metering_only_optimum(monkeypatch):
     import agents.evaluation as ev
     import baselines.oracle as oracle
@@ -342,6 +343,7 @@ def test_the_oracle_with_vsl_warm_starts_from_mtfc_and_from_the_metering_only_op
     assert second == first | {"oracle (metering)"}
 
 
+@pytest.mark.slow
 def test_the_hegyi_table_of_the_docs_recomputes(tmp_path):
     """docs/hegyi_vsl.json (docs/vsl.md's table, generated at the build): the rows without a search
     and mpc's metering row recompute within 1e-9 on any machine; mpc with speed limits bit for bit on

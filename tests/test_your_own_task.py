@@ -29,6 +29,7 @@ def road(tmp_path):
     FILE_TASKS.clear()
 
 
+@pytest.mark.slow
 def test_a_task_file_goes_from_tune_to_a_leaderboard_row(road, tmp_path, monkeypatch, capsys):
     before = _git_status()
     monkeypatch.chdir(tmp_path)  # every default output folder (results/) lands here too
