@@ -235,14 +235,44 @@ def resolve_policy(name: str, scenario: str, task: str | None = None) -> Policy:
                      "or PKG.MODULE:FACTORY / path/to/file.py:FACTORY (docs/getting_started.md, 'Score your method')")
 
 
+@dataclass(frozen=True)
+class MethodView:
+    """What an outside method's factory is given about the env it will act on: the batch size,
+    the spaces (one episode's and the batch's), each observation entry (its record and name), the
+    static road (:class:`~ramp_env.network.Network`: segments, diagrams, ramps, storage), the signal
+    cycle (s) and the episode's length (cycles). Never the simulator: a causal method cannot read
+    the day's demand, breakdown flows or incident before they happen."""
+
+    num_envs: int
+    single_observation_space: Any
+    single_action_space: Any
+    observation_space: Any
+    action_space: Any
+    observation_records: tuple
+    observation_layout: tuple[str, ...]
+    network: Any
+    cycle_s: float
+    horizon_cycles: int
+    env_options: dict[str, Any]
+
+    @classmethod
+    def of(cls, venv: RampMeteringVectorEnv) -> "MethodView":
+        task = venv.task
+        records = tuple(task.observation_records())
+        options = {f.name: getattr(venv.config, f.name) for f in fields(EnvConfig)}
+        return cls(venv.num_envs, venv.single_observation_space, venv.single_action_space, venv.observation_space,
+                   venv.action_space, records, tuple(e.name for e in records), task.network, float(task.cycle_s),
+                   int(task.horizon), {k: v for k, v in options.items() if k in AGENT_OPTIONS | ACTUATOR_OPTIONS})
+
+
 def callable_policy(spec: str) -> Policy:
     """An outside method as a policy: ``spec`` is ``PKG.MODULE:FACTORY`` (importable) or
-    ``path/to/file.py:FACTORY``. ``FACTORY(venv)`` gets the task's vector env
-    (:class:`~ramp_env.vector_env.RampMeteringVectorEnv`: its spaces, ``task.observation_layout()``,
-    ``task.network``) and returns an actor with ``act(observations, infos) -> actions`` over the
-    batch and, optionally, ``reset(seeds)`` (the days about to run). ``FACTORY.env_options`` (a dict,
-    optional) asks for agent-side env options (observation, history, action kind: anything else is
-    refused, naming it); the records carry ``spec`` as the policy's name."""
+    ``path/to/file.py:FACTORY``. ``FACTORY(view)`` gets a :class:`MethodView` of the task's vector
+    env (its spaces, observation entries, the static road) and returns an actor with
+    ``act(observations, infos) -> actions`` over the batch and, optionally, ``reset(seeds)`` (the
+    days about to run). ``FACTORY.env_options`` (a dict, optional) asks for agent-side env options
+    (observation, history, action kind: anything else is refused, naming it); the records carry
+    ``spec`` as the policy's name."""
     import importlib
     import importlib.util
 
@@ -269,9 +299,9 @@ def callable_policy(spec: str) -> Policy:
         raise ValueError(f"policy {spec!r}: {attr}.env_options must be a dict, got {type(options).__name__}")
 
     def build(venv: RampMeteringVectorEnv, seeds: Sequence[int]) -> Any:
-        actor = factory(venv)
+        actor = factory(MethodView.of(venv))
         if not callable(getattr(actor, "act", None)):
-            raise ValueError(f"policy {spec!r}: {attr}(venv) returned {type(actor).__name__}, which has no act(observations, infos)")
+            raise ValueError(f"policy {spec!r}: {attr}(view) returned {type(actor).__name__}, which has no act(observations, infos)")
         if callable(getattr(actor, "reset", None)):
             actor.reset([int(s) for s in seeds])
         return actor

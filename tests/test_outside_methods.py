@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from agents import cli
-from agents.evaluation import Policy, resolve_policy, run_task
+from agents.evaluation import MethodView, Policy, resolve_policy, run_task
 from agents.references import load
 from agents.score import run_scores
 
@@ -28,7 +28,7 @@ def _module(name: str):
 def _direct(module, name: str) -> Policy:
     """The example's actor run through the harness as a Policy built by hand."""
     def build(venv, seeds):
-        actor = module.make(venv)
+        actor = module.make(MethodView.of(venv))
         if hasattr(actor, "reset"):
             actor.reset(list(seeds))
         return actor
@@ -54,13 +54,14 @@ def test_an_importable_module_factory_is_a_policy_and_may_ask_only_for_agent_opt
     (tmp_path / "my_method.py").write_text(
         "import numpy as np\n"
         "class Constant:\n"
-        "    def __init__(self, venv): self.n = venv.single_action_space.shape[0]\n"
+        "    def __init__(self, view): self.n = view.single_action_space.shape[0]\n"
         "    def act(self, obs, infos): return np.full((obs.shape[0], self.n), 22.0, np.float32)\n"
-        "def make(venv): return Constant(venv)\n"
+        "def make(view): return Constant(view)\n"
         "make.env_options = {'action': 'seconds'}\n"
-        "def cheat(venv): return Constant(venv)\n"
+        "def cheat(view): return Constant(view)\n"
+        "def peek(view): return view.task  # the simulator is not there to read\n"
         "cheat.env_options = {'action': 'seconds', 'demand_scale': 0.5}\n"
-        "not_an_actor = lambda venv: 42\n")
+        "not_an_actor = lambda view: 42\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     sys.modules.pop("my_method", None)
     _, records, _ = run_scores(["my_method:make"], ["nominal", "heavy"])  # as `ramp-env score --policy my_method:make`
@@ -74,6 +75,8 @@ def test_an_importable_module_factory_is_a_policy_and_may_ask_only_for_agent_opt
         resolve_policy("my_method:cheat", "nominal")
     with pytest.raises(ValueError, match="no act"):
         run_task("my_method:not_an_actor", "nominal", [0])
+    with pytest.raises(AttributeError, match="task"):  # a method sees no simulator: nothing of the day to come
+        run_task("my_method:peek", "nominal", [0])
     with pytest.raises(ValueError, match="no callable 'nowhere'"):
         resolve_policy("my_method:nowhere", "nominal")
     with pytest.raises(ValueError, match="cannot import"):

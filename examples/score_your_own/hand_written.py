@@ -2,9 +2,10 @@
 
     ramp-env score --policy examples/score_your_own/hand_written.py:make --tasks nominal,heavy
 
-``make(venv)`` gets the task's vector env and returns an actor: ``act(observations, infos)`` gives
-every ramp's green for every day of the batch, ``reset(seeds)`` starts the days. ``make.env_options``
-asks for the agent-side options it needs (here greens in seconds instead of the default [-1, 1]).
+``make(view)`` gets what a method may know of the env (``agents.evaluation.MethodView``: the
+spaces, the observation entries, the static road) and returns an actor: ``act(observations,
+infos)`` gives every ramp's green for every day of the batch, ``reset(seeds)`` starts the days.
+``make.env_options`` asks for the agent-side options it needs (greens in seconds, not [-1, 1]).
 """
 
 from __future__ import annotations
@@ -20,14 +21,14 @@ class LocalFeedback:
     setpoint at ``setpoint_fraction`` of the segment's critical occupancy (field practice: a little
     below capacity)."""
 
-    def __init__(self, venv, setpoint_fraction: float = 0.9, gain_s_per_pct: float = 0.5):
-        network = venv.task.network
+    def __init__(self, view, setpoint_fraction: float = 0.9, gain_s_per_pct: float = 0.5):
+        network = view.network
         merges = [network.segments[i] for i in network.ramp_segment_index]
-        records = venv.task.observation_records()
+        records = view.observation_records
         self.columns = [next(j for j, e in enumerate(records) if e.feature == OCCUPANCY and e.subject == s.name and not e.lag)
                         for s in merges]
         self.setpoint_pct = np.array([setpoint_fraction * s.diagram.critical_occupancy_pct for s in merges])
-        self.low, self.high = venv.single_action_space.low, venv.single_action_space.high  # s of green
+        self.low, self.high = view.single_action_space.low, view.single_action_space.high  # s of green
         self.gain = gain_s_per_pct
         self.green = np.empty((0, len(merges)))
 
@@ -40,9 +41,9 @@ class LocalFeedback:
         return self.green.astype(np.float32)
 
 
-def make(venv) -> LocalFeedback:
-    """The factory ``ramp-env score --policy FILE:make`` calls with the task's vector env."""
-    return LocalFeedback(venv)
+def make(view) -> LocalFeedback:
+    """The factory ``ramp-env score --policy FILE:make`` calls with the task's view."""
+    return LocalFeedback(view)
 
 
 make.env_options = {"action": "seconds"}

@@ -24,9 +24,9 @@ def mlp(n_in: int, n_out: int, hidden: int = 32) -> torch.nn.Module:
 
 
 class TorchActor:
-    def __init__(self, venv, weights: str | None = None):
+    def __init__(self, view, weights: str | None = None):
         torch.manual_seed(0)
-        self.net = mlp(venv.single_observation_space.shape[0], venv.single_action_space.shape[0])
+        self.net = mlp(view.single_observation_space.shape[0], view.single_action_space.shape[0])
         if weights:
             self.net.load_state_dict(torch.load(weights, map_location="cpu"))
         self.net.eval()
@@ -37,6 +37,6 @@ class TorchActor:
         return torch.cat(rows).numpy()
 
 
-def make(venv) -> TorchActor:
-    """The factory ``ramp-env score --policy FILE:make`` calls with the task's vector env."""
-    return TorchActor(venv, os.environ.get("RAMP_ENV_TORCH_WEIGHTS"))
+def make(view) -> TorchActor:
+    """The factory ``ramp-env score --policy FILE:make`` calls with the task's view (agents.evaluation.MethodView)."""
+    return TorchActor(view, os.environ.get("RAMP_ENV_TORCH_WEIGHTS"))
