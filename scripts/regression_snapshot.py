@@ -10,7 +10,7 @@ control, and the headline's policies on ``nominal`` (HERO, the tuned controllers
 shipped ``ppo`` on days 0-2, the ``oracle`` on days 0-1). Per run: TTS (veh h), TTD (veh km), the
 largest ramp queue (veh), breakdowns. A change that moves any of them by more than 1e-9 relative
 fails; on a machine other than the one that stored the snapshot (its ``machine``), a learned
-policy's float32 actions and a search's path may move more (:data:`LOOSE`). If the change was meant
+policy's float32 actions and a search's path (mpc, oracle) may move more (:data:`LOOSE`). If the change was meant
 (a plant recalibration, a new breakdown model), refresh the snapshot with ``--write`` and re-run
 the results tables of docs/ (``python scripts/readme_tables.py --write``).
 """
@@ -38,8 +38,10 @@ CASES = (
 FIELDS = ("tts", "ttd", "max_queue", "breakdowns")
 RTOL = 1e-9
 #: Relative tolerances on another machine where a run may move more than :data:`RTOL`: a float32
-#: network's actions (measured up to 9.2e-4 of TTS, docs/references_and_score.md) and a search's path.
-LOOSE = {"ppo": 1e-2, "oracle": 1e-2}
+#: network's actions (measured up to 9.2e-4 of TTS, docs/references_and_score.md) and a search's
+#: path (mpc's and the oracle's CMA-ES draw through LAPACK's eigenvectors, whose kernel OpenBLAS
+#: picks by CPU: docs/vsl.md).
+LOOSE = {"ppo": 1e-2, "mpc": 1e-2, "oracle": 1e-2}
 
 
 def compute() -> dict[str, dict[str, float]]:

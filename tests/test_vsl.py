@@ -346,8 +346,8 @@ def test_the_oracle_with_vsl_warm_starts_from_mtfc_and_from_the_metering_only_op
 @pytest.mark.slow
 def test_the_hegyi_table_of_the_docs_recomputes(tmp_path):
     """docs/hegyi_vsl.json (docs/vsl.md's table, generated at the build): the rows without a search
-    and mpc's metering row recompute within 1e-9 on any machine; mpc with speed limits bit for bit on
-    the machine that made the file (elsewhere its CMA-ES may take another path: docs/vsl.md)."""
+    recompute within 1e-9 on any machine; mpc's rows bit for bit on the machine that made the file
+    (elsewhere its CMA-ES may take another path: docs/vsl.md; metering within 1 %)."""
     from tests.conftest import load_script
     from ramp_env.provenance import machine
 
@@ -356,8 +356,10 @@ def test_the_hegyi_table_of_the_docs_recomputes(tmp_path):
     runs = ["no-control", "alinea", "alinea+mtfc", "mpc metering", "mpc metering+vsl"]
     assert load_script("hegyi_vsl_benchmark").main(["--out", str(tmp_path / "h.json"), *runs]) == 0
     now = {r["run"]: r["tts_vehh"] for r in json.loads((tmp_path / "h.json").read_text())["runs"]}
-    for run in runs[:4]:
+    for run in runs[:3]:
         assert now[run] == pytest.approx(stored[run], rel=1e-9), run
     if shipped["machine"] == machine():
-        assert now["mpc metering+vsl"] == stored["mpc metering+vsl"]
+        assert [now[r] for r in runs[3:]] == [stored[r] for r in runs[3:]]
+    else:
+        assert now["mpc metering"] == pytest.approx(stored["mpc metering"], rel=1e-2)
     assert now["mpc metering+vsl"] < now["mpc metering"]  # the speed limits' gain, on every machine
