@@ -345,11 +345,12 @@ def compute(names: Sequence[str], days: Sequence[int], setup: ReferenceSetup | N
     setup = setup or SETUP
     say = progress or (lambda msg: None)
     written = []
-    files_ = [get_task(n).source for n in names if get_task(n).source is not None]
-    if ship and files_:
-        raise ValueError(f"--update-shipped: {[str(f) for f in files_]} are task files: their references go to --out only")
-    for name in names:
-        task = get_task(name)
+    tasks = [get_task(n) for n in names]
+    from_files = [str(t.source) for t in tasks if t.source is not None]
+    if ship and from_files:
+        raise ValueError(f"--update-shipped: {from_files} are task files: their references go to --out only")
+    for task in tasks:
+        name = task.name
         parts = [_day(task, d, setup, checkpoint_dir(name, out), say) for d in days]
         new = parts[0]
         for part in parts[1:]:
