@@ -354,9 +354,12 @@ TRACE_KEYS = ("time_h", "occupancy_pct", "flow_vehph", "speed_kmh", "green_s", "
 
 
 def run_policy(policy: Policy, scenario: str, seeds: Sequence[int], trace: bool = False,
-               env_overrides: dict[str, Any] | None = None,
-               task: str | None = None) -> tuple[list[dict], dict[str, np.ndarray] | None]:
+               env_overrides: dict[str, Any] | None = None, task: str | None = None,
+               draws: Sequence[int] | None = None) -> tuple[list[dict], dict[str, np.ndarray] | None]:
     """Run ``policy`` on ``scenario`` for every seed in one vector env; returns (records, traces).
+
+    ``draws``: one luck draw per seed (the env's reset option ``draw``: the cases are (day, draw)
+    pairs, and each record holds its ``draw``); None: every seed's own stream, records without a draw.
 
     ``trace``: also return per-cycle series, arrays (cycles, seeds, ...) of :data:`TRACE_KEYS`, the
     cell occupancies and, for controllers with one, the setpoints (for the paper's figures).
@@ -371,7 +374,9 @@ def run_policy(policy: Policy, scenario: str, seeds: Sequence[int], trace: bool 
     why = policy.check(venv) if policy.check is not None else None
     if why is not None:
         raise ValueError(f"policy {policy.name!r}{f' on task {task!r}' if task else ''}: {why}")
-    obs, info = venv.reset(seed=[int(s) for s in seeds])
+    if draws is not None and len(draws) != len(seeds):
+        raise ValueError(f"draws: {len(draws)} draws for {len(seeds)} seeds (one per case)")
+    obs, info = venv.reset(seed=[int(s) for s in seeds], options=None if draws is None else {"draw": [int(d) for d in draws]})
     actor = policy.build(venv, seeds)
     step = venv.step_greens if policy.privileged else venv.step
     series: dict[str, list] = {}
@@ -392,11 +397,15 @@ def run_policy(policy: Policy, scenario: str, seeds: Sequence[int], trace: bool 
             assert np.all(terminated | truncated), "all runs share the scenario's horizon"
             break
     records = [_record(policy, scenario, int(s), info["kpis"], i, venv, task) for i, s in enumerate(seeds)]
+    if draws is not None:
+        for r, d in zip(records, draws):
+            r["draw"] = int(d)
     return records, ({k: np.stack(v) for k, v in series.items()} if trace else None)
 
 
 def run_task(policy: Policy | str, task: Task | str, seeds: Sequence[int], trace: bool = False,
-             env_overrides: dict[str, Any] | None = None) -> tuple[list[dict], dict[str, np.ndarray] | None]:
+             env_overrides: dict[str, Any] | None = None,
+             draws: Sequence[int] | None = None) -> tuple[list[dict], dict[str, np.ndarray] | None]:
     """:func:`run_policy` on a suite ``task`` (a :class:`~ramp_env.suite.Task` or its name): its env
     options, with ``env_overrides`` on top (agent-side ones; a traffic option that changes the task
     raises ValueError), the task's name in every record; ``policy``: a :class:`Policy` or a name
@@ -406,7 +415,7 @@ def run_task(policy: Policy | str, task: Task | str, seeds: Sequence[int], trace
     scenario = options.pop("scenario", "nominal")
     if isinstance(policy, str):
         policy = resolve_policy(policy, scenario, task=task.name)
-    return run_policy(policy, scenario, seeds, trace=trace, env_overrides=options, task=task.name)
+    return run_policy(policy, scenario, seeds, trace=trace, env_overrides=options, task=task.name, draws=draws)
 
 
 def _record(policy: Policy, scenario: str, seed: int, ep: dict, i: int, venv: RampMeteringVectorEnv,

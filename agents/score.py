@@ -57,14 +57,17 @@ def bootstrap_ci(statistic: Callable[[np.ndarray], np.ndarray], n_days: int, res
     return float(lo), float(hi)
 
 
-def task_score(task_name: str, policy: str, tts: np.ndarray, dark: np.ndarray, ref: np.ndarray) -> dict:
-    """One policy's score on one task from per-day TTS (veh h) of it, dark signals and the reference."""
+def task_score(task_name: str, policy: str, tts: np.ndarray, dark: np.ndarray, ref: np.ndarray,
+               do_no_harm: bool | None = None) -> dict:
+    """One policy's score on one task from per-day TTS (veh h) of it, dark signals and the reference.
+    ``do_no_harm``: whether the task is scored as a TTS change (None: where the reference's room
+    is not reliably above :data:`ramp_env.suite.DO_NO_HARM_ROOM_PCT`, the rule of score version 1)."""
     room = room_pct(dark, ref)
     room_ci = bootstrap_ci(lambda i: 100.0 * (dark[i] - ref[i]).mean(1) / dark[i].mean(1), tts.size)
     # a share of the gain only where the room is reliably there: its CI wholly above the threshold
     row = {"task": task_name, "policy": policy, "n_days": int(tts.size), "dark_tts": float(dark.mean()),
            "reference_tts": float(ref.mean()), "reference_gain_pct": room, "reference_gain_pct_ci95": room_ci,
-           "do_no_harm": room_ci[0] < DO_NO_HARM_ROOM_PCT}
+           "do_no_harm": room_ci[0] < DO_NO_HARM_ROOM_PCT if do_no_harm is None else bool(do_no_harm)}
     delta = 100.0 * (dark - tts).mean() / dark.mean()
     row["delta_tts_pct"] = float(delta)
     row["delta_tts_pct_ci95"] = bootstrap_ci(lambda i: 100.0 * (dark[i] - tts[i]).mean(1) / dark[i].mean(1), tts.size)

@@ -102,8 +102,13 @@ class OracleResult:
 
 def plan_days(snapshots: Sequence[tuple], network: Network, scenario: Scenario, config: SimConfig,
               warm_starts: Mapping[str, np.ndarray], params: OracleParams = OracleParams(),
-              day_keys: Sequence[int] | None = None, warm_limits: Mapping[str, np.ndarray] | None = None) -> OracleResult:
+              day_keys: Sequence[int] | None = None, warm_limits: Mapping[str, np.ndarray] | None = None,
+              draws: int = 1) -> OracleResult:
     """The best green schedules of the days in ``snapshots`` (each taken at the start of its day).
+
+    ``draws``: snapshots per day (day-major: the same day under ``draws`` draws of its luck); a
+    plan is then scored by its mean objective over them (a sample-average plan: it knows the
+    day's demand, not which draw comes), and the warm starts' greens are (days, cycles, ramps) too.
 
     ``warm_starts``: name -> realised greens (days, cycles, ramps) in s of a policy on those days.
     ``day_keys``: one integer per day (its demand seed): day i's search draws from
@@ -112,7 +117,9 @@ def plan_days(snapshots: Sequence[tuple], network: Network, scenario: Scenario, 
     (days, cycles, gantries) km/h, to plan the network's speed limits beside the greens (None: greens only).
     """
     t0 = time.perf_counter()
-    n_days = len(snapshots)
+    if not (isinstance(draws, (int, np.integer)) and draws >= 1 and len(snapshots) % draws == 0):
+        raise ValueError(f"draws must be an int >= 1 dividing the {len(snapshots)} snapshots, got {draws!r}")
+    n_days = len(snapshots) // draws
     n_cycles = scenario.n_cycles(config.cycle_s)
     block = block_cycles_of(params.block_s, config.cycle_s)
     check_schedule_options(block, params.green_min_s, params.green_max_s, config, n_cycles)
@@ -129,7 +136,7 @@ def plan_days(snapshots: Sequence[tuple], network: Network, scenario: Scenario, 
     if lim_codec is not None:
         warm_lim = np.stack([np.asarray(warm_limits[k], dtype=float) for k in names], axis=1)
     # 1. the warm starts, exactly
-    exact = Rollout(network, scenario, config, n_days, len(names), params.storage_penalty).run(snapshots, warm, warm_lim)
+    exact = Rollout(network, scenario, config, n_days, len(names), params.storage_penalty, draws).run(snapshots, warm, warm_lim)
     evaluations = warm.shape[1]
     best_j = np.argmin(exact, axis=1)
     best_obj = exact[np.arange(n_days), best_j].copy()
@@ -138,7 +145,7 @@ def plan_days(snapshots: Sequence[tuple], network: Network, scenario: Scenario, 
     source = [names[j] for j in best_j]
     warm_obj = best_obj.copy()
     # 2. CMA-ES on block schedules from the best warm start, then restarts around the best found; per seed
-    rollout = Rollout(network, scenario, config, n_days, params.popsize, params.storage_penalty)
+    rollout = Rollout(network, scenario, config, n_days, params.popsize, params.storage_penalty, draws)
     start = codec.schedule(best_greens)
     if lim_codec is not None:  # block means of the limits, scaled to [0, 1], beside the greens
         start = np.concatenate([start, lim_codec.schedule(best_limits)], axis=2)
@@ -178,19 +185,21 @@ def plan_days(snapshots: Sequence[tuple], network: Network, scenario: Scenario, 
 
 
 def plan_task(task, warm_starts: Mapping[str, np.ndarray], params: OracleParams = OracleParams(),
-              day_keys: Sequence[int] | None = None, warm_limits: Mapping[str, np.ndarray] | None = None) -> OracleResult:
+              day_keys: Sequence[int] | None = None, warm_limits: Mapping[str, np.ndarray] | None = None,
+              draws: int = 1) -> OracleResult:
     """:func:`plan_days` on the days of a just-reset :class:`ramp_env.task.MeteringTask` (its
     snapshots, network, scenario and plant). With the task's speed limits (env option ``vsl``): the
     metering-only optimum is planned first and joins the warm starts with no limit shown, so the
     joint plan of greens and limits is never worse than metering alone; ``warm_limits`` (name ->
-    realised limits (days, cycles, gantries) km/h) default to the highest limit (no limit shown)."""
+    realised limits (days, cycles, gantries) km/h) default to the highest limit (no limit shown).
+    ``draws``: the task's slots are ``draws`` per day (day-major; :func:`plan_days`)."""
     snaps = [task.snapshot(i) for i in range(task.n)]
     args = (task.network, task.scenario, task.plant_config)
     if task.speed_limits is None:
-        return plan_days(snaps, *args, warm_starts, params, day_keys=day_keys)
+        return plan_days(snaps, *args, warm_starts, params, day_keys=day_keys, draws=draws)
     no_limit = lambda greens: np.full((*greens.shape[:2], task.n_gantries), task.speed_limits.high_kmh)  # noqa: E731
     warm, limits = dict(warm_starts), dict(warm_limits or {})
-    metering = plan_days(snaps, *args, warm, params, day_keys=day_keys)
+    metering = plan_days(snaps, *args, warm, params, day_keys=day_keys, draws=draws)
     warm["oracle (metering)"] = metering.greens_s
     limits = {name: limits.get(name, no_limit(greens)) for name, greens in warm.items()}
-    return plan_days(snaps, *args, warm, params, day_keys=day_keys, warm_limits=limits)
+    return plan_days(snaps, *args, warm, params, day_keys=day_keys, warm_limits=limits, draws=draws)

@@ -109,32 +109,38 @@ class LimitCodec:
 
 
 class Rollout:
-    """Runs batches of per-cycle greens from snapshots in one simulator of ``problems x per_problem`` rows.
+    """Runs batches of per-cycle greens from snapshots in one simulator of ``problems x draws x per_problem`` rows.
 
-    Rows ``[j * per_problem, (j + 1) * per_problem)`` belong to problem j and start from its
-    snapshot; :meth:`run` returns each row's objective over the run: TTS (veh h) plus
-    ``storage_penalty`` x veh h of ramp queue above storage.
+    A problem has ``draws`` snapshots (the same day under several draws of its luck: a
+    sample-average objective; default 1); rows ``[k * per_problem, (k + 1) * per_problem)`` start
+    from snapshot k (problem ``k // draws``); :meth:`run` returns each candidate's objective over
+    the run, averaged over its problem's draws: TTS (veh h) plus ``storage_penalty`` x veh h of
+    ramp queue above storage.
     """
 
     def __init__(self, network: Network, scenario: Scenario, config: SimConfig, problems: int, per_problem: int,
-                 storage_penalty: float):
-        self.sim = Simulator(network, scenario, replace(config, metering=True), n=problems * per_problem)
-        self.problems, self.per_problem, self.storage_penalty = problems, per_problem, storage_penalty
+                 storage_penalty: float, draws: int = 1):
+        self.sim = Simulator(network, scenario, replace(config, metering=True), n=problems * draws * per_problem)
+        self.problems, self.per_problem, self.storage_penalty, self.draws = problems, per_problem, storage_penalty, draws
 
     def run(self, snapshots: Sequence[tuple], green_s: np.ndarray, limits_kmh: np.ndarray | None = None,
             shown_kmh: np.ndarray | None = None) -> np.ndarray:
         """Objective (problems, per_problem) of greens (problems, per_problem, cycles, ramps) applied
-        from the snapshots (one per problem) for as many cycles as given or left in the horizon.
+        from the snapshots (``draws`` per problem, problem-major) for as many cycles as given or
+        left in the horizon, averaged over each problem's draws.
 
         ``limits_kmh`` (problems, per_problem, cycles, gantries): speed limits asked beside them,
         shown as the env shows them (:meth:`ramp_env.network.SpeedLimits.admissible`) after
-        ``shown_kmh`` (problems, gantries; default the highest limit), the limits shown now."""
-        sim, p = self.sim, self.per_problem
-        if len(snapshots) != self.problems or green_s.shape[:2] != (self.problems, p):
-            raise ValueError(f"rollout: expected {self.problems} snapshots and greens of shape ({self.problems}, {p}, ...)")
+        ``shown_kmh`` (problems x draws, gantries; default the highest limit), the limits shown now."""
+        sim, p, d = self.sim, self.per_problem, self.draws
+        if len(snapshots) != self.problems * d or green_s.shape[:2] != (self.problems, p):
+            raise ValueError(f"rollout: expected {self.problems * d} snapshots and greens of shape ({self.problems}, {p}, ...)")
         for j, snap in enumerate(snapshots):
             sim.restore(snap, np.arange(j * p, (j + 1) * p))
         start = sim.kpis.tts_vehh + self.storage_penalty * sim.kpis.excess_vehh
+        if d > 1:  # every draw of a problem runs the same candidates
+            green_s = np.repeat(green_s, d, axis=0)
+            limits_kmh = None if limits_kmh is None else np.repeat(limits_kmh, d, axis=0)
         g = np.ascontiguousarray(green_s.reshape(sim.n, *green_s.shape[2:]))
         vsl = sim.network.vsl
         if limits_kmh is not None:
@@ -150,4 +156,5 @@ class Rollout:
             sim.step(np.ascontiguousarray(g[:, c]), None if active.all() else active,
                      None if limits_kmh is None else shown)
         end = sim.kpis.tts_vehh + self.storage_penalty * sim.kpis.excess_vehh
-        return (end - start).reshape(self.problems, p)
+        objective = (end - start).reshape(self.problems, d, p)
+        return objective[:, 0] if d == 1 else objective.mean(axis=1)

@@ -175,13 +175,15 @@ class Simulator:
         self._n_chunks = min(self.n, 4 * get_num_threads())
 
     # ------------------------------------------------------------------ episodes
-    def reset(self, rngs, indices=None, scenarios=None) -> None:
+    def reset(self, rngs, indices=None, scenarios=None, luck=None) -> None:
         """Start new episodes in scenario slots ``indices`` (default all).
 
         ``rngs``: one ``numpy.random.Generator`` (or None: the nominal day, median breakdown flows
         and no incident) per index; each draws the demand day, then the breakdown flows, then (only
         if the scenario has an incident model) the day's incident.
         ``scenarios``: optional per-index scenario overrides (same horizon and network).
+        ``luck``: optional generators (one per index) that draw the breakdown flows and the incident
+        instead of ``rngs`` (the demand stays ``rngs``').
         """
         idx = self._rows if indices is None else np.asarray(indices, dtype=np.int64)
         if len(rngs) != len(idx):
@@ -202,11 +204,14 @@ class Simulator:
             for j, i in enumerate(idx):
                 self.demand_days[i] = scens[j].demand_days(self.network, cyc, [rngs[j]])[0]
         nc = self.network.n_cells
-        self.breakdown_fraction[idx] = np.stack([self.plant.breakdown_fractions(rng, nc) for rng in rngs])
+        luck = rngs if luck is None else luck
+        if len(luck) != len(idx):
+            raise ValueError(f"reset: {len(luck)} luck generators for {len(idx)} scenarios")
+        self.breakdown_fraction[idx] = np.stack([self.plant.breakdown_fractions(rng, nc) for rng in luck])
         for j, i in enumerate(idx):
             model = scens[j].incidents
             if model is not None:  # a scenario without incidents keeps its lanes and draws nothing more
-                self.incidents[i] = None if rngs[j] is None else model.draw(rngs[j], self.network)
+                self.incidents[i] = None if luck[j] is None else model.draw(luck[j], self.network)
                 self.lanes_schedules[i] = scens[j].lanes_schedule(self.network, cyc, self.incidents[i])
             else:
                 self.incidents[i] = None

@@ -189,7 +189,28 @@ class EnvConfig:
         return Simulator(net, scen, self.sim_config(), n=n)
 
 
-RESET_OPTIONS = ("demand_seed", "nominal_day", "scenario")
+RESET_OPTIONS = ("demand_seed", "nominal_day", "scenario", "draw")
+#: The spawn-key element that marks a day's luck generators (:func:`luck_generator`).
+LUCK_KEY = 0x1CC
+
+
+def luck_generator(day_rng: np.random.Generator, draw: int) -> np.random.Generator:
+    """Draw ``draw`` (>= 1) of a day's luck: a generator derived from the day's seed (the seed
+    sequence of ``day_rng``, with spawn key ``(..., LUCK_KEY, draw)``), nothing drawn from ``day_rng``.
+    It draws what a causal controller cannot know ahead: the breakdown flows, the incident, the
+    sensor noise and the detector faults; the demand of the day stays ``day_rng``'s."""
+    seq = day_rng.bit_generator.seed_seq
+    return np.random.default_rng(np.random.SeedSequence(seq.entropy, spawn_key=(*seq.spawn_key, LUCK_KEY, int(draw))))
+
+
+def check_draws(value: Any, n: int) -> list[int]:
+    """The ``draw`` reset option as one non-negative int per slot reset (``n``): an int for all,
+    or a sequence of ``n``; ValueError otherwise."""
+    draws = [value] * n if isinstance(value, (int, np.integer)) and not isinstance(value, bool) else value
+    if not isinstance(draws, (list, tuple, np.ndarray)) or len(draws) != n or not all(
+            isinstance(d, (int, np.integer)) and not isinstance(d, bool) and d >= 0 for d in draws):
+        raise ValueError(f"reset option draw: an int >= 0 or a list of {n} ints >= 0 (one per sub-env reset), got {value!r}")
+    return [int(d) for d in draws]
 
 
 def sub_env_seeds(seed: int | list[int] | None, n: int) -> list[int | None]:
@@ -261,6 +282,8 @@ class MeteringTask:
             self._asked_kmh = None
         # detector faults (None when off: no draw, no flag entries)
         self.faults = DetectorFaults(config.sensor_faults, n, self.n_seg, self.cycle_s) if config.sensor_faults else None
+        #: per slot: the episode's luck generator (a reset with draw >= 1), else None (the env's generator)
+        self.luck: list[np.random.Generator | None] = [None] * n
         self.observation_type = OBSERVATION_TYPES[config.observation](self)
         if self.faults is not None:
             self.observation_type = FaultFlags(self.observation_type)
@@ -377,22 +400,30 @@ class MeteringTask:
         """New episodes in slots ``idx``; ``rngs[j]`` draws slot ``idx[j]``'s demand day and noise.
 
         options: ``demand_seed`` (int: draw the day from this seed instead), ``nominal_day``
-        (bool), ``scenario`` (a dict of :class:`Scenario` fields to override for this episode).
+        (bool), ``scenario`` (a dict of :class:`Scenario` fields to override for this episode),
+        ``draw`` (an int >= 0, or one per slot: the day's luck, :func:`luck_generator`; 0, the
+        default, draws everything from the day's generator, as ramp-env did before draws existed).
         """
         options = dict(options or {})
         unknown = sorted(set(options) - set(RESET_OPTIONS))
         if unknown:
             raise ValueError(f"unknown reset option(s) {unknown}; valid: {list(RESET_OPTIONS)}")
+        draws = check_draws(options.get("draw", 0), len(idx))
         day_rngs: list[np.random.Generator | None] = list(rngs)
         if not self.config.demand_variation or options.get("nominal_day"):
+            if any(draws):
+                raise ValueError("reset option draw >= 1 needs a drawn day: not with nominal_day or demand_variation=False")
             day_rngs = [None] * len(idx)
         elif options.get("demand_seed") is not None:
             day_rngs = [np.random.default_rng(int(options["demand_seed"])) for _ in idx]
+        luck = [rng if d == 0 else luck_generator(rng, d) for rng, d in zip(day_rngs, draws)]
         scenarios = None
         if options.get("scenario"):
             scen = self.sim.scenario.with_overrides(**dict(options["scenario"]))
             scenarios = [scen] * len(idx)
-        self.sim.reset(day_rngs, idx, scenarios)
+        self.sim.reset(day_rngs, idx, scenarios, luck)
+        for j, i in enumerate(idx):
+            self.luck[i] = luck[j] if draws[j] else None
         if self.shadow is not None:
             for i in idx:
                 self.shadow.restore(self.sim.snapshot(int(i)), [int(i)])
@@ -400,8 +431,9 @@ class MeteringTask:
         rows[idx] = True
         self.measured.read(rows)  # the initial state's readings, without noise
         self.measured.green_s[idx] = self.sim.config.cycle_s if not self.sim.config.metering else self.green_max
-        if self.faults is not None:  # after every other reset draw, from generators spawned off rngs
-            self.faults.reset(idx, rngs, self.measured)
+        if self.faults is not None:  # after every other reset draw, from generators spawned off the luck's
+            self.faults.reset(idx, [rngs[j] if self.luck[i] is None else self.luck[i] for j, i in enumerate(idx)],
+                              self.measured)
         self.lengths[idx] = 0
         self.started[idx] = True
         self.action_type.reset(idx)
@@ -414,7 +446,7 @@ class MeteringTask:
     def step(self, greens: np.ndarray, rngs: list[np.random.Generator],
              active: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """One cycle for all slots (or the ``active`` ones); returns (reward (n,), cost (n,)), 0 where
-        inactive. ``rngs[i]`` draws slot i's sensor noise."""
+        inactive. ``rngs[i]`` draws slot i's sensor noise (its luck generator where the episode has a draw >= 1)."""
         k = self.sim.k.copy() if self.record else None
         self.action_type.commit()
         limits = None
@@ -436,7 +468,7 @@ class MeteringTask:
         sigma = self.config.sensor_noise
         if sigma > 0.0:
             for i in np.arange(self.n)[rows]:
-                z = 1.0 + sigma * rngs[i].standard_normal((3, self.n_seg))
+                z = 1.0 + sigma * (rngs[i] if self.luck[i] is None else self.luck[i]).standard_normal((3, self.n_seg))
                 m.occupancy_pct[i] = np.clip(m.occupancy_pct[i] * z[0], 0.0, 100.0)
                 m.speed_kmh[i] = np.clip(m.speed_kmh[i] * z[1], 0.0, None)
                 m.flow_vehph[i] = np.clip(m.flow_vehph[i] * z[2], 0.0, None)

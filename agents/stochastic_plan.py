@@ -1,0 +1,193 @@
+"""The demand-knowing stochastic plan: the "1" of score version 2 (docs/protocol.md).
+
+A test case is a (demand day, draw) pair (the env's reset option ``draw``): the day fixes the
+demand, the draw what a causal controller cannot know ahead (breakdown flows, the incident, sensor
+noise and faults). Per day, the stochastic plan is the open-loop green schedule (and on a task
+with speed limits, limits) that minimises the mean objective (TTS + the storage penalty) over
+the day's :data:`PLAN_DRAWS`, sampled draws that are never test draws (a sample-average
+approximation): it knows the day's demand, not its luck. It is searched by the oracle's CMA-ES
+(:func:`baselines.oracle.plan_task` with ``draws``) from the realised schedules of the classical
+controllers on those draws (a fixed set: the plan depends on no learning agent), then run on
+every test draw of the day. Not an optimum: a policy that reacts well can score above it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from agents import files
+from agents.evaluation import CLASSICAL, MTFC_CONTROLLERS, PLAN_KEYS, Policy, ReplayActor, plan_of, run_task
+from agents.references import _canonical, fingerprint, fingerprint_mismatch, task_options
+from baselines.oracle import OracleParams, OracleResult, plan_task
+from baselines.tuned import TUNED, is_available
+from ramp_env.provenance import machine
+from ramp_env.suite import Task, context_key, get_task
+from ramp_env.task import EnvConfig
+from ramp_env.vector_env import RampMeteringVectorEnv
+
+#: Where the grid references ship (one JSON and one plan file per task) and where a run writes by default.
+GRID_DIR = Path(__file__).resolve().parent / "references" / "grid"
+RESULTS_DIR = Path("results/grid")
+#: The data files' layout version.
+FORMAT = 2
+#: The policy name of the stochastic plan in the records.
+STOCHASTIC_PLAN = "stochastic-plan"
+#: The draws the plan is optimised over (never a test draw: those are 0, 1, ...).
+PLAN_DRAWS = tuple(range(1000, 1008))
+#: The plan's search: 32 x 25 x 2 = 1 600 candidate plans per day, each run on the 8 draws.
+SEARCH = OracleParams(popsize=32, generations=25, runs=2, seeds=1, start_margin=0.05, boundary="reflect")
+
+
+def cases(days: Sequence[int], draws: Sequence[int]) -> tuple[list[int], list[int]]:
+    """The (day, draw) grid, day-major, as the seeds and draws of :func:`agents.evaluation.run_task`."""
+    return [int(d) for d in days for _ in draws], [int(k) for _ in days for k in draws]
+
+
+def warm_policies(task: Task) -> list[str]:
+    """The classical controllers whose realised schedules warm-start the plan on ``task``: those of
+    :data:`agents.evaluation.CLASSICAL` whose parameters ship for its traffic context, and with
+    speed limits the ``+mtfc`` ones."""
+    context = context_key(EnvConfig(**task.env_options()))
+    names = [p for p in CLASSICAL if p not in TUNED or is_available(p.removesuffix("-tuned"), context)]
+    return names + (list(MTFC_CONTROLLERS) if task.options.get("vsl") else [])
+
+
+def plan_days(task: Task, days: Sequence[int], search: OracleParams = SEARCH,
+              plan_draws: Sequence[int] = PLAN_DRAWS) -> tuple[dict[str, np.ndarray], OracleResult]:
+    """The stochastic plans of ``days`` of ``task``: (plan :data:`agents.evaluation.PLAN_KEYS` ->
+    (days, cycles, ...), the search's result). A day's plan does not depend on the other days
+    searched with it (per-day search streams, batch-independent controllers)."""
+    seeds, draws = cases(days, plan_draws)
+    k = len(plan_draws)
+    warm, warm_limits = {}, {}
+    for name in warm_policies(task):
+        _, trace = run_task(name, task, seeds, trace=True, draws=draws)
+        per_day = lambda series: np.swapaxes(series, 0, 1).reshape(len(days), k, series.shape[0], -1)  # noqa: E731
+        greens = per_day(trace["green_s"])
+        limits = per_day(trace["speed_limit_kmh"]) if "speed_limit_kmh" in trace else None
+        for j, draw in enumerate(plan_draws):
+            warm[f"{name}@{draw}"] = greens[:, j]
+            if limits is not None:
+                warm_limits[f"{name}@{draw}"] = limits[:, j]
+    venv = RampMeteringVectorEnv(len(seeds), **task.env_options())
+    venv.reset(seed=seeds, options={"draw": draws})
+    result = plan_task(venv.task, warm, search, day_keys=list(days), warm_limits=warm_limits or None, draws=k)
+    return plan_of(result), result
+
+
+def replay_on_draws(plan: dict[str, np.ndarray], n_draws: int, name: str = STOCHASTIC_PLAN) -> Policy:
+    """A non-causal policy replaying each day's plan on ``n_draws`` consecutive cases (the grid's day-major order)."""
+    per_case = {key: np.repeat(v, n_draws, axis=0) for key, v in plan.items()}
+    return Policy(name, {}, lambda venv, seeds: ReplayActor(venv, per_case), privileged=True, causal=False)
+
+
+def compute_day(task: Task, day: int, draws: Sequence[int], extra: Sequence[str] = (),
+                search: OracleParams = SEARCH, plan_draws: Sequence[int] = PLAN_DRAWS
+                ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """Day ``day`` of ``task`` on the test ``draws``: the stochastic plan, and the records of it,
+    of every :func:`warm_policies` controller (dark signals included) and of the ``extra``
+    policies on each (day, draw); returns (the data, the plan :data:`PLAN_KEYS` -> (1, cycles, ...))."""
+    wall: dict[str, float] = {}
+    t0 = time.perf_counter()
+    plan, result = plan_days(task, [day], search, plan_draws)
+    wall[STOCHASTIC_PLAN] = time.perf_counter() - t0
+    seeds, case_draws = cases([day], draws)
+    records = []
+    for name in [*warm_policies(task), *extra, STOCHASTIC_PLAN]:
+        t0 = time.perf_counter()
+        policy = replay_on_draws(plan, len(draws)) if name == STOCHASTIC_PLAN else name
+        records += run_task(policy, task, seeds, draws=case_draws)[0]
+        wall[name] = wall.get(name, 0.0) + time.perf_counter() - t0
+    data = {"format": FORMAT, "task": task.name, "env_options": _canonical(task_options(task)), "days": [int(day)],
+            "draws": [int(d) for d in draws], "fingerprint": fingerprint(task), "machine": machine(),
+            "search": dataclasses.asdict(search), "plan_draws": [int(d) for d in plan_draws],
+            "policies": [*warm_policies(task), *extra], "plan_objective": [float(result.objective[0])],
+            "wall_s": wall, "records": records}
+    return data, plan
+
+
+def paths(stem: str, directory: Path) -> tuple[Path, Path]:
+    """The data file and the plan file ``<stem>.json``, ``<stem>_plan.npz`` in ``directory``."""
+    return Path(directory) / f"{stem}.json", Path(directory) / f"{stem}_plan.npz"
+
+
+def write(data: dict, plan: dict[str, np.ndarray], directory: Path, stem: str | None = None) -> None:
+    """Write grid references atomically, the plan first (the JSON names the days it holds)."""
+    js, npz = paths(stem or data["task"], directory)
+    files.write_npz(npz, days=np.asarray(data["days"], dtype=np.int64), **{k: np.asarray(v, np.float64) for k, v in plan.items()})
+    files.write_json(js, data)
+
+
+def load(stem: str, directory: Path = GRID_DIR) -> tuple[dict, dict[str, np.ndarray]]:
+    """Grid references ``stem`` of ``directory``; ValueError naming the tasks that have them when it has none."""
+    js, npz = paths(stem, directory)
+    if not js.is_file():
+        have = sorted(p.stem for p in Path(directory).glob("*.json")) if Path(directory).is_dir() else []
+        raise ValueError(f"no grid references {stem!r} in {directory} (have: {have}); make them with "
+                         f"`ramp-env references --grid --tasks {stem}`")
+    data = json.loads(js.read_text())
+    if data.get("format") != FORMAT:
+        raise ValueError(f"{js}: format {data.get('format')!r}, this code reads grid format {FORMAT}")
+    with np.load(npz) as f:
+        if list(f["days"]) != data["days"]:
+            raise ValueError(f"{npz}: days differ from {js}")
+        return data, {k: f[k] for k in PLAN_KEYS if k in f}
+
+
+def join(parts: Sequence[tuple[dict, dict[str, np.ndarray]]]) -> tuple[dict, dict[str, np.ndarray]]:
+    """Days computed apart (same task, draws, search and policies) as one data file and plan, days sorted;
+    ValueError where they differ or repeat a day."""
+    parts = sorted(parts, key=lambda p: p[0]["days"][0])
+    first = parts[0][0]
+    for data, _ in parts[1:]:
+        for key in ("task", "draws", "search", "plan_draws", "policies"):
+            if data[key] != first[key]:
+                raise ValueError(f"grid references of {first['task']}: days {first['days']} and {data['days']} differ in {key}")
+    days = [d for data, _ in parts for d in data["days"]]
+    if len(set(days)) != len(days):
+        raise ValueError(f"grid references of {first['task']}: a day appears twice in {days}")
+    wall: dict[str, float] = {}
+    for data, _ in parts:
+        for k, v in data["wall_s"].items():
+            wall[k] = wall.get(k, 0.0) + v
+    machines = [p[0]["machine"] for p in parts]
+    data = {**first, "days": days, "plan_objective": [v for p, _ in parts for v in p["plan_objective"]], "wall_s": wall,
+            "machine": machines[0] if all(m == machines[0] for m in machines) else {"mixed": machines},
+            "records": [r for p, _ in parts for r in p["records"]]}
+    plan = {k: np.concatenate([p[1][k] for p in parts]) for k in parts[0][1]}
+    return data, plan
+
+
+def compute(names: Sequence[str], days: Sequence[int], draws: Sequence[int], out: Path = RESULTS_DIR,
+            extra: Sequence[str] = (), progress: Callable[[str], None] | None = None) -> list[Path]:
+    """The grid references of the tasks ``names`` on ``days`` x ``draws``, one day at a time, each
+    finished day checkpointed in ``<out>/<task>.days/`` (a rerun resumes there; a checkpoint of
+    another fingerprint, draws or policies is recomputed), then joined into ``<out>/<task>.json``
+    and ``_plan.npz``. Returns the data files written."""
+    say = progress or (lambda msg: None)
+    written = []
+    for task in [get_task(n) for n in names]:
+        folder = Path(out) / f"{task.name}.days"
+        now = fingerprint(task)
+        parts = []
+        for day in days:
+            stem = f"day-{day}"
+            found = load(stem, folder) if paths(stem, folder)[0].is_file() else None
+            if found is not None and found[0]["draws"] == list(draws) and found[0]["policies"] == [*warm_policies(task), *extra] \
+                    and found[0]["search"] == dataclasses.asdict(SEARCH) and fingerprint_mismatch(found[0]["fingerprint"], now) is None:
+                say(f"{task.name}: day {day} from its checkpoint")
+            else:
+                say(f"{task.name}: day {day}")
+                found = compute_day(task, day, draws, extra)
+                write(*found, folder, stem)
+            parts.append(found)
+        data, plan = join(parts)
+        write(data, plan, Path(out))
+        written.append(paths(task.name, Path(out))[0])
+    return written
