@@ -570,14 +570,44 @@ def cmd_tasks(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_grid_references(args: argparse.Namespace) -> int:
+    """``references --grid``: the score-2 references on the frozen protocol's (day, draw) grid."""
+    import time
+
+    from agents import stochastic_plan
+    from agents.grid_score import protocol
+    from ramp_env.suite import task_names
+
+    proto = protocol()
+    names = task_names(args.tasks)
+    days = seed_ranges.parse_seeds(args.days or proto["test_days"])
+    out = Path(args.out or stochastic_plan.RESULTS_DIR)
+    start = time.perf_counter()
+    try:
+        written = stochastic_plan.compute(names, days, list(range(proto["test_draws"])), out=out,
+                                          progress=None if args.no_progress else (lambda msg: print(msg, file=sys.stderr)))
+    except KeyboardInterrupt:
+        print(f"ramp-env: interrupted; finished days kept in {out}/<task>.days/; the same command resumes there", file=sys.stderr)
+        return 130
+    if args.update_shipped:
+        written += [p for n in names for p in stochastic_plan.ship(n, out)]
+    print(f"wrote {', '.join(map(str, written))} in {time.perf_counter() - start:.0f} s"
+          + ("" if args.update_shipped else f" (the shipped ones in {stochastic_plan.GRID_DIR} change only with "
+                                            "--update-shipped)"), file=sys.stderr)
+    return 0
+
+
 def cmd_references(args: argparse.Namespace) -> int:
     import time
 
     from agents.references import REFERENCES_DIR, checkpoint_dir, compute, parse_days
     from ramp_env.suite import task_names
 
+    if args.grid:
+        return cmd_grid_references(args)
+
     names, days = task_names(args.tasks), parse_days(args.days)
-    out = Path(args.out)
+    out = Path(args.out or "results/references")
     start = time.perf_counter()
     try:
         written = compute(names, days, out=out, ship=args.update_shipped,
@@ -595,12 +625,41 @@ def cmd_references(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_grid_score(args: argparse.Namespace) -> int:
+    """``score`` under score version 2 (the default): the (day, draw) grid, against the stochastic plan."""
+    from agents import grid_score, stochastic_plan
+    from agents.evaluation import write_results
+    from ramp_env.suite import TASKS, task_names
+
+    if args.submit:
+        raise ValueError("--submit: submissions and the leaderboard are still score version 1's; add --score-version 1")
+    directory = Path(args.references) if args.references else stochastic_plan.GRID_DIR
+    shipped = [t for t in TASKS if stochastic_plan.paths(t, directory)[0].is_file()]
+    tasks = shipped if args.tasks == "shipped" else task_names(args.tasks)
+    policies = [p for p in args.policy.split(",") if p]
+    rows, records, skipped = grid_score.run_scores(policies, tasks, progress=None if (args.json or args.no_progress)
+                                                   else (lambda msg: print(msg, file=sys.stderr)), directory=directory)
+    for why in skipped:
+        print(f"skipped: {why}", file=sys.stderr)
+    if not rows:
+        raise ValueError("none of the policies runs on these tasks")
+    table = grid_score.markdown(rows)
+    if args.out:
+        write_results(records, rows, Path(args.out), markdown=table)
+    print(json.dumps({"score_version": 2, "tasks": rows, "skipped": skipped}) if args.json else table)
+    return 0
+
+
 def cmd_score(args: argparse.Namespace) -> int:
     from agents.evaluation import write_results
-    from agents.references import shipped_tasks
+    from agents.references import REFERENCES_DIR, shipped_tasks
     from agents.leaderboard import SUBMITTABLE, check_name, write_submission
     from agents.score import aggregate, markdown, run_scores
     from ramp_env.suite import task_names
+
+    if args.score_version == 2:
+        return cmd_grid_score(args)
+    args.references = args.references or str(REFERENCES_DIR)
 
     references = Path(args.references)
     tasks = shipped_tasks(references) if args.tasks == "shipped" else task_names(args.tasks)
@@ -868,9 +927,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("references", help="compute the references of suite tasks (dark signals, best known plan, "
                                           "every shipped causal policy) into --out, one checkpoint a day")
     p.add_argument("--tasks", default="all", help="comma-separated task names or 'all' (only these are recomputed)")
-    p.add_argument("--days", default=None, help=f"test days (default {SETUP.days}, the same for every task)")
-    p.add_argument("--out", default="results/references", help="folder of the references and of the per-day "
-                   "checkpoints an interrupted run resumes from (default results/references); merged with what is there")
+    p.add_argument("--days", default=None, help=f"test days (default {SETUP.days}, the same for every task; with "
+                   "--grid the protocol's)")
+    p.add_argument("--grid", action="store_true", help="score version 2's references: the demand-knowing stochastic "
+                   "plan and the classical controllers on the frozen protocol's (day, draw) grid (docs/protocol.md)")
+    p.add_argument("--out", default=None, help="folder of the references and of the per-day checkpoints an "
+                   "interrupted run resumes from (default results/references, with --grid results/grid); merged "
+                   "with what is there")
     p.add_argument("--update-shipped", action="store_true", help="also merge them into the shipped references "
                    "(agents/references/: a day's reference only improves, no day is dropped)")
     p.add_argument("--no-progress", action="store_true", help="no progress messages")
@@ -886,8 +949,11 @@ def build_parser() -> argparse.ArgumentParser:
                    "agent (ppo-shared, recurrent-ppo or ppo-residual) into agents/submissions/, or with --name of "
                    "your own method into --submissions")
     p.add_argument("--name", default=None, help="with --submit: the name your method's submission and rows carry")
-    p.add_argument("--references", default=str(REFERENCES_DIR), help="the references' folder (default: the shipped "
-                   "ones; a task file's: ramp-env references --tasks FILE --out DIR)")
+    p.add_argument("--references", default=None, help="the references' folder (default: the shipped ones; a task "
+                   "file's: ramp-env references --tasks FILE --out DIR)")
+    p.add_argument("--score-version", type=int, choices=(1, 2), default=2, help="2 (default): the (day, draw) grid "
+                   "against the demand-knowing stochastic plan (docs/protocol.md); 1: the test days against the best "
+                   "known plan (docs/references_and_score.md)")
     p.add_argument("--submissions", default="results/submissions", help="with --submit --name: the folder of the "
                    "submission (default results/submissions; show it with ramp-env leaderboard --submissions DIR)")
     p.add_argument("--no-progress", action="store_true", help="no progress messages")

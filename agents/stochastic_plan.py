@@ -165,7 +165,8 @@ def join(parts: Sequence[tuple[dict, dict[str, np.ndarray]]]) -> tuple[dict, dic
 
 
 def compute(names: Sequence[str], days: Sequence[int], draws: Sequence[int], out: Path = RESULTS_DIR,
-            extra: Sequence[str] = (), progress: Callable[[str], None] | None = None) -> list[Path]:
+            extra: Sequence[str] = (), progress: Callable[[str], None] | None = None,
+            search: OracleParams = SEARCH, plan_draws: Sequence[int] = PLAN_DRAWS) -> list[Path]:
     """The grid references of the tasks ``names`` on ``days`` x ``draws``, one day at a time, each
     finished day checkpointed in ``<out>/<task>.days/`` (a rerun resumes there; a checkpoint of
     another fingerprint, draws or policies is recomputed), then joined into ``<out>/<task>.json``
@@ -180,14 +181,30 @@ def compute(names: Sequence[str], days: Sequence[int], draws: Sequence[int], out
             stem = f"day-{day}"
             found = load(stem, folder) if paths(stem, folder)[0].is_file() else None
             if found is not None and found[0]["draws"] == list(draws) and found[0]["policies"] == [*warm_policies(task), *extra] \
-                    and found[0]["search"] == dataclasses.asdict(SEARCH) and fingerprint_mismatch(found[0]["fingerprint"], now) is None:
+                    and found[0]["search"] == dataclasses.asdict(search) and found[0]["plan_draws"] == list(plan_draws) \
+                    and fingerprint_mismatch(found[0]["fingerprint"], now) is None:
                 say(f"{task.name}: day {day} from its checkpoint")
             else:
                 say(f"{task.name}: day {day}")
-                found = compute_day(task, day, draws, extra)
+                found = compute_day(task, day, draws, extra, search, plan_draws)
                 write(*found, folder, stem)
             parts.append(found)
         data, plan = join(parts)
         write(data, plan, Path(out))
         written.append(paths(task.name, Path(out))[0])
     return written
+
+
+def ship(name: str, out: Path, directory: Path = GRID_DIR) -> list[Path]:
+    """Copy task ``name``'s grid references from ``out`` into the shipped ``directory``; ValueError,
+    and nothing written, where shipped ones of other days, draws or records exist (they are the
+    frozen protocol's: remove them by hand to replace them)."""
+    data, plan = load(name, out)
+    js, _ = paths(name, directory)
+    if js.is_file():
+        old = json.loads(js.read_text())
+        if (old["days"], old["draws"], old["records"]) != (data["days"], data["draws"], data["records"]):
+            raise ValueError(f"{js} exists with other days, draws or records: the shipped grid references are kept "
+                             "(remove the file by hand to replace it)")
+    write(data, plan, directory)
+    return list(paths(name, directory))

@@ -1,0 +1,95 @@
+"""Score version 2 on a toy grid: a tiny search on two validation days, scored against a toy protocol."""
+
+import json
+
+import numpy as np
+import pytest
+
+from agents import grid_score, stochastic_plan
+from agents.stochastic_plan import STOCHASTIC_PLAN, compute_day, join, load, replay_on_draws, write
+from baselines.oracle import OracleParams
+
+TINY = OracleParams(popsize=4, generations=1, runs=1, seeds=1, start_margin=0.05, boundary="reflect")
+DAYS, DRAWS = [150, 151], [0, 1, 2]
+
+
+@pytest.fixture(scope="module")
+def toy(tmp_path_factory):
+    from ramp_env.suite import get_task
+
+    folder = tmp_path_factory.mktemp("grid")
+    task = get_task("nominal")
+    parts = [compute_day(task, d, DRAWS, search=TINY, plan_draws=(1000, 1001)) for d in DAYS]
+    data, plan = join(parts)
+    write(data, plan, folder)
+    proto = {"version": 2, "test_days": "150-151", "test_draws": 3, "hindsight_days": "0-19", "hindsight_draw": 0,
+             "tasks": {"nominal": {"scored_as": "share", "comparison": "hero-tuned"}}}
+    (folder / "protocol.json").write_text(json.dumps(proto))
+    return folder, proto
+
+
+def test_the_plan_is_one_and_dark_signals_zero(toy):
+    folder, proto = toy
+    data, _ = load("nominal", folder)
+    rows = {r["policy"]: r for r in grid_score.shipped_rows(["nominal"], folder)}
+    assert rows[STOCHASTIC_PLAN]["score"] == pytest.approx(1.0)
+    assert rows["no-metering"]["score"] == pytest.approx(0.0, abs=1e-12)
+    hero = rows["hero-tuned"]
+    assert hero["diff_vs_comparison_vehh"] == 0.0 and not hero["significant"]
+    assert hero["n_days"] == 2 and hero["n_draws"] == 3 and hero["cases"] == 6
+    assert hero["comparison"] == "hero-tuned" and hero["score_version"] == 2
+
+
+def test_a_policy_scored_live_matches_its_shipped_records(toy):
+    folder, _ = toy
+    live = grid_score.run_scores(["alinea"], ["nominal"], directory=folder)[0][0]
+    shipped = next(r for r in grid_score.shipped_rows(["nominal"], folder) if r["policy"] == "alinea")
+    assert live["score"] == pytest.approx(shipped["score"], rel=1e-9)
+    assert live["diff_vs_comparison_vehh"] == pytest.approx(shipped["diff_vs_comparison_vehh"], rel=1e-9)
+
+
+def test_the_plan_replays_from_its_file(toy):
+    from agents.evaluation import run_task
+
+    folder, _ = toy
+    data, plan = load("nominal", folder)
+    seeds, draws = stochastic_plan.cases(data["days"], data["draws"])
+    recs = run_task(replay_on_draws(plan, len(data["draws"])), "nominal", seeds, draws=draws)[0]
+    stored = grid_score.grid(data["records"], STOCHASTIC_PLAN, data["days"], data["draws"])
+    np.testing.assert_allclose(grid_score.grid(recs, STOCHASTIC_PLAN, data["days"], data["draws"]), stored, rtol=1e-9)
+
+
+def test_a_missing_case_is_named():
+    with pytest.raises(ValueError, match=r"\(5, 1\)"):
+        grid_score.grid([{"policy": "p", "seed": 5, "draw": 0, "tts": 1.0}], "p", [5], [0, 1])
+
+
+def test_days_computed_apart_join_only_when_they_agree(toy):
+    folder, _ = toy
+    day = load("nominal", folder)
+    with pytest.raises(ValueError, match="twice"):
+        join([day, day])
+    other = ({**day[0], "draws": [0, 1]}, day[1])
+    with pytest.raises(ValueError, match="draws"):
+        join([day, other])
+
+
+def test_shipping_refuses_to_replace_other_grid_references(toy, tmp_path):
+    folder, _ = toy
+    stochastic_plan.ship("nominal", folder, tmp_path)
+    data, plan = load("nominal", folder)
+    data["records"] = data["records"][:-1]
+    write(data, plan, tmp_path / "other")
+    with pytest.raises(ValueError, match="kept"):
+        stochastic_plan.ship("nominal", tmp_path / "other", tmp_path)
+
+
+def test_a_run_resumes_from_its_finished_days(tmp_path):
+    said = []
+    args = (["light"], [160], [0, 1])
+    kw = dict(out=tmp_path, search=TINY, plan_draws=(1000,))
+    stochastic_plan.compute(*args, **kw, progress=said.append)
+    first = load("light", tmp_path)[0]
+    stochastic_plan.compute(*args, **kw, progress=said.append)
+    assert said == ["light: day 160", "light: day 160 from its checkpoint"]
+    assert load("light", tmp_path)[0]["records"] == first["records"]
