@@ -90,7 +90,10 @@ class RampMeteringEnv(gym.Env):
     documentation's env API page, generated from the code); unknown names raise
     :class:`ramp_env.task.UnknownOptionError` (a ``TypeError`` and a ``ValueError``).
     ``reset`` options: ``demand_seed``, ``nominal_day``, ``scenario`` (field overrides for one
-    episode).
+    episode), ``draw`` (an int >= 0: the day's luck). ``reset(seed=day, options={"draw": k})`` is
+    the case (day, k) of score version 2: the demand is the day's (the same for every k), the
+    breakdown flows, the incident, sensor noise and detector faults come from draw k
+    (:func:`ramp_env.task.luck_generator`); draw 0, the default, is ``reset(seed=day)`` as before.
 
     ## Version history
 

@@ -109,7 +109,7 @@ class RampMeteringParallelEnv(ParallelEnv):
 
     # ------------------------------------------------------------------ episodes
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None):
-        """Options as the single env's (``demand_seed``, ``nominal_day``, ``scenario``); other keys are
+        """Options as the single env's (``demand_seed``, ``nominal_day``, ``scenario``, ``draw``); other keys are
         ignored with a warning (PettingZoo's API test passes arbitrary ones)."""
         if seed is not None:
             self._np_random, _ = seeding.np_random(seed)
