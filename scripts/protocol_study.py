@@ -49,8 +49,8 @@ SHIPPED = Path("docs/protocol_study.json")
 #: The targets of the sizing (issue 32): paired difference half-width, % of dark TTS, and score half-width.
 TARGET_DIFF_PCT, TARGET_SCORE = 0.3, 0.05
 #: The grid sizes the sizing considers.
-SIZES_DAYS = (10, 20, 30, 40, 50, 60, 80, 100)
-SIZES_DRAWS = (4, 8, 16, 32)
+SIZES_DAYS = (20, 25, 30, 40, 50, 60, 80, 100)
+SIZES_DRAWS = (8, 16, 32, 64)
 #: The hindsight cases: the test days whose best known plans ship (agents/references/), each day's own stream.
 HINDSIGHT_DAYS, HINDSIGHT_DRAW = "0-19", 0
 #: The smallest grid considered: the hindsight days are test days of the grid.
@@ -61,12 +61,23 @@ PAGE = Path("docs/protocol.md")
 
 def grid_size(sizing_: dict) -> dict:
     """The protocol's grid: of the sizes that meet both targets on nominal, the fewest days (each day
-    costs a stochastic plan; a draw only runs), at least :data:`MIN_DAYS`, then the fewest draws;
-    ValueError where none of :data:`SIZES_DAYS` x :data:`SIZES_DRAWS` meets them."""
-    ok = [r for r in sizing_["table"] if r["meets"] and r["days"] >= MIN_DAYS]
+    costs a stochastic plan; a draw only runs), at least :data:`MIN_DAYS`, then the fewest draws.
+    Where no size of :data:`SIZES_DAYS` x :data:`SIZES_DRAWS` (at most the 100 test days) meets
+    both, the paired difference's target decides (ranking the top rows is what the grid is for) and
+    the score's half-width is what that grid gives; ValueError where not even that target is met."""
+    rows = [r for r in sizing_["table"] if r["days"] >= MIN_DAYS]
+    ok = [r for r in rows if r["meets"]] or [r for r in rows if r["diff_half_width_pct"] <= TARGET_DIFF_PCT]
     if not ok:
-        raise ValueError("no grid of the sizes considered meets the targets on nominal")
+        raise ValueError("no grid of the sizes considered meets the paired difference's target on nominal")
     return min(ok, key=lambda r: (r["days"], r["draws"]))
+
+
+def days_for_score_target(sizing_: dict, draws: int) -> int:
+    """Days the score's target would need at ``draws`` draws a day (from the variance components)."""
+    n = 2
+    while half_width(sizing_["score_between"], sizing_["score_within"], n, draws) > TARGET_SCORE:
+        n += 1
+    return n
 
 
 def freeze(study: dict, date: str) -> dict:
@@ -113,8 +124,18 @@ def page(proto: dict, study: dict) -> str:
         "| days | draws | difference half-width, % of dark TTS | score half-width | meets both |", "|---|---|---|---|---|"]
     lines += [f"| {r['days']} | {r['draws']} | {r['diff_half_width_pct']:.3f} | {r['score_half_width']:.3f} | "
               f"{'yes' if r['meets'] else 'no'} |" for r in nominal["table"]]
-    lines += ["", f"The rule (set before the study ran): the fewest days meeting both targets, at least {MIN_DAYS} (the "
-              "hindsight days), then the fewest draws; the same grid for every task.", "",
+    size = grid_size(nominal)
+    lines += ["", f"The rule: the fewest days meeting both targets, at least {MIN_DAYS} (the hindsight days), then the "
+              "fewest draws; where no grid within the 100 test days meets both, the paired difference's target decides "
+              "(ranking the top rows is what the grid is for) and the score's half-width is what that grid gives. The "
+              "same grid for every task.", ""]
+    if not size["meets"]:
+        lines += [f"**No grid within the 100 test days meets the score's target** on nominal: its between-day component "
+                  f"dominates (days differ in how much of the plan's gain a controller takes; more draws do not help). "
+                  f"The grid chosen, {size['days']} days x {size['draws']} draws, gives a score half-width of "
+                  f"{size['score_half_width']:.3f}; the target would need about "
+                  f"{days_for_score_target(nominal, size['draws'])} days (extrapolated from the components).", ""]
+    lines += [
               "## Per task: how it is scored, against what", "",
               f"A task is scored as a share of the stochastic plan's gain where that gain's 95 % CI on validation days lies "
               f"wholly above {proto['do_no_harm_room_pct']:g} % of dark signals' TTS; otherwise as do-no-harm (TTS change vs "
@@ -173,9 +194,14 @@ def sizing(tts: dict[str, np.ndarray]) -> dict:
 
 
 def summary(task: str, data: dict) -> dict:
-    """One task's decisions from its validation grid."""
-    policies = [p for p in [*data["policies"], STOCHASTIC_PLAN]]
-    tts = {p: matrix(data, p) for p in policies}
+    """One task's decisions from its validation grid data (:func:`decide`), with its TTS matrices and wall times."""
+    tts = {p: matrix(data, p) for p in [*data["policies"], STOCHASTIC_PLAN]}
+    return {"task": task, "days": format_seeds(data["days"]), "draws": len(data["draws"]), **decide(task, tts),
+            "wall_s": data["wall_s"], "tts": {p: v.round(6).tolist() for p, v in tts.items()}}
+
+
+def decide(task: str, tts: dict[str, np.ndarray]) -> dict:
+    """What the protocol takes from one task's validation TTS (veh h, policy -> (days, draws))."""
     dark = tts[DARK]
     day = {p: v.mean(axis=1) for p, v in tts.items()}
     n = dark.shape[0]
@@ -190,13 +216,11 @@ def summary(task: str, data: dict) -> dict:
     room, room_ci = pct(STOCHASTIC_PLAN, DARK)
     causal, causal_ci = pct(STOCHASTIC_PLAN, best)
     best_gain, best_gain_ci = pct(best, DARK)
-    return {"task": task, "days": format_seeds(data["days"]), "draws": len(data["draws"]),
-            "mean_tts": {p: float(v.mean()) for p, v in tts.items()},
+    return {"mean_tts": {p: float(v.mean()) for p, v in tts.items()},
             "best_classical": best, "best_classical_gain_pct": best_gain, "best_classical_gain_pct_ci95": best_gain_ci,
             "plan_room_pct": room, "plan_room_pct_ci95": room_ci,
             "causal_room_pct": causal, "causal_room_pct_ci95": causal_ci,
             "scored_as": "share" if room_ci[0] >= DO_NO_HARM_ROOM_PCT else "do-no-harm",
-            "wall_s": data["wall_s"], "tts": {p: v.round(6).tolist() for p, v in tts.items()},
             **({"sizing": sizing(tts)} if "ppo" in tts and task == "nominal" else {})}
 
 
