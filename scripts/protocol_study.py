@@ -80,17 +80,26 @@ def days_for_score_target(sizing_: dict, draws: int) -> int:
     return n
 
 
-def freeze(study: dict, date: str) -> dict:
+def freeze(study: dict, date: str, frozen: dict | None = None) -> dict:
     """The protocol the study decides: the grid (:func:`grid_size`), the hindsight cases, and per
-    task how it is scored and against which controller."""
+    task how it is scored and against which controller, each task with the date its rule was frozen.
+    ``frozen``: the protocol frozen before; it is kept as it is, and only the tasks it lacks join it
+    (a task's rule is frozen before its test references are computed); ValueError where the study
+    no longer gives its grid."""
     size = grid_size(study["tasks"]["nominal"]["sizing"])
+    if frozen is not None:
+        if (frozen["test_days"], frozen["test_draws"]) != (f"0-{size['days'] - 1}", size["draws"]):
+            raise ValueError("the study gives another grid than the frozen protocol's: a new protocol version, not an update")
+        new = {t: {"scored_as": row["scored_as"], "comparison": row["best_classical"], "frozen": date}
+               for t, row in study["tasks"].items() if t not in frozen["tasks"]}
+        return {**frozen, "tasks": {**frozen["tasks"], **new}}
     return {"version": 2, "frozen": date, "study": "docs/protocol_study.json",
             "test_days": f"0-{size['days'] - 1}", "test_draws": size["draws"],
             "hindsight_days": HINDSIGHT_DAYS, "hindsight_draw": HINDSIGHT_DRAW,
             "plan_draws": study["plan_draws"], "search": study["search"],
             "do_no_harm_room_pct": DO_NO_HARM_ROOM_PCT, "do_no_harm_limit_pct": DO_NO_HARM_LIMIT_PCT,
             "sizing": {k: size[k] for k in ("diff_half_width_pct", "score_half_width")},
-            "tasks": {t: {"scored_as": row["scored_as"], "comparison": row["best_classical"]}
+            "tasks": {t: {"scored_as": row["scored_as"], "comparison": row["best_classical"], "frozen": date}
                       for t, row in study["tasks"].items()}}
 
 
@@ -142,14 +151,17 @@ def page(proto: dict, study: dict) -> str:
               f"dark signals, a violation below {proto['do_no_harm_limit_pct']:g} %). Each policy's paired difference is "
               "measured against the task's best causal classical controller on validation days.", "",
               "| task | validation cases | best classical (gain vs dark, %) | stochastic plan's gain vs dark, % | "
-              "causal room: plan vs best classical, % | scored as |", "|---|---|---|---|---|---|"]
-    for t, row in study["tasks"].items():
+              "causal room: plan vs best classical, % | scored as | frozen |", "|---|---|---|---|---|---|---|"]
+    for t, row in [(t, study["tasks"][t]) for t in proto["tasks"]]:
         ci = lambda c: f"[{c[0]:.2f}, {c[1]:.2f}]"  # noqa: E731
         lines.append(f"| {t} | {row['days']} x {row['draws']} | {row['best_classical']} ({row['best_classical_gain_pct']:.2f} "
                      f"{ci(row['best_classical_gain_pct_ci95'])}) | {row['plan_room_pct']:.2f} {ci(row['plan_room_pct_ci95'])} | "
-                     f"{row['causal_room_pct']:+.2f} {ci(row['causal_room_pct_ci95'])} | {proto['tasks'][t]['scored_as']} |")
+                     f"{row['causal_room_pct']:+.2f} {ci(row['causal_room_pct_ci95'])} | {proto['tasks'][t]['scored_as']} | "
+                     f"{proto['tasks'][t]['frozen']} |")
     lines += ["", "Causal room: mean(TTS_best classical − TTS_plan) as % of dark TTS (positive: the plan that knows the "
-              "day's demand beats the best field rule), bootstrap 95 % CI over days."]
+              "day's demand beats the best field rule), bootstrap 95 % CI over days. A task joins the protocol when its "
+              "validation study is done, before any of its test references exists (its date above); the tasks not "
+              "listed have no score-2 references yet. The grid and the rules above never change within version 2."]
     return "\n".join(lines) + "\n"
 
 
@@ -252,14 +264,14 @@ def main(argv: list[str] | None = None) -> None:
     if args.write:
         files.write_json(SHIPPED, result)
     if args.freeze:
-        if PROTOCOL.exists():
-            raise SystemExit(f"{PROTOCOL} exists: the protocol is frozen (remove it only to start a new protocol version)")
         import datetime
 
-        proto = freeze(result, datetime.date.today().isoformat())
+        old = json.loads(PROTOCOL.read_text()) if PROTOCOL.exists() else None
+        proto = freeze(result, datetime.date.today().isoformat(), old)
         files.write_json(PROTOCOL, proto)
         files.write_text(PAGE, page(proto, result))
-        print(f"froze {PROTOCOL}: test days {proto['test_days']} x {proto['test_draws']} draws")
+        added = sorted(set(proto["tasks"]) - set(old["tasks"] if old else ()))
+        print(f"{PROTOCOL}: test days {proto['test_days']} x {proto['test_draws']} draws; tasks frozen now: {added}")
     for n, row in result["tasks"].items():
         print(f"{n:16s} best {row['best_classical']:16s} room {row['plan_room_pct']:6.2f} % {row['plan_room_pct_ci95']} "
               f"causal {row['causal_room_pct']:6.2f} % {row['causal_room_pct_ci95']} -> {row['scored_as']}")
