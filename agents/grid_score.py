@@ -106,6 +106,10 @@ def run_scores(policies: Sequence[str], tasks: Sequence[str], progress: Callable
     why). Unknown names, tasks without grid references, or a model that does not fit a task raise
     ValueError before anything runs."""
     proto = protocol(Path(directory) / "protocol.json")
+    outside = [t for t in tasks if t not in proto["tasks"]]
+    if outside:
+        raise ValueError(f"tasks {outside} have no rule in score version 2's protocol (docs/protocol.md: "
+                         f"{sorted(proto['tasks'])}); score them with --score-version 1")
     shipped = {name: load(name, directory)[0] for name in tasks}
     resolved = {(t, p): resolve_on(p, get_task(t)) for t in tasks for p in policies}
     skipped = [why for policy, why in resolved.values() if policy is None]
@@ -165,4 +169,34 @@ def markdown(rows: Sequence[dict]) -> str:
                   + (f", hindsight bound {first[t]['hindsight_bound']:.2f}{_ci(first[t]['hindsight_bound_ci95'], '.2f')} "
                      f"({first[t]['hindsight_days']} days, draw {first[t]['hindsight_draw']})"
                      if "hindsight_bound" in first[t] else "") for t in tasks) + "."]
+    return "\n".join(lines) + "\n"
+
+
+def task_table(rows: Sequence[dict], learners: Sequence[str]) -> str:
+    """Per task, one line: the grid, the stochastic plan's gain over dark signals, the hindsight
+    bound, the comparison controller's score, and each of ``learners``' score and paired difference
+    against it (* where its CI excludes 0); the README's score-2 table."""
+    tasks = list(dict.fromkeys(r["task"] for r in rows))
+    by = {(r["task"], r["policy"]): r for r in rows}
+    head = ["task", "cases (days × draws)", "stochastic plan: gain vs dark, %", "hindsight bound (score)",
+            "best classical (validation days): score"]
+    head += [f"{p}: score; vs best classical, % of dark TTS" for p in learners]
+    lines = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
+
+    def value(r: dict) -> str:
+        return (f"{r['delta_tts_pct']:+.2f} %{_ci(r['delta_tts_pct_ci95'], '+.2f')} (do no harm)" if r["do_no_harm"]
+                else f"{r['score']:.2f}{_ci(r['score_ci95'], '.2f')}")
+
+    for t in tasks:
+        plan = by[(t, STOCHASTIC_PLAN)]
+        best = by[(t, plan["comparison"])]
+        cells = [t, f"{plan['n_days']} × {plan['n_draws']}",
+                 f"{plan['reference_gain_pct']:.2f}{_ci(plan['reference_gain_pct_ci95'], '.2f')}",
+                 f"{plan['hindsight_bound']:.2f}{_ci(plan['hindsight_bound_ci95'], '.2f')}" if "hindsight_bound" in plan else "—",
+                 f"{plan['comparison']}: {value(best)}"]
+        for p in learners:
+            r = by.get((t, p))
+            cells.append("—" if r is None else f"{value(r)}; {r['diff_vs_comparison_pct']:+.2f}"
+                         f"{_ci(r['diff_vs_comparison_pct_ci95'], '+.2f')}{' *' if r['significant'] else ''}")
+        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

@@ -1,6 +1,6 @@
 """The leaderboard: the shipped references' records and the verified submissions, scored without runs.
 
-A *submission* (``ramp-env score --policy P --submit``) holds a method's run records on the
+A *submission* (``ramp-env score --score-version 1 --policy P --submit``) holds a method's run records on the
 references' test days with what it takes to check them (:data:`FORMAT` 2): the method (a policy name
 or model folder ``resolve_policy`` accepts, and the agent-side env options it ran with), the code
 version, each task's reference fingerprint (``sha``), the machine and the command. Before a row is

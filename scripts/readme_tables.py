@@ -46,6 +46,7 @@ POLICIES: dict[str, tuple[str, ...]] = {
                         "ppo", METANET_AGENT),
     "map-metanet": ("fixed-time", "alinea-critical", "alinea", "pi-alinea", "ip", "hero", *TUNED_CLASSICAL, "mpc", "oracle"),
     "learning-curves": ("no-metering", "hero-tuned", "alinea-tuned"),  # the levels drawn on the learning curves
+    "score-v2": ("ppo",),  # the learners run on score 2's grid (the controllers' records ship with its references)
 }
 #: How the tables mark the references (as agents.evaluation.MARKS) and name the Godunov-trained agent on METANET.
 MARKS = {"mpc": "‡", "oracle": "†"}
@@ -176,6 +177,16 @@ def leaderboard_aggregate(out: Path) -> str:
     return aggregate_markdown(read(out / "leaderboard.json"))
 
 
+def score_v2_table(out: Path) -> str:
+    """The README's score-2 table: the shipped grid references' controllers and the learners run by ``ramp-env score``."""
+    sys.path.insert(0, str(ROOT))
+    from agents.grid_score import shipped_rows, task_table
+
+    learned = read(out / "runs.json")["summary"]
+    tasks = list(dict.fromkeys(r["task"] for r in learned))
+    return task_table([*shipped_rows(tasks), *learned], list(dict.fromkeys(r["policy"] for r in learned)))
+
+
 #: The page name of the README (outside docs/).
 README = "README"
 
@@ -212,6 +223,8 @@ TABLES: dict[str, Table] = {
     # the per-task table is written at every docs build (agents/doc_tables.py); the README has the aggregate
     "leaderboard": Table("ramp-env leaderboard --out {out}", "", "leaderboard", leaderboard_aggregate,
                          (("leaderboard.png", "leaderboard.png"),), page=README),
+    "score-v2": Table("ramp-env score --policy {policies} --tasks shipped --out {out} --no-progress", "", "score_v2",
+                      score_v2_table, page=README),
     "learning-curves": Table("ramp-env plot agents/models --out {out} --references {policies}", "", "learning_curves", None,
                              tuple((f"learning_curves_{k}.png", f"agents/learning_curves_{k}.png")
                                    for k in ("nominal", "nominal-metanet", "lane-drop", "heavy", "incident", "sensor-faults",

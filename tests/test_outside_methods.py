@@ -138,7 +138,7 @@ def test_a_bad_meta_json_names_its_field(tmp_path):
 def test_your_own_submission_reaches_the_leaderboard_beside_the_shipped_rows(tmp_path, capsys):
     spec = f"{EXAMPLES / 'hand_written'}.py:make"
     subs = tmp_path / "subs"
-    assert cli.main(["score", "--policy", spec, "--tasks", "nominal,heavy", "--submit", "--name", "local-feedback",
+    assert cli.main(["score", "--score-version", "1", "--policy", spec, "--tasks", "nominal,heavy", "--submit", "--name", "local-feedback",
                      "--submissions", str(subs), "--no-progress"]) == 0
     sub = json.loads((subs / "local-feedback.json").read_text())
     assert sub["method"]["policy"] == spec and {r["policy"] for r in sub["records"]} == {"local-feedback"}
@@ -147,7 +147,7 @@ def test_your_own_submission_reaches_the_leaderboard_beside_the_shipped_rows(tmp
     mine = {r["task"] for r in rows if r["policy"] == "local-feedback"}
     assert mine == {"nominal", "heavy"} and {"ppo-residual", "hero-tuned"} <= {r["policy"] for r in rows}
     capsys.readouterr()
-    assert cli.main(["score", "--policy", spec, "--tasks", "nominal", "--submit", "--name", "hero-tuned"]) == 2
+    assert cli.main(["score", "--score-version", "1", "--policy", spec, "--tasks", "nominal", "--submit", "--name", "hero-tuned"]) == 2
     assert "a shipped policy's name" in capsys.readouterr().err
 
 

@@ -242,7 +242,7 @@ def test_reflecting_boundary_keeps_samples_in_the_box_and_leaves_a_corner_start(
 
 def test_cli_score_json_and_unknown_task(capsys):
     name = SHIPPED[0]
-    assert cli.main(["score", "--policy", "no-metering", "--tasks", name, "--json"]) == 0
+    assert cli.main(["score", "--score-version", "1", "--policy", "no-metering", "--tasks", name, "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert set(out) == {"tasks", "aggregate", "skipped"} and out["tasks"][0]["task"] == name
     assert {"score", "score_ci95", "reference_gain_pct", "do_no_harm", "delta_tts_pct", "violation"} <= set(out["tasks"][0])
@@ -302,7 +302,7 @@ def test_a_task_gets_the_tuned_controllers_and_ppo_shipped_for_it_only():
 
 
 def test_only_a_shipped_submittable_name_is_submitted_and_before_anything_runs(capsys):
-    assert cli.main(["score", "--policy", "alinea", "--tasks", "nominal", "--submit"]) != 0
+    assert cli.main(["score", "--score-version", "1", "--policy", "alinea", "--tasks", "nominal", "--submit"]) != 0
     assert "--submit: one shipped policy name of ['ppo-shared', 'recurrent-ppo', 'ppo-residual']" in capsys.readouterr().err
 
 

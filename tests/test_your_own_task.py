@@ -38,7 +38,7 @@ def test_a_task_file_goes_from_tune_to_a_leaderboard_row(road, tmp_path, monkeyp
         ["tune", "--task", str(road), "--policy", "alinea", "--trials", "3", "--days", "2", "--out",
          str(road.parent / "tuned"), "--no-progress"],
         ["references", "--tasks", str(road), "--days", "0-1", "--out", "refs", "--no-progress"],
-        ["score", "--policy", hand_written, "--tasks", str(road), "--references", "refs", "--submit", "--name", "mine",
+        ["score", "--score-version", "1", "--policy", hand_written, "--tasks", str(road), "--references", "refs", "--submit", "--name", "mine",
          "--no-progress"],
         ["leaderboard", "--tasks", str(road), "--references", "refs", "--submissions", "results/submissions",
          "--out", "board"],
