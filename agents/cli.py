@@ -584,7 +584,7 @@ def cmd_grid_references(args: argparse.Namespace) -> int:
     out = Path(args.out or stochastic_plan.RESULTS_DIR)
     start = time.perf_counter()
     try:
-        written = stochastic_plan.compute(names, days, list(range(proto["test_draws"])), out=out,
+        written = stochastic_plan.compute(names, days, list(range(proto["test_draws"])), out=out, ray=args.ray,
                                           progress=None if args.no_progress else (lambda msg: print(msg, file=sys.stderr)))
     except KeyboardInterrupt:
         print(f"ramp-env: interrupted; finished days kept in {out}/<task>.days/; the same command resumes there", file=sys.stderr)
@@ -610,7 +610,7 @@ def cmd_references(args: argparse.Namespace) -> int:
     out = Path(args.out or "results/references")
     start = time.perf_counter()
     try:
-        written = compute(names, days, out=out, ship=args.update_shipped,
+        written = compute(names, days, out=out, ship=args.update_shipped, ray=args.ray,
                           progress=None if args.no_progress else (lambda msg: print(msg, file=sys.stderr)))
     except KeyboardInterrupt:
         kept = {n: sorted(p.name for p in checkpoint_dir(n, out).glob("day-*.json")) for n in names}
@@ -936,6 +936,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "with what is there")
     p.add_argument("--update-shipped", action="store_true", help="also merge them into the shipped references "
                    "(agents/references/: a day's reference only improves, no day is dropped)")
+    p.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS", help="run the days as Ray tasks: "
+                   "on a local Ray of this machine's CPUs (no ADDRESS), or on the cluster at ADDRESS (auto, HOST:PORT); "
+                   "the same numbers as the serial run, each finished day checkpointed (the ray extra)")
     p.add_argument("--no-progress", action="store_true", help="no progress messages")
     p.set_defaults(func=cmd_references)
 

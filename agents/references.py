@@ -335,47 +335,59 @@ def checkpoint_dir(name: str, out: Path) -> Path:
 
 
 def compute(names: Sequence[str], days: Sequence[int], setup: ReferenceSetup | None = None, out: Path = RESULTS_DIR,
-            ship: bool = False, progress: Callable[[str], None] | None = None) -> list[tuple[Path, Path]]:
-    """Compute the references of the tasks ``names`` (only those) on ``days``, one day at a time,
-    each finished day checkpointed in :func:`checkpoint_dir` (a rerun of an interrupted run
-    resumes there), then stored in ``out`` (:func:`store`) and, with ``ship``, in the package's
+            ship: bool = False, progress: Callable[[str], None] | None = None, ray: str | None = None
+            ) -> list[tuple[Path, Path]]:
+    """Compute the references of the tasks ``names`` (only those) on ``days``, one day at a time
+    (with ``ray``, an address or ``"local"``: each day a Ray task, :mod:`agents.fanout`), each
+    finished day checkpointed in :func:`checkpoint_dir` (a rerun of an interrupted run resumes
+    there), then stored in ``out`` (:func:`store`) and, with ``ship``, in the package's
     :data:`REFERENCES_DIR`, each merged with what is there. A day's result does not depend on the
     other days computed with it (per-day search streams, batch-independent policies), so per-day
     checkpoints give the batch's numbers. ``setup``: default :data:`SETUP`. Returns the files written."""
+    from agents import fanout
+
     setup = setup or SETUP
     say = progress or (lambda msg: None)
-    written = []
     tasks = [get_task(n) for n in names]
     from_files = [str(t.source) for t in tasks if t.source is not None]
     if ship and from_files:
         raise ValueError(f"--update-shipped: {from_files} are task files: their references go to --out only")
+    todo = [(str(t.source) if t.source is not None else t.name, int(d), setup) for t in tasks for d in days
+            if not _checkpointed(t, d, setup, checkpoint_dir(t.name, out), say)]
+
+    def done(args: tuple, result: tuple[dict, dict[str, np.ndarray]]) -> None:
+        write(*result, checkpoint_dir(result[0]["task"], out), f"day-{args[1]}")
+        say(f"{result[0]['task']}: day {args[1]} done")
+
+    fanout.run(_reference_day, todo, done, address=ray)
+    written = []
     for task in tasks:
-        name = task.name
-        parts = [_day(task, d, setup, checkpoint_dir(name, out), say) for d in days]
+        parts = [load(f"day-{d}", checkpoint_dir(task.name, out)) for d in days]
         new = parts[0]
         for part in parts[1:]:
             new = merge_best(part, new)
         written.append(store(new, Path(out)))
         if ship:
             written.append(store(new, REFERENCES_DIR))
-        shutil.rmtree(checkpoint_dir(name, out), ignore_errors=True)
+        shutil.rmtree(checkpoint_dir(task.name, out), ignore_errors=True)
     return written
 
 
-def _day(task: Task, day: int, setup: ReferenceSetup, folder: Path, say: Callable[[str], None]
-         ) -> tuple[dict, dict[str, np.ndarray]]:
-    """Day ``day`` of ``task``'s references: from its checkpoint in ``folder`` where one of the
-    same fingerprint, search and policies lies there, else computed and checkpointed."""
-    stem = f"day-{day}"
-    found = load_or_none(stem, folder)
+def _checkpointed(task: Task, day: int, setup: ReferenceSetup, folder: Path, say: Callable[[str], None]) -> bool:
+    """Whether day ``day`` of ``task`` lies in its checkpoint folder, of the same fingerprint, search and policies."""
+    found = load_or_none(f"day-{day}", folder)
     if found is not None and found[0]["search"] == dataclasses.asdict(setup.search) and \
             found[0]["policies"] == shipped_policies(task) and \
             fingerprint_mismatch(found[0]["fingerprint"], fingerprint(task)) is None:
         say(f"{task.name}: day {day} from its checkpoint")
-        return found
-    data, plan = compute_task(task, [day], setup, lambda msg: say(f"{msg} (day {day})"))
-    write(data, plan, folder, stem)
-    return data, plan
+        return True
+    return False
+
+
+def _reference_day(task: str, day: int, setup: ReferenceSetup) -> tuple[dict, dict[str, np.ndarray]]:
+    """Day ``day`` of a task's references (a job that may run in another process; ``task``: a suite name or a task file)."""
+    found = get_task(task)
+    return compute_task(found, [day], setup, lambda msg: None)
 
 
 def parse_days(text: str | None) -> list[int]:

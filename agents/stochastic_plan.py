@@ -166,33 +166,45 @@ def join(parts: Sequence[tuple[dict, dict[str, np.ndarray]]]) -> tuple[dict, dic
 
 def compute(names: Sequence[str], days: Sequence[int], draws: Sequence[int], out: Path = RESULTS_DIR,
             extra: Sequence[str] = (), progress: Callable[[str], None] | None = None,
-            search: OracleParams = SEARCH, plan_draws: Sequence[int] = PLAN_DRAWS) -> list[Path]:
-    """The grid references of the tasks ``names`` on ``days`` x ``draws``, one day at a time, each
-    finished day checkpointed in ``<out>/<task>.days/`` (a rerun resumes there; a checkpoint of
-    another fingerprint, draws or policies is recomputed), then joined into ``<out>/<task>.json``
+            search: OracleParams = SEARCH, plan_draws: Sequence[int] = PLAN_DRAWS,
+            ray: str | None = None) -> list[Path]:
+    """The grid references of the tasks ``names`` on ``days`` x ``draws``, one day at a time (with
+    ``ray``, an address or ``"local"``: each day a Ray task, :mod:`agents.fanout`), each finished
+    day checkpointed in ``<out>/<task>.days/`` (a rerun resumes there; a checkpoint of another
+    fingerprint, draws, policies or search is recomputed), then joined into ``<out>/<task>.json``
     and ``_plan.npz``. Returns the data files written."""
+    from agents import fanout
+
     say = progress or (lambda msg: None)
-    written = []
-    for task in [get_task(n) for n in names]:
-        folder = Path(out) / f"{task.name}.days"
-        now = fingerprint(task)
-        parts = []
+    tasks = [get_task(n) for n in names]
+    todo = []
+    for task in tasks:
+        now, folder = fingerprint(task), Path(out) / f"{task.name}.days"
         for day in days:
-            stem = f"day-{day}"
-            found = load(stem, folder) if paths(stem, folder)[0].is_file() else None
+            found = load(f"day-{day}", folder) if paths(f"day-{day}", folder)[0].is_file() else None
             if found is not None and found[0]["draws"] == list(draws) and found[0]["policies"] == [*warm_policies(task), *extra] \
                     and found[0]["search"] == dataclasses.asdict(search) and found[0]["plan_draws"] == list(plan_draws) \
                     and fingerprint_mismatch(found[0]["fingerprint"], now) is None:
                 say(f"{task.name}: day {day} from its checkpoint")
             else:
-                say(f"{task.name}: day {day}")
-                found = compute_day(task, day, draws, extra, search, plan_draws)
-                write(*found, folder, stem)
-            parts.append(found)
-        data, plan = join(parts)
-        write(data, plan, Path(out))
+                todo.append((task.name, int(day), list(draws), list(extra), search, list(plan_draws)))
+
+    def done(args: tuple, result: tuple[dict, dict[str, np.ndarray]]) -> None:
+        write(*result, Path(out) / f"{args[0]}.days", f"day-{args[1]}")
+        say(f"{args[0]}: day {args[1]} done")
+
+    fanout.run(_day, todo, done, address=ray)
+    written = []
+    for task in tasks:
+        folder = Path(out) / f"{task.name}.days"
+        write(*join([load(f"day-{d}", folder) for d in days]), Path(out))
         written.append(paths(task.name, Path(out))[0])
     return written
+
+
+def _day(name: str, day: int, draws: list[int], extra: list[str], search: OracleParams, plan_draws: list[int]):
+    """One day of :func:`compute` (a job that may run in another process)."""
+    return compute_day(get_task(name), day, draws, extra, search, plan_draws)
 
 
 def ship(name: str, out: Path, directory: Path = GRID_DIR) -> list[Path]:

@@ -91,5 +91,16 @@ def test_a_run_resumes_from_its_finished_days(tmp_path):
     stochastic_plan.compute(*args, **kw, progress=said.append)
     first = load("light", tmp_path)[0]
     stochastic_plan.compute(*args, **kw, progress=said.append)
-    assert said == ["light: day 160", "light: day 160 from its checkpoint"]
+    assert said == ["light: day 160 done", "light: day 160 from its checkpoint"]
     assert load("light", tmp_path)[0]["records"] == first["records"]
+
+
+@pytest.mark.slow
+def test_days_run_as_ray_tasks_give_the_serial_runs_numbers(tmp_path):
+    pytest.importorskip("ray")
+    kw = dict(search=TINY, plan_draws=(1000,))
+    stochastic_plan.compute(["light"], [161, 162], [0, 1], out=tmp_path / "serial", **kw)
+    stochastic_plan.compute(["light"], [161, 162], [0, 1], out=tmp_path / "ray", ray="local", **kw)
+    serial, ray_ = load("light", tmp_path / "serial"), load("light", tmp_path / "ray")
+    assert ray_[0]["records"] == serial[0]["records"]
+    np.testing.assert_array_equal(ray_[1]["green_s"], serial[1]["green_s"])

@@ -241,3 +241,14 @@ def test_the_data_generators_check_by_default_and_write_only_when_asked(monkeypa
     monkeypatch.setattr("sys.argv", ["make_corridor.py"])
     load_script("make_corridor").main()
     assert _shipped_bytes(data) == before
+
+
+@pytest.mark.slow
+def test_references_run_on_a_local_ray_cluster_give_the_serial_plans(tmp_path):
+    pytest.importorskip("ray")
+    references.compute(["light"], [0, 1], TINY, out=tmp_path / "serial")
+    references.compute(["light"], [0, 1], TINY, out=tmp_path / "ray-tiny", ray="local")
+    serial, ray_ = load("light", tmp_path / "serial"), load("light", tmp_path / "ray-tiny")
+    assert ray_[0]["records"] == serial[0]["records"]
+    for k in serial[1]:
+        np.testing.assert_array_equal(ray_[1][k], serial[1][k])
