@@ -117,18 +117,31 @@ def paths(stem: str, directory: Path) -> tuple[Path, Path]:
     return Path(directory) / f"{stem}.json", Path(directory) / f"{stem}_plan.npz"
 
 
+#: The KPIs a grid reference keeps per policy and case (float64, in the plan file): TTS (veh h), the
+#: veh h of ramp queue above storage, TTD (veh km), mean speed (km/h). The full records of 12
+#: policies x 2 560 cases would be 18 MB of JSON a task.
+RECORD_KEYS = ("tts", "excess", "ttd", "mean_speed")
+
+
 def write(data: dict, plan: dict[str, np.ndarray], directory: Path, stem: str | None = None) -> None:
-    """Write grid references atomically, the plan first (the JSON names the days it holds)."""
+    """Write grid references atomically: the plan and the records' :data:`RECORD_KEYS` as arrays
+    (policies, days, draws) first, then the JSON (everything else; it names the days the arrays hold)."""
     js, npz = paths(stem or data["task"], directory)
-    files.write_npz(npz, days=np.asarray(data["days"], dtype=np.int64), **{k: np.asarray(v, np.float64) for k, v in plan.items()})
-    files.write_json(js, data)
+    names = [*data["policies"], STOCHASTIC_PLAN]
+    at = {(r["policy"], r["seed"], r["draw"]): r for r in data["records"]}
+    kpis = {f"kpi_{k}": np.array([[[at[(p, d, w)][k] for w in data["draws"]] for d in data["days"]] for p in names], np.float64)
+            for k in RECORD_KEYS}
+    files.write_npz(npz, days=np.asarray(data["days"], dtype=np.int64), **kpis,
+                    **{k: np.asarray(v, np.float64) for k, v in plan.items()})
+    files.write_json(js, {**{k: v for k, v in data.items() if k != "records"}, "record_keys": list(RECORD_KEYS)})
 
 
 def load(stem: str, directory: Path = GRID_DIR) -> tuple[dict, dict[str, np.ndarray]]:
-    """Grid references ``stem`` of ``directory``; ValueError naming the tasks that have them when it has none."""
+    """Grid references ``stem`` of ``directory`` (their records rebuilt from the arrays: policy, task,
+    seed, draw and :data:`RECORD_KEYS`); ValueError naming the tasks that have them when it has none."""
     js, npz = paths(stem, directory)
     if not js.is_file():
-        have = sorted(p.stem for p in Path(directory).glob("*.json")) if Path(directory).is_dir() else []
+        have = sorted(p.stem for p in Path(directory).glob("*.json") if p.stem != "protocol") if Path(directory).is_dir() else []
         raise ValueError(f"no grid references {stem!r} in {directory} (have: {have}); make them with "
                          f"`ramp-env references --grid --tasks {stem}`")
     data = json.loads(js.read_text())
@@ -137,7 +150,13 @@ def load(stem: str, directory: Path = GRID_DIR) -> tuple[dict, dict[str, np.ndar
     with np.load(npz) as f:
         if list(f["days"]) != data["days"]:
             raise ValueError(f"{npz}: days differ from {js}")
-        return data, {k: f[k] for k in PLAN_KEYS if k in f}
+        kpis = {k: f[f"kpi_{k}"] for k in data["record_keys"]}
+        plan = {k: f[k] for k in PLAN_KEYS if k in f}
+    data["records"] = [{"policy": p, "task": data["task"], "seed": d, "draw": w,
+                        **{k: float(kpis[k][i, j, m]) for k in kpis}}
+                       for i, p in enumerate([*data["policies"], STOCHASTIC_PLAN])
+                       for j, d in enumerate(data["days"]) for m, w in enumerate(data["draws"])]
+    return data, plan
 
 
 def join(parts: Sequence[tuple[dict, dict[str, np.ndarray]]]) -> tuple[dict, dict[str, np.ndarray]]:
@@ -214,7 +233,7 @@ def ship(name: str, out: Path, directory: Path = GRID_DIR) -> list[Path]:
     data, plan = load(name, out)
     js, _ = paths(name, directory)
     if js.is_file():
-        old = json.loads(js.read_text())
+        old = load(name, directory)[0]
         if (old["days"], old["draws"], old["records"]) != (data["days"], data["draws"], data["records"]):
             raise ValueError(f"{js} exists with other days, draws or records: the shipped grid references are kept "
                              "(remove the file by hand to replace it)")

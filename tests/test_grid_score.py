@@ -78,7 +78,7 @@ def test_shipping_refuses_to_replace_other_grid_references(toy, tmp_path):
     folder, _ = toy
     stochastic_plan.ship("nominal", folder, tmp_path)
     data, plan = load("nominal", folder)
-    data["records"] = data["records"][:-1]
+    data["records"][-1] = {**data["records"][-1], "tts": data["records"][-1]["tts"] + 1.0}
     write(data, plan, tmp_path / "other")
     with pytest.raises(ValueError, match="kept"):
         stochastic_plan.ship("nominal", tmp_path / "other", tmp_path)
