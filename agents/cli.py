@@ -646,7 +646,8 @@ def cmd_grid_score(args: argparse.Namespace) -> int:
     table = grid_score.markdown(rows)
     if args.out:
         write_results(records, rows, Path(args.out), markdown=table)
-    print(json.dumps({"score_version": 2, "tasks": rows, "skipped": skipped}) if args.json else table)
+    print(json.dumps({"score_version": 2, "tasks": rows, "aggregate": grid_score.aggregate(rows), "skipped": skipped})
+          if args.json else table)
     return 0
 
 

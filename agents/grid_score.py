@@ -145,6 +145,27 @@ def shipped_rows(tasks: Sequence[str], directory: Path = GRID_DIR) -> list[dict]
     return rows
 
 
+def aggregate(rows: Sequence[dict]) -> list[dict]:
+    """Per policy: the mean score over its tasks scored as shares (their count), its do-no-harm
+    violations, and its mean paired difference against the comparison controllers over all its
+    tasks (% of dark TTS), with a 95 % CI from the tasks' (independent: other days and draws)
+    intervals, normal approximation; ``significant`` where it excludes 0. Compare rows of the same
+    task counts only."""
+    out = []
+    for policy in dict.fromkeys(r["policy"] for r in rows):
+        mine = [r for r in rows if r["policy"] == policy]
+        shares = [r["score"] for r in mine if not r["do_no_harm"]]
+        diff = float(np.mean([r["diff_vs_comparison_pct"] for r in mine]))
+        se = math.sqrt(sum(((r["diff_vs_comparison_pct_ci95"][1] - r["diff_vs_comparison_pct_ci95"][0]) / (2 * 1.96)) ** 2
+                           for r in mine)) / len(mine)
+        ci = (diff - 1.96 * se, diff + 1.96 * se)
+        out.append({"policy": policy, "tasks": len(mine), "mean_score": float(np.mean(shares)) if shares else float("nan"),
+                    "tasks_scored_as_shares": len(shares), "violations": sum(r["do_no_harm"] and r["violation"] for r in mine),
+                    "diff_vs_comparison_pct": diff, "diff_vs_comparison_pct_ci95": ci,
+                    "significant": bool(ci[0] > 0.0 or ci[1] < 0.0)})
+    return out
+
+
 def _ci(ci, fmt: str) -> str:
     return "" if ci is None or not all(math.isfinite(c) for c in ci) else f" [{ci[0]:{fmt}}, {ci[1]:{fmt}}]"
 

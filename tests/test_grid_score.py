@@ -104,3 +104,12 @@ def test_days_run_as_ray_tasks_give_the_serial_runs_numbers(tmp_path):
     serial, ray_ = load("light", tmp_path / "serial"), load("light", tmp_path / "ray")
     assert ray_[0]["records"] == serial[0]["records"]
     np.testing.assert_array_equal(ray_[1]["green_s"], serial[1]["green_s"])
+
+
+def test_the_aggregate_pools_the_tasks_intervals():
+    rows = [{"policy": "p", "do_no_harm": False, "score": s, "violation": False, "diff_vs_comparison_pct": d,
+             "diff_vs_comparison_pct_ci95": (d - 1.96, d + 1.96)} for s, d in ((0.5, 1.0), (0.7, 3.0))]
+    agg = grid_score.aggregate(rows)[0]
+    assert agg["mean_score"] == pytest.approx(0.6) and agg["diff_vs_comparison_pct"] == pytest.approx(2.0)
+    half = agg["diff_vs_comparison_pct_ci95"][1] - 2.0
+    assert half == pytest.approx(1.96 * (2 ** 0.5) / 2) and agg["significant"]
