@@ -154,7 +154,7 @@ def page(proto: dict, study: dict) -> str:
               "causal room: plan vs best classical, % | scored as | frozen |", "|---|---|---|---|---|---|---|"]
     for t, row in [(t, study["tasks"][t]) for t in proto["tasks"]]:
         ci = lambda c: f"[{c[0]:.2f}, {c[1]:.2f}]"  # noqa: E731
-        lines.append(f"| {t} | {row['days']} x {row['draws']} | {row['best_classical']} ({row['best_classical_gain_pct']:.2f} "
+        lines.append(f"| {t} | days {row['days']} × {row['draws']} draws | {row['best_classical']} ({row['best_classical_gain_pct']:.2f} "
                      f"{ci(row['best_classical_gain_pct_ci95'])}) | {row['plan_room_pct']:.2f} {ci(row['plan_room_pct_ci95'])} | "
                      f"{row['causal_room_pct']:+.2f} {ci(row['causal_room_pct_ci95'])} | {proto['tasks'][t]['scored_as']} | "
                      f"{proto['tasks'][t]['frozen']} |")
@@ -162,6 +162,15 @@ def page(proto: dict, study: dict) -> str:
               "day's demand beats the best field rule), bootstrap 95 % CI over days. A task joins the protocol when its "
               "validation study is done, before any of its test references exists (its date above); the tasks not "
               "listed have no score-2 references yet. The grid and the rules above never change within version 2."]
+    behind = [t for t in proto["tasks"] if study["tasks"][t]["causal_room_pct_ci95"][1] < 0.0]
+    if behind:
+        lines += ["", f"On {', '.join(behind)} the open-loop plan trails the best classical controller significantly: "
+                  "where the luck arrives during the day and a controller sees it when it does (an incident), a plan fixed "
+                  "in the morning is not a fair 1, and a reactive rule beats it. "
+                  + ("These tasks are scored as do-no-harm, so their 1 is not used. " if all(
+                      proto["tasks"][t]["scored_as"] == "do-no-harm" for t in behind) else "")
+                  + "A plan that replans when the incident is reported (a fair 1 for such tasks) is left for a later "
+                  "version of the protocol."]
     return "\n".join(lines) + "\n"
 
 
