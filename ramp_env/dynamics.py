@@ -167,6 +167,8 @@ class Simulator:
         self._gantry_cells = network.gantry_cells
         self._alpha = network.vsl.alpha if network.vsl is not None else 0.0
         self._active = np.ones(self.n, dtype=np.bool_)
+        self._limited = False  # speed_limit holds a limit somewhere (else all +inf)
+        self._all_active = True  # _active is all True
         # the kernel's one argument (:mod:`ramp_env.bundle`) over the arrays, all updated in place
         self._args = bundle(KernelArgs(State(*(getattr(self, name) for name in STATE)),
                                        Inputs(self.demand_days, self._green, self.lanes_schedules, self.breakdown_fraction,
@@ -316,12 +318,17 @@ class Simulator:
                                  f"got shape {lim.shape}")
             for j, cells in enumerate(self._gantry_cells):
                 self.speed_limit[:, cells] = ((1.0 + self._alpha) * lim[:, j])[:, None]
-        elif self._gantry_cells:
+            self._limited = True
+        elif self._limited:
             self.speed_limit.fill(np.inf)
+            self._limited = False
         if active is None:
-            self._active.fill(True)
+            if not self._all_active:
+                self._active.fill(True)
+                self._all_active = True
         else:
             self._active[...] = active
+            self._all_active = False
         if self.n >= PARALLEL_MIN_BATCH:
             ok = self.plant.kernels[1](self._args, self._n_chunks)
         else:

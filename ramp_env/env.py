@@ -136,7 +136,7 @@ class RampMeteringEnv(gym.Env):
     def step(self, action):
         greens = self.task.greens(action, single=True)  # validates before anything changes
         reward, cost = self.task.step(greens, [self.np_random])
-        terminated = bool(self.task.terminated[0])
+        terminated = bool(self.task.cycle_index[0] >= self.task.horizon)  # task.terminated[0], without an array
         info = self.task.info_row(0, self.task.measured.tts_vehh[0], cost[0])
         if terminated:
             info["kpis"] = self.task.episode_kpis(0)

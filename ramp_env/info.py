@@ -3,7 +3,8 @@ compiled fill of all of them.
 
 Every step gathers the entries of the slots, from the task's measurements
 (:class:`ramp_env.measurements.MeasurementBlock`), into one new float64 block, (slots, width), its
-columns in :data:`ENTRIES` order, in one compiled call; the info dicts hold views of that block (new every step, so an info kept by the
+columns in :data:`ENTRIES` order, and ``override`` into a new boolean block (slots, ramps), in one
+compiled call; the info dicts hold views of those blocks (new every step, so an info kept by the
 caller never changes), scalars as NumPy float64 (a ``float`` subclass with a ``dtype``, which
 clients such as torchrl read), ``override`` as booleans. One definition of the
 values for every env face.
@@ -41,24 +42,30 @@ class InfoBlock:
                                         m.vehicles, m.entered_veh, m.exited_veh, task.cycle_s / SECONDS_PER_HOUR,
                                         float(task.scenario.start_h)))
         width = {"segment": task.n_seg, "ramp": task.n_ramps, "scalar": 1}
-        edges = np.cumsum([0] + [width[kind] for _, kind in ENTRIES])
-        self.width = int(edges[-1])
-        # the block's columns in ENTRIES order: a vector's slice, or a scalar's column
-        self._columns = [(name, slice(int(a), int(b)) if kind != "scalar" else int(a), name == "override")
-                         for (name, kind), a, b in zip(ENTRIES, edges[:-1], edges[1:])]
+        numbers = [(name, kind) for name, kind in ENTRIES if name != "override"]
+        edges = np.cumsum([0] + [width[kind] for _, kind in numbers])
+        self.width, self._n_ramps = int(edges[-1]), task.n_ramps
+        # per entry in ENTRIES order: (block: 0 the numbers, 1 the flags; a vector's slice, or a scalar's column)
+        at = {name: (0, slice(int(a), int(b)) if kind != "scalar" else int(a)) for (name, kind), a, b in zip(numbers, edges[:-1], edges[1:])}
+        at["override"] = (1, slice(None))
+        self._columns = [(name, *at[name]) for name, _ in ENTRIES]
+
+    def _blocks(self, lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
+        """New blocks of slots ``lo`` .. ``hi - 1``: the numbers (rows, width) and the override flags (rows, ramps)."""
+        b, flags = np.empty((hi - lo, self.width)), np.empty((hi - lo, self._n_ramps), dtype=np.bool_)
+        _fill(b, flags, self._sources, lo, hi)
+        return b, flags
 
     def row(self, i: int) -> dict[str, Any]:
         """Slot ``i``'s entries: a new dict, vectors as new arrays, scalars as NumPy float64."""
-        b = np.empty((1, self.width))
-        _fill(b, self._sources, i, i + 1)
-        b = b[0]
-        return {name: b[col] != 0.0 if flag else b[col] for name, col, flag in self._columns}
+        b, flags = self._blocks(i, i + 1)
+        blocks = (b[0], flags[0])
+        return {name: blocks[k][col] for name, k, col in self._columns}
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Every slot's entries, as new arrays over slots."""
-        b = np.empty((self._sources.items.cycle.shape[0], self.width))
-        _fill(b, self._sources, 0, b.shape[0])
-        return {name: b[:, col] != 0.0 if flag else b[:, col] for name, col, flag in self._columns}
+        blocks = self._blocks(0, self._sources.items.cycle.shape[0])
+        return {name: blocks[k][:, col] for name, k, col in self._columns}
 
 
 #: What the entries are filled from: the task's measurements, each ramp's queue length per vehicle
@@ -69,8 +76,9 @@ _Sources = namedtuple("_Sources", ("occupancy_pct", "speed_kmh", "flow_vehph", "
 
 
 @njit(cache=True, nogil=True)
-def _fill(block, sources, lo, hi):  # pragma: no cover - compiled by numba
-    """Rows ``lo`` .. ``hi - 1`` of the info block, the entries in :data:`ENTRIES` order."""
+def _fill(block, flags, sources, lo, hi):  # pragma: no cover - compiled by numba
+    """Rows ``lo`` .. ``hi - 1`` of the info blocks: the numbers in :data:`ENTRIES` order (override left
+    out) and the override flags."""
     m = sources.items
     ns, nr = m.occupancy_pct.shape[1], m.queue_veh.shape[1]
     for i in range(lo, hi):
@@ -91,9 +99,7 @@ def _fill(block, sources, lo, hi):  # pragma: no cover - compiled by numba
         for r in range(nr):
             b[c] = m.green_s[i, r]
             c += 1
-        for r in range(nr):
-            b[c] = 1.0 if m.override[i, r] else 0.0
-            c += 1
+            flags[i - lo, r] = m.override[i, r]
         b[c] = m.origin_queue_veh[i]
         b[c + 1] = m.vehicles[i]
         b[c + 2] = m.entered_veh[i]

@@ -232,15 +232,15 @@ _COMPILED_DTYPES = frozenset(np.dtype(t) for t in (np.float64, np.float32, np.in
 
 
 @njit(cache=True, nogil=True)
-def _finite_copy(a):  # pragma: no cover - compiled by numba
-    """A float64 copy of the 2-D array ``a`` and whether every entry is finite (one pass)."""
-    out = np.empty(a.shape)
+def _finite_copy(a, out):  # pragma: no cover - compiled by numba
+    """Copy the 2-D array ``a`` into the float64 array ``out`` (same shape); whether every entry is
+    finite (one pass; returning only a bool spares boxing a new array)."""
     finite = True
     for i in range(a.shape[0]):
         for j in range(a.shape[1]):
             out[i, j] = a[i, j]
             finite = finite and math.isfinite(out[i, j])
-    return out, finite
+    return finite
 
 
 class MeteringTask:
@@ -375,13 +375,13 @@ class MeteringTask:
         if a.dtype not in _COMPILED_DTYPES:
             with np.errstate(over="ignore"):  # a longdouble beyond float64's range becomes inf, rejected below
                 a = a.astype(np.float64)
-        a, finite = _finite_copy(a.reshape(expected))
-        if not finite:
+        copy = np.empty(expected)
+        if not _finite_copy(a.reshape(expected), copy):
             raise ValueError("action contains NaN or infinite values")
         if self.speed_limits is None:
-            return self.action_type.greens(a)
-        asked = self.limit_form.limits_kmh(a[:, self.n_ramps:])  # validates before anything changes
-        greens = self.action_type.greens(np.ascontiguousarray(a[:, :self.n_ramps]))
+            return self.action_type.greens(copy)
+        asked = self.limit_form.limits_kmh(copy[:, self.n_ramps:])  # validates before anything changes
+        greens = self.action_type.greens(np.ascontiguousarray(copy[:, :self.n_ramps]))
         self._asked_kmh = asked
         return greens
 
