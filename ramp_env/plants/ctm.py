@@ -69,7 +69,7 @@ from numba import njit, prange
 from ramp_env.diagrams import GRID_STEP_PCT
 from ramp_env.network import Network
 from ramp_env.plants.base import SIGNAL_CONSTS, Plant, check_range
-from ramp_env.plants.cycle import begin_cycle, end_cycle, past_horizon, queue_step, queue_tts
+from ramp_env.plants.cycle import begin_cycle, end_cycle, past_horizon, queue_step, queue_tts, work_buffers
 from ramp_env.units import SECONDS_PER_HOUR, VEHICLE_LENGTH_KM
 
 MERGE_RULES = ("priority", "proportional")
@@ -117,8 +117,10 @@ def ctm_block(args, lo, hi):  # pragma: no cover - compiled by numba
     x_max = n_intervals - 1e-9
     if past_horizon(a, lo, hi):
         return False
-    rate, acc_r, occ_fac, x_fac, len_fac, acc_rho, acc_q, acc_in, cap_out, dens, lanes, cap_v = _work_buffers(
-        n_cells, n_ramps, a.outs.occupancy_pct.shape[1])
+    ramp_w, cell_w, dens = work_buffers(2, n_ramps, 9, n_cells, a.outs.occupancy_pct.shape[1])
+    rate, acc_r = ramp_w[0], ramp_w[1]
+    occ_fac, x_fac, len_fac, acc_rho, acc_q, acc_in, cap_out, lanes, cap_v = (
+        cell_w[0], cell_w[1], cell_w[2], cell_w[3], cell_w[4], cell_w[5], cell_w[6], cell_w[7], cell_w[8])
     rho_per_x = 1.0 / (inv_step * occ_per_rho)  # veh/km/lane per occupancy grid step
     for s in range(lo, hi):
         if not active[s]:
@@ -242,13 +244,6 @@ def ctm_block(args, lo, hi):  # pragma: no cover - compiled by numba
                 kpi_broken[s] += cycle_s
         k[s] += 1
     return True
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def _work_buffers(n_cells, n_ramps, n_seg):  # pragma: no cover - compiled by numba
-    e = np.empty
-    return (e(n_ramps), e(n_ramps), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_cells),
-            e(n_seg), e(n_cells), e(n_cells))
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

@@ -14,9 +14,20 @@ shared fields ``length``, ``cell_segment``, ``detector_weights``, ``segment_free
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 from ramp_env.units import SECONDS_PER_HOUR
+
+
+@njit(cache=True, nogil=True, inline="always")
+def work_buffers(ramp_rows, n_ramps, cell_rows, n_cells, n_seg):  # pragma: no cover - compiled by numba
+    """Uninitialised work buffers of one kernel call: (``ramp_rows``, ramps), (``cell_rows``, cells) and
+    one per segment, carved from one allocation (each allocation costs as much as a small batch's physics)."""
+    w = np.empty(ramp_rows * n_ramps + cell_rows * n_cells + n_seg)
+    a = ramp_rows * n_ramps
+    b = a + cell_rows * n_cells
+    return w[:a].reshape(ramp_rows, n_ramps), w[a:b].reshape(cell_rows, n_cells), w[b:]
 
 
 @njit(cache=True, nogil=True, inline="always")

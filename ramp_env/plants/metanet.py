@@ -65,7 +65,7 @@ from ramp_env.diagrams import MetanetSegment
 from ramp_env.network import Network
 from ramp_env.plants.base import SIGNAL_CONSTS, Plant
 from ramp_env.plants.ctm import CtmParams
-from ramp_env.plants.cycle import begin_cycle, end_cycle, past_horizon, queue_step, queue_tts
+from ramp_env.plants.cycle import begin_cycle, end_cycle, past_horizon, queue_step, queue_tts, work_buffers
 from ramp_env.units import SECONDS_PER_HOUR, VEHICLE_LENGTH_KM
 
 
@@ -132,8 +132,9 @@ def metanet_block(args, lo, hi):  # pragma: no cover - compiled by numba
     dt_s = cycle_s / n_sub
     dt_h = dt_s / SECONDS_PER_HOUR
     inv_dt_h = 1.0 / dt_h
-    rate, acc_r, occ_fac, acc_rho, acc_q, q, q_in, v_new, dens, lanes = _work_buffers(
-        n_cells, n_ramps, a.outs.occupancy_pct.shape[1])
+    ramp_w, cell_w, dens = work_buffers(2, n_ramps, 7, n_cells, a.outs.occupancy_pct.shape[1])
+    rate, acc_r = ramp_w[0], ramp_w[1]
+    occ_fac, acc_rho, acc_q, q, q_in, v_new, lanes = cell_w[0], cell_w[1], cell_w[2], cell_w[3], cell_w[4], cell_w[5], cell_w[6]
     if past_horizon(a, lo, hi):
         return False
     for s in range(lo, hi):
@@ -205,12 +206,6 @@ def metanet_block(args, lo, hi):  # pragma: no cover - compiled by numba
         end_cycle(s, a, kc, exited, excess_s, tts_origin, acc_r, acc_rho, acc_q, occ_fac, dens)
         k[s] += 1
     return True
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def _work_buffers(n_cells, n_ramps, n_seg):  # pragma: no cover - compiled by numba
-    e = np.empty
-    return e(n_ramps), e(n_ramps), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_cells), e(n_seg), e(n_cells)
 
 
 @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
