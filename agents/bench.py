@@ -6,6 +6,7 @@ import time
 
 import gymnasium as gym
 import numpy as np
+from numba import njit
 
 import ramp_env  # noqa: F401  (registers the ids)
 from ramp_env.dynamics import SimConfig, Simulator
@@ -13,6 +14,54 @@ from ramp_env.network import paper_network
 from ramp_env.scenarios import load_scenario
 
 ID = "ramp_env/RampMetering-v2"
+
+
+@njit(cache=True, error_model="numpy")
+def godunov_sweep(rho, table, x_fac, len_fac, acc, n_sub):  # pragma: no cover - compiled by numba
+    """The bare sweep of :mod:`benchmarks.bench_layout` (scenario-outer layout): ``n_sub`` internal steps of the
+    Godunov interface loop on ``rho`` (scenarios, cells) veh/km, no ramps or bookkeeping."""
+    n, nc = rho.shape
+    x_max = table.shape[0] - 1e-9
+    for s in range(n):
+        for _ in range(n_sub):
+            dem_prev = 0.0
+            in_prev = 0.0
+            for i in range(nc + 1):
+                if i < nc:
+                    rc = rho[s, i]
+                    acc[s, i] += rc
+                    x = min(rc * x_fac[i], x_max)
+                    j = int(x)
+                    f = x - j
+                    dem_i = 3.0 * (table[j, 0] + f * table[j, 1])
+                    sup = 3.0 * (table[j, 2] + f * table[j, 3])
+                else:
+                    dem_i = 0.0
+                    sup = 1e30
+                fm = min(5000.0 if i == 0 else dem_prev, sup)
+                if i > 0:
+                    rho[s, i - 1] += len_fac[i - 1] * (in_prev - fm)
+                in_prev = fm
+                dem_prev = dem_i
+
+
+def sweep_bound_cycles_per_s(n: int, n_cells: int, n_sub: int, repeats: int = 15) -> float:
+    """Scenario-cycles per second of :func:`godunov_sweep` on one thread (best of ``repeats``), ``n``
+    scenarios of ``n_cells`` cells: an upper bound for a kernel doing at least this sweep
+    (``benchmarks/bench_layout.py`` prints it as ``bound_scenario_cycles_per_s_per_thread``)."""
+    rng = np.random.default_rng(0)
+    table = np.abs(rng.normal(1000.0, 300.0, (1001, 4)))
+    rho0 = rng.uniform(10.0, 200.0, (n, n_cells))
+    x_fac, len_fac = np.full(n_cells, 5.0), np.full(n_cells, 8.0 / 3600.0 / 0.5)
+    acc = np.zeros((n, n_cells))
+    best = np.inf
+    for k in range(repeats + 1):  # the first one compiles / warms up
+        rho = rho0.copy()
+        t0 = time.perf_counter()
+        godunov_sweep(rho, table, x_fac, len_fac, acc, n_sub)
+        if k:
+            best = min(best, time.perf_counter() - t0)
+    return n / best
 
 
 def simulator_cycles_per_s(n: int, seconds: float) -> float:
@@ -136,6 +185,10 @@ def env_report(seconds: float, ppo_steps: int = 0) -> dict:
     vec["sync_vector_env_N64_env_steps_per_s"] = round(vector_steps_per_s(
         lambda n: gym.make_vec(ID, num_envs=n, vectorization_mode="sync"), 64, seconds))
     vec["target_native_N1024"] = 2_000_000
+    bound = sweep_bound_cycles_per_s(1024, paper_network().n_cells, SimConfig().substeps)
+    vec["bare_sweep_bound_N1024_per_thread"] = round(bound)
+    vec["native_N1024_ratio_to_bare_sweep"] = round(vec["native_N1024_env_steps_per_s"] / bound, 3)
+    vec["target_ratio_to_bare_sweep"] = 0.5
     out["vector"] = vec
     if ppo_steps > 0:
         from stable_baselines3.common.env_util import make_vec_env

@@ -25,32 +25,7 @@ import time
 import numpy as np
 from numba import njit
 
-
-@njit(cache=True, error_model="numpy")
-def scenario_outer(rho, table, x_fac, len_fac, acc, n_sub):  # pragma: no cover - compiled by numba
-    n, nc = rho.shape
-    x_max = table.shape[0] - 1e-9
-    for s in range(n):
-        for _ in range(n_sub):
-            dem_prev = 0.0
-            in_prev = 0.0
-            for i in range(nc + 1):
-                if i < nc:
-                    rc = rho[s, i]
-                    acc[s, i] += rc
-                    x = min(rc * x_fac[i], x_max)
-                    j = int(x)
-                    f = x - j
-                    dem_i = 3.0 * (table[j, 0] + f * table[j, 1])
-                    sup = 3.0 * (table[j, 2] + f * table[j, 3])
-                else:
-                    dem_i = 0.0
-                    sup = 1e30
-                fm = min(5000.0 if i == 0 else dem_prev, sup)
-                if i > 0:
-                    rho[s, i - 1] += len_fac[i - 1] * (in_prev - fm)
-                in_prev = fm
-                dem_prev = dem_i
+from agents.bench import godunov_sweep as scenario_outer
 
 
 @njit(cache=True, error_model="numpy")
