@@ -166,6 +166,12 @@ def aggregate(rows: Sequence[dict]) -> list[dict]:
     return out
 
 
+def _value(r: dict) -> str:
+    """A row's score with its CI, or on a do-no-harm task its TTS change (% of dark TTS)."""
+    return (f"{r['delta_tts_pct']:+.2f} %{_ci(r['delta_tts_pct_ci95'], '+.2f')} (do no harm)" if r["do_no_harm"]
+            else f"{r['score']:.2f}{_ci(r['score_ci95'], '.2f')}")
+
+
 def _ci(ci, fmt: str) -> str:
     return "" if ci is None or not all(math.isfinite(c) for c in ci) else f" [{ci[0]:{fmt}}, {ci[1]:{fmt}}]"
 
@@ -175,8 +181,7 @@ def markdown(rows: Sequence[dict]) -> str:
     comparison controller (* where the CI excludes 0), and the task's hindsight bound."""
     lines = ["| task | policy | score [95 % CI] | vs comparison, % of dark TTS [95 % CI] |", "|---|---|---|---|"]
     for r in rows:
-        value = (f"{r['delta_tts_pct']:+.2f} %{_ci(r['delta_tts_pct_ci95'], '+.2f')} (do no harm)" if r["do_no_harm"]
-                 else f"{r['score']:.2f}{_ci(r['score_ci95'], '.2f')}")
+        value = _value(r)
         diff = f"{r['diff_vs_comparison_pct']:+.2f}{_ci(r['diff_vs_comparison_pct_ci95'], '+.2f')}{' *' if r['significant'] else ''}"
         lines.append(f"| {r['task']} | {r['policy']} | {value} | {diff} |")
     tasks = list(dict.fromkeys(r["task"] for r in rows))
@@ -193,31 +198,31 @@ def markdown(rows: Sequence[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def task_table(rows: Sequence[dict], learners: Sequence[str]) -> str:
-    """Per task, one line: the grid, the stochastic plan's gain over dark signals, the hindsight
-    bound, the comparison controller's score, and each of ``learners``' score and paired difference
-    against it (* where its CI excludes 0); the README's score-2 table."""
+def task_table(rows: Sequence[dict]) -> str:
+    """Per task, one line: the grid, how it is scored, the stochastic plan's gain over dark signals,
+    the hindsight bound, and the comparison controller's score; the README's score-2 references."""
     tasks = list(dict.fromkeys(r["task"] for r in rows))
     by = {(r["task"], r["policy"]): r for r in rows}
-    head = ["task", "cases (days × draws)", "stochastic plan: gain vs dark, %", "hindsight bound (score)",
-            "best classical (validation days): score"]
-    head += [f"{p}: score; vs best classical, % of dark TTS" for p in learners]
-    lines = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
-
-    def value(r: dict) -> str:
-        return (f"{r['delta_tts_pct']:+.2f} %{_ci(r['delta_tts_pct_ci95'], '+.2f')} (do no harm)" if r["do_no_harm"]
-                else f"{r['score']:.2f}{_ci(r['score_ci95'], '.2f')}")
-
+    lines = ["| task | cases (days × draws) | scored as | stochastic plan: TTS gain vs dark, % | hindsight bound (score) "
+             "| best classical (validation days) |", "|---|---|---|---|---|---|"]
     for t in tasks:
         plan = by[(t, STOCHASTIC_PLAN)]
         best = by[(t, plan["comparison"])]
-        cells = [t, f"{plan['n_days']} × {plan['n_draws']}",
-                 f"{plan['reference_gain_pct']:.2f}{_ci(plan['reference_gain_pct_ci95'], '.2f')}",
-                 f"{plan['hindsight_bound']:.2f}{_ci(plan['hindsight_bound_ci95'], '.2f')}" if "hindsight_bound" in plan else "—",
-                 f"{plan['comparison']}: {value(best)}"]
-        for p in learners:
-            r = by.get((t, p))
-            cells.append("—" if r is None else f"{value(r)}; {r['diff_vs_comparison_pct']:+.2f}"
-                         f"{_ci(r['diff_vs_comparison_pct_ci95'], '+.2f')}{' *' if r['significant'] else ''}")
-        lines.append("| " + " | ".join(cells) + " |")
+        lines.append("| " + " | ".join([
+            t, f"{plan['n_days']} × {plan['n_draws']}", "do no harm" if plan["do_no_harm"] else "share",
+            f"{plan['reference_gain_pct']:.2f}{_ci(plan['reference_gain_pct_ci95'], '.2f')}",
+            f"{plan['hindsight_bound']:.2f}{_ci(plan['hindsight_bound_ci95'], '.2f')}" if "hindsight_bound" in plan else "—",
+            f"{plan['comparison']}: {_value(best)}"]) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def aggregate_markdown(summary: Sequence[dict]) -> str:
+    """:func:`aggregate`'s rows as a table: per policy its task count, mean score over the tasks scored
+    as shares, do-no-harm violations, and mean paired difference against the comparison controllers."""
+    lines = ["| policy | tasks | mean score (tasks scored as shares) | do-no-harm violations "
+             "| vs best classical, mean % of dark TTS [95 % CI] |", "|---|---|---|---|---|"]
+    for a in sorted(summary, key=lambda a: (-a["tasks"], a["diff_vs_comparison_pct"])):
+        score = f"{a['mean_score']:.2f} ({a['tasks_scored_as_shares']})" if a["tasks_scored_as_shares"] else "—"
+        lines.append(f"| {a['policy']} | {a['tasks']} | {score} | {a['violations']} | {a['diff_vs_comparison_pct']:+.2f}"
+                     f"{_ci(a['diff_vs_comparison_pct_ci95'], '+.2f')}{' *' if a['significant'] else ''} |")
     return "\n".join(lines) + "\n"

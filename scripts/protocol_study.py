@@ -45,7 +45,8 @@ DARK = "no-metering"
 DAYS = {"nominal": "100-139"}
 OTHER_DAYS = "100-111"
 DRAWS = 16
-SHIPPED = Path("docs/protocol_study.json")
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = ROOT / "docs" / "protocol_study.json"
 #: The targets of the sizing (issue 32): paired difference half-width, % of dark TTS, and score half-width.
 TARGET_DIFF_PCT, TARGET_SCORE = 0.3, 0.05
 #: The grid sizes the sizing considers.
@@ -55,8 +56,8 @@ SIZES_DRAWS = (8, 16, 32, 64)
 HINDSIGHT_DAYS, HINDSIGHT_DRAW = "0-19", 0
 #: The smallest grid considered: the hindsight days are test days of the grid.
 MIN_DAYS = 20
-PROTOCOL = Path("agents/references/grid/protocol.json")
-PAGE = Path("docs/protocol.md")
+PROTOCOL = ROOT / "agents" / "references" / "grid" / "protocol.json"
+PAGE = ROOT / "docs" / "protocol.md"
 
 
 def grid_size(sizing_: dict) -> dict:
@@ -245,13 +246,25 @@ def decide(task: str, tts: dict[str, np.ndarray]) -> dict:
             **({"sizing": sizing(tts)} if "ppo" in tts and task == "nominal" else {})}
 
 
+def shipped_tasks(settings: dict) -> dict:
+    """The per-task summaries of the shipped study (:data:`SHIPPED`), which a study of other tasks
+    extends and never drops (a task studied again replaces its own); ValueError where the shipped
+    study ran under other settings (draws, search, targets)."""
+    if not SHIPPED.is_file():
+        return {}
+    shipped = json.loads(SHIPPED.read_text())
+    if {k: shipped.get(k) for k in settings} != json.loads(json.dumps(settings)):
+        raise ValueError(f"{SHIPPED} was made under other settings than this study's: a new study, not an extension")
+    return shipped["tasks"]
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tasks", default="all", help="comma-separated suite tasks (default all)")
     ap.add_argument("--raw", type=Path, default=Path("results/protocol_study"), help="per-task grids and day checkpoints")
     ap.add_argument("--out", type=Path, default=Path("results/protocol_study.json"))
-    ap.add_argument("--write", action="store_true", help=f"also write the shipped {SHIPPED}")
-    ap.add_argument("--freeze", action="store_true", help=f"write the protocol to {PROTOCOL} and {PAGE} (refused if frozen)")
+    ap.add_argument("--write", action="store_true", help=f"also write the shipped {SHIPPED} (its other tasks kept)")
+    ap.add_argument("--freeze", action="store_true", help=f"write the protocol to {PROTOCOL} and {PAGE}: a frozen task keeps its rule, only new tasks join")
     args = ap.parse_args(argv)
     names = list(TASKS) if args.tasks == "all" else [t.strip() for t in args.tasks.split(",")]
     for name in names:
@@ -266,9 +279,9 @@ def main(argv: list[str] | None = None) -> None:
             raise SystemExit("the protocol study runs on validation days (100-199) only")
         compute([name], days, list(range(DRAWS)), out=args.raw, extra=extra, progress=print)
     done = [n for n in TASKS if (args.raw / f"{n}.json").is_file()]
-    result = {"plan_draws": list(PLAN_DRAWS), "search": SEARCH.__dict__, "draws": DRAWS,
-              "do_no_harm_room_pct": DO_NO_HARM_ROOM_PCT, "targets": {"diff_pct": TARGET_DIFF_PCT, "score": TARGET_SCORE},
-              "tasks": {n: summary(n, load(n, args.raw)[0]) for n in done}}
+    settings = {"plan_draws": list(PLAN_DRAWS), "search": SEARCH.__dict__, "draws": DRAWS,
+                "do_no_harm_room_pct": DO_NO_HARM_ROOM_PCT, "targets": {"diff_pct": TARGET_DIFF_PCT, "score": TARGET_SCORE}}
+    result = {**settings, "tasks": {**shipped_tasks(settings), **{n: summary(n, load(n, args.raw)[0]) for n in done}}}
     files.write_json(args.out, result)
     if args.write:
         files.write_json(SHIPPED, result)

@@ -46,7 +46,8 @@ POLICIES: dict[str, tuple[str, ...]] = {
                         "ppo", METANET_AGENT),
     "map-metanet": ("fixed-time", "alinea-critical", "alinea", "pi-alinea", "ip", "hero", *TUNED_CLASSICAL, "mpc", "oracle"),
     "learning-curves": ("no-metering", "hero-tuned", "alinea-tuned"),  # the levels drawn on the learning curves
-    "score-v2": ("ppo",),  # the learners run on score 2's grid (the controllers' records ship with its references)
+    "score-v2": ("ppo", "ppo-residual", "recurrent-ppo", "ppo-shared"),  # the learners run on score 2's grid (the
+    # controllers' records ship with its references)
 }
 #: How the tables mark the references (as agents.evaluation.MARKS) and name the Godunov-trained agent on METANET.
 MARKS = {"mpc": "‡", "oracle": "†"}
@@ -178,13 +179,17 @@ def leaderboard_aggregate(out: Path) -> str:
 
 
 def score_v2_table(out: Path) -> str:
-    """The README's score-2 table: the shipped grid references' controllers and the learners run by ``ramp-env score``."""
+    """The README's score-2 tables: per task the shipped grid references; per task and learner (run by
+    ``ramp-env score``) the score and paired difference; per policy the aggregate, the best classical
+    controllers' beside the learners'."""
     sys.path.insert(0, str(ROOT))
-    from agents.grid_score import shipped_rows, task_table
+    from agents.grid_score import aggregate, aggregate_markdown, markdown, shipped_rows, task_table
 
     learned = read(out / "runs.json")["summary"]
     tasks = list(dict.fromkeys(r["task"] for r in learned))
-    return task_table([*shipped_rows(tasks), *learned], list(dict.fromkeys(r["policy"] for r in learned)))
+    shipped = shipped_rows(tasks)
+    classical = [r for r in shipped if r["policy"] in {s["comparison"] for s in shipped}]
+    return "\n".join([task_table(shipped), markdown(learned), aggregate_markdown(aggregate([*classical, *learned]))])
 
 
 #: The page name of the README (outside docs/).

@@ -113,3 +113,15 @@ def test_the_aggregate_pools_the_tasks_intervals():
     assert agg["mean_score"] == pytest.approx(0.6) and agg["diff_vs_comparison_pct"] == pytest.approx(2.0)
     half = agg["diff_vs_comparison_pct_ci95"][1] - 2.0
     assert half == pytest.approx(1.96 * (2 ** 0.5) / 2) and agg["significant"]
+
+
+def test_the_readme_tables_name_every_task_and_policy(toy):
+    folder, _ = toy
+    rows = grid_score.shipped_rows(["nominal"], folder)
+    table = grid_score.task_table(rows)
+    assert table.count("\n| nominal |") == 1 and "hero-tuned: " in table and "40 × 64" not in table and "2 × 3" in table
+    summary = grid_score.aggregate([r for r in rows if r["policy"] in ("hero-tuned", "alinea")])
+    lines = grid_score.aggregate_markdown(summary).splitlines()
+    assert [line.split(" | ")[0] for line in lines[2:]] == ["| hero-tuned", "| alinea"]  # the better one first
+    hero = next(a for a in summary if a["policy"] == "hero-tuned")
+    assert hero["diff_vs_comparison_pct"] == 0.0 and hero["tasks_scored_as_shares"] == 1

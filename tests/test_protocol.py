@@ -53,3 +53,13 @@ def test_the_sizing_is_recomputed_from_the_study():
     for a, b in zip(again["table"], row["sizing"]["table"]):
         assert a["meets"] == b["meets"]
         assert a["diff_half_width_pct"] == pytest.approx(b["diff_half_width_pct"], rel=1e-6)
+
+
+def test_a_study_of_other_tasks_keeps_the_shipped_ones(tmp_path, monkeypatch):
+    settings = {k: STUDY[k] for k in ("plan_draws", "search", "draws", "do_no_harm_room_pct", "targets")}
+    assert study_module.shipped_tasks(settings) == STUDY["tasks"]
+    monkeypatch.setattr(study_module, "SHIPPED", tmp_path / "study.json")
+    assert study_module.shipped_tasks(settings) == {}
+    (tmp_path / "study.json").write_text(json.dumps({**STUDY, "draws": 8}))
+    with pytest.raises(ValueError, match="other settings"):
+        study_module.shipped_tasks(settings)
