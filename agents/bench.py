@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 
 import gymnasium as gym
+import numba
 import numpy as np
 from numba import njit
 
@@ -175,6 +176,8 @@ def oracle_report(days: int = 4, scenario: str = "nominal") -> dict:
 
 def env_report(seconds: float, ppo_steps: int = 0) -> dict:
     """Single env vs CartPole, vector envs, and (``ppo_steps`` > 0) PPO training throughput."""
+    # the bound first: after a parallel kernel numba's idle workers spin for a while and halve a lone thread's rate
+    bound = sweep_bound_cycles_per_s(1024, paper_network().n_cells, SimConfig().substeps)
     ours, cart, ratio = single_vs_reference(ID, "CartPole-v1", 2 * seconds)
     out: dict = {"single": {"cartpole_steps_per_s": round(cart), "ramp_env_steps_per_s": round(ours),
                             "ratio_to_cartpole": round(ratio, 3), "target_ratio": 0.3}}
@@ -185,9 +188,16 @@ def env_report(seconds: float, ppo_steps: int = 0) -> dict:
     vec["sync_vector_env_N64_env_steps_per_s"] = round(vector_steps_per_s(
         lambda n: gym.make_vec(ID, num_envs=n, vectorization_mode="sync"), 64, seconds))
     vec["target_native_N1024"] = 2_000_000
-    bound = sweep_bound_cycles_per_s(1024, paper_network().n_cells, SimConfig().substeps)
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)  # the bound is one thread's: so is the rate set beside it
+    try:
+        one = vector_steps_per_s(native, 1024, seconds)
+    finally:
+        numba.set_num_threads(threads)
+    vec["numba_threads"] = threads
+    vec["native_N1024_one_thread_env_steps_per_s"] = round(one)
     vec["bare_sweep_bound_N1024_per_thread"] = round(bound)
-    vec["native_N1024_ratio_to_bare_sweep"] = round(vec["native_N1024_env_steps_per_s"] / bound, 3)
+    vec["native_N1024_one_thread_ratio_to_bare_sweep"] = round(one / bound, 3)
     vec["target_ratio_to_bare_sweep"] = 0.5
     out["vector"] = vec
     if ppo_steps > 0:
