@@ -162,7 +162,13 @@ def page(proto: dict, study: dict) -> str:
     lines += ["", "Causal room: mean(TTS_best classical − TTS_plan) as % of dark TTS (positive: the plan that knows the "
               "day's demand beats the best field rule), bootstrap 95 % CI over days. A task joins the protocol when its "
               "validation study is done, before any of its test references exists (its date above); the tasks not "
-              "listed have no score-2 references yet. The grid and the rules above never change within version 2."]
+              "listed have no score-2 references yet. The grid and the rules above never change within version 2.", "",
+              "![Causal room per task: the TTS gain over dark signals of the best classical controller, ppo and the "
+              "demand-knowing stochastic plan, and their paired gain over the best classical controller, on validation days]"
+              "(figures/causal_room.png)", "",
+              "The hindsight bound (a plan that knows the day's draws) is not computed on validation days (the best known "
+              "plans' search per (day, draw) costs about 20 times the stochastic plan's); the score's tables give it on the "
+              "protocol's hindsight test cases."]
     behind = [t for t in proto["tasks"] if study["tasks"][t]["causal_room_pct_ci95"][1] < 0.0]
     if behind:
         lines += ["", f"On {', '.join(behind)} the open-loop plan trails the best classical controller significantly: "
@@ -173,6 +179,60 @@ def page(proto: dict, study: dict) -> str:
                   + "A plan that replans when the incident is reported (a fair 1 for such tasks) is left for a later "
                   "version of the protocol."]
     return "\n".join(lines) + "\n"
+
+
+FIGURE = ROOT / "docs" / "figures" / "causal_room.png"
+
+
+def gain_pct(row: dict, policy: str, over: str = DARK) -> tuple[float, tuple[float, float]]:
+    """``policy``'s paired TTS gain over ``over`` (dark signals by default) as % of dark TTS on a
+    task's validation cases (day means, bootstrap 95 % CI over days), from the study's TTS matrices."""
+    dark, base, tts = (np.array(row["tts"][p]).mean(1) for p in (DARK, over, policy))
+    value = float(100.0 * (base - tts).mean() / dark.mean())
+    return value, bootstrap_ci(lambda i: 100.0 * (base[i] - tts[i]).mean(1) / dark[i].mean(1), len(dark))
+
+
+def ladder(study: dict, path: Path) -> None:
+    """The causal-room figure, per task on its validation cases (% of dark TTS, 95 % CI over days):
+    left, the TTS gain over dark signals of the best classical controller, ppo where it ships and the
+    demand-knowing stochastic plan; right, ppo's and the plan's paired gain over the best classical
+    controller (the plan's: the causal room)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tasks = [t for t in TASKS if t in study["tasks"]]
+    marks = (("best classical", lambda r: r["best_classical"], "s", "tab:blue"), ("ppo", lambda r: "ppo", "^", "tab:orange"),
+             ("stochastic plan (knows the day's demand)", lambda r: STOCHASTIC_PLAN, "o", "tab:green"))
+    fig, axes = plt.subplots(1, 2, figsize=(11.0, 0.55 * len(tasks) + 1.8), sharey=True,
+                             gridspec_kw={"width_ratios": [3, 2]})
+    labelled: set[str] = set()
+    for panel, ax in enumerate(axes):
+        for k, (label, pick, marker, color) in enumerate(marks):
+            for y, t in enumerate(tasks):
+                row = study["tasks"][t]
+                if pick(row) not in row["tts"] or (panel == 1 and k == 0):
+                    continue
+                value, ci = gain_pct(row, pick(row), DARK if panel == 0 else row["best_classical"])
+                ax.errorbar(value, y + (k - 1) * 0.22, xerr=[[value - ci[0]], [ci[1] - value]], fmt=marker, color=color,
+                            capsize=2, label=None if label in labelled else label)
+                labelled.add(label)
+        ax.axvline(0.0, color="0.3", lw=0.8)
+        ax.grid(axis="x", alpha=0.3)
+    axes[0].set_yticks(range(len(tasks)), [f"{t}\n({study['tasks'][t]['best_classical']})" for t in tasks], fontsize=8)
+    axes[0].invert_yaxis()
+    axes[0].set_xlabel("TTS gain over dark signals, % of dark TTS")
+    axes[1].set_xlabel("paired TTS gain over the best classical rule, % of dark TTS")
+    axes[0].set_title("Gain over dark signals", fontsize=9)
+    axes[1].set_title("Gain over the best classical rule (the plan's: causal room)", fontsize=9)
+    fig.suptitle("Causal room per task, validation days (mean over days × draws, 95 % CI over days)", fontsize=10)
+    fig.legend(*axes[0].get_legend_handles_labels(), fontsize=8, loc="lower center", ncol=3)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    tmp = path.with_suffix(".tmp.png")
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(path)
 
 
 def matrix(data: dict, policy: str) -> np.ndarray:
@@ -285,6 +345,7 @@ def main(argv: list[str] | None = None) -> None:
     files.write_json(args.out, result)
     if args.write:
         files.write_json(SHIPPED, result)
+        ladder(result, FIGURE)
     if args.freeze:
         import datetime
 
