@@ -19,6 +19,7 @@ ramps), ``excess`` (veh h of queue above storage), ``throughput`` (veh), ``break
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 from dataclasses import dataclass, fields
@@ -27,6 +28,7 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
+from agents import files
 from agents.inference import predict_rows
 from baselines import CONTROLLERS, MTFC_BASES, ControllerContext, env_options, make_controller
 from baselines.mpc import ModelPredictiveControl, MpcParams
@@ -583,11 +585,11 @@ def write_results(records: Sequence[dict], summary: Sequence[dict], out_dir: Pat
     default :func:`markdown_table` of the summary) into ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = {"json": out_dir / "runs.json", "csv": out_dir / "runs.csv", "markdown": out_dir / "summary.md"}
-    paths["json"].write_text(json.dumps({"records": list(records), "summary": list(summary)}, indent=1))
-    fields_ = list(dict.fromkeys(k for r in records for k in r))
-    with open(paths["csv"], "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=fields_)
-        w.writeheader()
-        w.writerows(records)
-    paths["markdown"].write_text(markdown_table(summary) if markdown is None else markdown)
+    files.write_text(paths["json"], json.dumps({"records": list(records), "summary": list(summary)}, indent=1))
+    table = io.StringIO(newline="")
+    w = csv.DictWriter(table, fieldnames=list(dict.fromkeys(k for r in records for k in r)))
+    w.writeheader()
+    w.writerows(records)
+    files.write_text(paths["csv"], table.getvalue())
+    files.write_text(paths["markdown"], markdown_table(summary) if markdown is None else markdown)
     return paths
