@@ -176,7 +176,7 @@ def oracle_report(days: int = 4, scenario: str = "nominal") -> dict:
 
 def env_report(seconds: float, ppo_steps: int = 0) -> dict:
     """Single env vs CartPole, vector envs, and (``ppo_steps`` > 0) PPO training throughput."""
-    # the bound first: after a parallel kernel numba's idle workers spin for a while and halve a lone thread's rate
+    # the bound first: measured after the parallel runs it came out at about half (1.6 M vs 2.9 M on 2 vCPUs)
     bound = sweep_bound_cycles_per_s(1024, paper_network().n_cells, SimConfig().substeps)
     ours, cart, ratio = single_vs_reference(ID, "CartPole-v1", 2 * seconds)
     out: dict = {"single": {"cartpole_steps_per_s": round(cart), "ramp_env_steps_per_s": round(ours),
