@@ -96,7 +96,7 @@ class RampMeteringVecEnv(VecEnv):
         greens = self.task.greens(self._actions)
         reward, cost = self.task.step(greens, self._rngs)
         terminated = self.task.terminated.copy()
-        truncated = (self.task.lengths >= self.max_episode_steps) & ~terminated
+        truncated = (self.task.cycle_index >= self.max_episode_steps) & ~terminated
         done = terminated | truncated
         obs = self.task.observations()
         arrays = self.task.info_arrays(self.task.cycle_tts(), cost) if self.step_infos else {"tts": self.task.cycle_tts(), "cost": cost}

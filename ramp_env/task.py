@@ -300,7 +300,6 @@ class MeteringTask:
         if config.reward_baseline == "no-metering":
             self.shadow = Simulator(net, self.sim.scenario, replace(cfg, metering=False), n=n)
             self._dark = np.zeros((n, self.n_ramps))
-        self.lengths = np.zeros(n, dtype=np.int64)
         self._info = InfoBlock(self)
         # per-cycle history for rendering (only when asked: 38 MB at n = 1024)
         self.record = record
@@ -330,7 +329,7 @@ class MeteringTask:
 
     @property
     def cycle_index(self) -> np.ndarray:
-        """Cycles elapsed in each slot's episode (n,), the simulator's own counter (read only)."""
+        """Cycles elapsed (steps taken) in each slot's episode (n,), the simulator's own counter (read only)."""
         return self.sim.k
 
     @property
@@ -434,7 +433,6 @@ class MeteringTask:
         if self.faults is not None:  # after every other reset draw, from generators spawned off the luck's
             self.faults.reset(idx, [rngs[j] if self.luck[i] is None else self.luck[i] for j, i in enumerate(idx)],
                               self.measured)
-        self.lengths[idx] = 0
         self.started[idx] = True
         self.action_type.reset(idx)
         if self.speed_limits is not None:
@@ -486,10 +484,6 @@ class MeteringTask:
         if active is not None:
             cost = np.where(active, cost, 0.0)
             reward = np.where(active, reward, 0.0)
-        if active is None:
-            self.lengths += 1
-        else:
-            self.lengths[active] += 1
         if self.history is not None:
             self.history.push(self._observation_rows(), active)
         return reward, cost

@@ -122,7 +122,7 @@ class RampMeteringVectorEnv(VectorEnv):
         reward, cost = self.task.step(greens, self._rngs, active)
         stepped = np.ones(self.num_envs, dtype=bool) if active is None else active
         terminated = self.task.terminated & stepped
-        truncated = (self.task.lengths >= self.max_episode_steps) & stepped & ~terminated
+        truncated = (self.task.cycle_index >= self.max_episode_steps) & stepped & ~terminated
         infos = self._infos(self.task.cycle_tts(active), cost)
         if active is not None:  # the sub-envs just reset report their reset info (no tts, cost)
             for k in ("tts", "cost"):

@@ -79,10 +79,10 @@ def test_a_correction_moves_the_greens_within_the_signal_bounds():
 def test_a_bad_action_raises_and_changes_nothing(bad, match):
     env = ResidualVecEnv(_sb3_env("nominal"))
     env.reset()
-    before, steps = env.core.base_s.copy(), env.venv.task.lengths.copy()
+    before, steps = env.core.base_s.copy(), env.venv.task.cycle_index.copy()
     with pytest.raises(ValueError, match=match):
         env.step_async(bad)
-    assert np.array_equal(env.core.base_s, before) and np.array_equal(env.venv.task.lengths, steps)
+    assert np.array_equal(env.core.base_s, before) and np.array_equal(env.venv.task.cycle_index, steps)
 
 
 def test_bad_specs_and_envs_are_refused_by_name():
