@@ -8,7 +8,9 @@ unpacks ``b.items`` at no cost. Build it once over arrays that are only ever upd
 The bundle's constructor is compiled once per tuple type into numba's on-disk cache, whose index
 names the types' modules; a tuple holding a named tuple from outside the package (a plant defined
 elsewhere, a test's toy plant) is compiled in the process only, so that the cache never names a
-module another process may not import.
+module another process may not import. numba unpickles that index before it checks that the
+index is fresh, so an index naming a type that a later version removed cannot be loaded (an
+``AttributeError`` or ``ImportError``): the constructor is then compiled in the process.
 """
 
 from __future__ import annotations
@@ -72,6 +74,12 @@ def _package_types(items) -> bool:
 
 def bundle(items: tuple) -> Bundle:
     """A :class:`Bundle` over ``items`` (compiled once per tuple type; cached on disk for the package's types)."""
-    b = (_cached if _package_types(items) else _in_process)(items)
+    if _package_types(items):
+        try:
+            b = _cached(items)
+        except (AttributeError, ImportError):  # a stale on-disk index (module docstring)
+            b = _in_process(items)
+    else:
+        b = _in_process(items)
     b.items = items
     return b
