@@ -3,27 +3,38 @@ rewards and controllers read (never the plant's own buffers).
 
 :class:`MeasurementBlock` holds arrays over slots, owned by the block (copies, whatever the sensor
 noise): per segment the detector readings after noise (occupancy %, speed km/h, flow veh/h); per
-ramp the arrivals and the flow into the motorway (veh/h), the queue at the end of the cycle (veh),
-the applied green (s) and the override flag; per slot the origin queue, the vehicles in the system,
-the vehicles entered and exited so far (veh), the cycles elapsed, the cycle's TTS (veh h, and each
-ramp queue's share) and its veh h of ramp queue above storage; per cell the mean occupancy of the
-cycle (%). The task fills it
-from the simulator once per reset and step (:meth:`MeasurementBlock.read`, one compiled call), then
-adds the sensor noise.
+ramp the arrivals and the flow into the motorway (veh/h), the queue at the end of the cycle (veh,
+and its length, m), the applied green (s) and the override flag; per slot the origin queue, the
+vehicles in the system, the vehicles entered and exited so far (veh), the time of day at the
+cycle's end (h), the cycles elapsed, the cycle's TTS (veh h, and each ramp queue's share) and its
+veh h of ramp queue above storage; per cell the mean occupancy of the cycle (%). The float arrays
+are columns of one block (slots, width) (:attr:`MeasurementBlock.floats`), so that a slot's row
+is copied in one call (:mod:`ramp_env.info`). The task fills it from the simulator once per reset
+and step (:meth:`MeasurementBlock.read`, one compiled call), then adds the sensor noise.
 """
 
 from __future__ import annotations
 
 from collections import namedtuple
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
 from ramp_env.bundle import bundle
+from ramp_env.units import SECONDS_PER_HOUR
 
-#: What the block is read from: the simulator's outputs and state, and each cell's length (km).
-_Sources = namedtuple("_Sources", ("out", "queue", "origin_queue", "rho", "counters", "k", "cell_length_km"))
+#: What the block is read from: the simulator's outputs and state, each cell's length (km), each
+#: ramp's queue length per vehicle (m), the cycle (h) and the scenario's start (h).
+_Sources = namedtuple("_Sources", ("out", "queue", "origin_queue", "rho", "counters", "k", "cell_length_km",
+                                   "queue_m_per_veh", "cycle_h", "start_h"))
+
+#: The float arrays in their block's column order, each with its width: per segment, ramp, cell, or one per slot.
+FLOATS = (("occupancy_pct", "segment"), ("speed_kmh", "segment"), ("flow_vehph", "segment"), ("demand_vehph", "ramp"),
+          ("ramp_flow_vehph", "ramp"), ("queue_veh", "ramp"), ("queue_m", "ramp"), ("green_s", "ramp"),
+          ("origin_queue_veh", "slot"), ("vehicles", "slot"), ("entered_veh", "slot"), ("exited_veh", "slot"),
+          ("time_h", "slot"), ("tts_vehh", "slot"), ("ramp_tts_vehh", "ramp"), ("excess_vehh", "slot"),
+          ("cell_occupancy_pct", "cell"))
 
 
 @dataclass
@@ -36,37 +47,48 @@ class MeasurementBlock:
     demand_vehph: np.ndarray
     ramp_flow_vehph: np.ndarray
     queue_veh: np.ndarray
+    queue_m: np.ndarray
     green_s: np.ndarray
-    override: np.ndarray
     origin_queue_veh: np.ndarray
     vehicles: np.ndarray
     entered_veh: np.ndarray
     exited_veh: np.ndarray
-    cycle: np.ndarray
+    time_h: np.ndarray
     tts_vehh: np.ndarray
     ramp_tts_vehh: np.ndarray
     excess_vehh: np.ndarray
     cell_occupancy_pct: np.ndarray
+    override: np.ndarray
+    cycle: np.ndarray
+    #: The block (slots, width) whose columns the float arrays are, in :data:`FLOATS` order.
+    floats: np.ndarray
+    #: Each float array's columns in :attr:`floats`: a slice, or the column of a per-slot one.
+    columns: dict[str, slice | int]
 
     @classmethod
     def empty(cls, n: int, n_seg: int, n_ramps: int, n_cells: int) -> "MeasurementBlock":
-        z = np.zeros
-        seg, ramp = (n, n_seg), (n, n_ramps)
-        return cls(z(seg), z(seg), z(seg), z(ramp), z(ramp), z(ramp), z(ramp), z(ramp, dtype=bool), z(n), z(n), z(n), z(n),
-                   z(n, dtype=np.int64), z(n), z(ramp), z(n), z((n, n_cells)))
+        width = {"segment": n_seg, "ramp": n_ramps, "cell": n_cells, "slot": 1}
+        edges = np.cumsum([0] + [width[kind] for _, kind in FLOATS])
+        columns = {name: int(a) if kind == "slot" else slice(int(a), int(b))
+                   for (name, kind), a, b in zip(FLOATS, edges[:-1], edges[1:])}
+        floats = np.zeros((n, int(edges[-1])))
+        return cls(**{name: floats[:, c] for name, c in columns.items()}, override=np.zeros((n, n_ramps), dtype=bool),
+                   cycle=np.zeros(n, dtype=np.int64), floats=floats, columns=columns)
 
     def bind(self, sim) -> None:
         """Read from ``sim`` (a :class:`ramp_env.dynamics.Simulator`) from now on."""
-        arrays = _Block(*(getattr(self, f.name) for f in fields(self)))
+        arrays = _Block(*(getattr(self, name) for name in _Block._fields))
+        queue_m_per_veh = np.array([r.queue_length_m(1.0) for r in sim.network.onramps])
         self._args = bundle((arrays, _Sources(sim.out.arrays(), sim.queue, sim.origin_queue, sim.rho, sim.counters, sim.k,
-                                              sim.network.cell_length_km_array)))
+                                              sim.network.cell_length_km_array, queue_m_per_veh,
+                                              sim.config.cycle_s / SECONDS_PER_HOUR, float(sim.scenario.start_h))))
 
     def read(self, rows: np.ndarray) -> None:
         """Copy the simulator's readings into the rows where ``rows`` (a boolean mask over slots) is True."""
         _read(self._args, rows)
 
 
-_Block = namedtuple("_Block", [f.name for f in fields(MeasurementBlock)])
+_Block = namedtuple("_Block", [name for name, _ in FLOATS] + ["override", "cycle"])
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -97,11 +119,13 @@ def _read(args, rows):  # pragma: no cover - compiled by numba
             vehicles += src.rho[i, j] * src.cell_length_km[j]
         for r in range(nr):
             vehicles += src.queue[i, r]
+            m.queue_m[i, r] = src.queue[i, r] * src.queue_m_per_veh[r]
             m.ramp_tts_vehh[i, r] = o.tts_vehh[i, 2 + r]
         m.origin_queue_veh[i] = src.origin_queue[i]
         m.vehicles[i] = vehicles + src.origin_queue[i]
         m.entered_veh[i] = src.counters[i, 0]
         m.exited_veh[i] = src.counters[i, 1]
         m.cycle[i] = src.k[i]
+        m.time_h[i] = src.k[i] * src.cycle_h + src.start_h
         m.tts_vehh[i] = o.tts_total_vehh[i]
         m.excess_vehh[i] = o.excess_vehh[i]

@@ -300,7 +300,7 @@ class MeteringTask:
         if config.reward_baseline == "no-metering":
             self.shadow = Simulator(net, self.sim.scenario, replace(cfg, metering=False), n=n)
             self._dark = np.zeros((n, self.n_ramps))
-        self._info = InfoBlock(self)
+        self._info = InfoBlock(self.measured)
         # per-cycle history for rendering (only when asked: 38 MB at n = 1024)
         self.record = record
         if record:
