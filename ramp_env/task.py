@@ -265,6 +265,7 @@ class MeteringTask:
         self.measured = MeasurementBlock.empty(n, self.n_seg, self.n_ramps, net.n_cells)
         self.measured.bind(self.sim)
         self._every_row = np.ones(n, dtype=bool)
+        self._neg_reward_scale = np.array(-float(config.reward_scale))  # 0-d: numpy 2 multiplies by it ~1 us faster than by a float
         kind, params = parse_action(config.action)
         self.action_type = kind(self, params)
         self.action_space = self.action_type.space()
@@ -473,7 +474,7 @@ class MeteringTask:
         if self.faults is not None:
             self.faults.step(np.arange(self.n)[rows], m)
         cost = m.excess_vehh.copy()
-        reward = m.tts_vehh * -self.config.reward_scale
+        reward = m.tts_vehh * self._neg_reward_scale
         if self.shadow is not None:
             reward += self.shadow.step(self._dark, active).tts_total_vehh * self.config.reward_scale
         if self.config.storage_penalty > 0.0:
