@@ -120,7 +120,7 @@ class _LinearGreen(ActionType):
         self._linear = self._map(self.lo, self.hi)
 
     def greens(self, actions: np.ndarray) -> np.ndarray:
-        _clip_affine(actions.reshape(-1), *self._linear)  # in place: the task's own float64 copy
+        _clip_affine(actions, *self._linear)  # in place: the task's own float64 copy
         return actions
 
     @classmethod
@@ -132,9 +132,10 @@ class _LinearGreen(ActionType):
 
 @njit(cache=True, nogil=True)
 def _clip_affine(a, low, high, scale, offset):  # pragma: no cover - compiled by numba
-    """In place: a <- scale * clip(a, low, high) + offset (one compiled pass instead of four ufuncs)."""
+    """In place, ``a`` 2-D: a <- scale * clip(a, low, high) + offset (one compiled pass instead of four ufuncs)."""
     for i in range(a.shape[0]):
-        a[i] = max(min(a[i], high), low) * scale + offset
+        for j in range(a.shape[1]):
+            a[i, j] = max(min(a[i, j], high), low) * scale + offset
 
 
 class NormalizedGreen(_LinearGreen):
