@@ -71,6 +71,8 @@ class DefaultObservation:
         self.segments, self.ramps = net.segment_names, net.ramp_names
         self.storage = net.storage_veh
         self.dim = len(self.records())
+        m = task.measured  # updated in place: the kernel's arguments are fixed
+        self._args = (m.occupancy_pct, m.queue_veh, self.storage, m.green_s, m.cycle, 1.0 / task.cycle_s, 1.0 / task.horizon)
 
     def records(self) -> list[ObservationEntry]:
         """The entries of one cycle's row, in order."""
@@ -80,8 +82,7 @@ class DefaultObservation:
 
     def fill(self, out: np.ndarray) -> None:
         """Write the entries into ``out`` (n, dim), clipped to [0, 1]."""
-        t, m = self.task, self.task.measured
-        _fill_default(out, m.occupancy_pct, m.queue_veh, self.storage, m.green_s, m.cycle, 1.0 / t.cycle_s, 1.0 / t.horizon)
+        _fill_default(out, *self._args)
 
 
 class RichObservation(DefaultObservation):
@@ -93,6 +94,9 @@ class RichObservation(DefaultObservation):
         net = task.network
         self.flow_scale = np.array([s.lanes for s in net.segments], float) * FLOW_SCALE_VEHPH_PER_LANE
         super().__init__(task)
+        m = task.measured
+        self._rich_args = (len(self.segments) + 2 * len(self.ramps) + 1, m.speed_kmh, 1.0 / SPEED_SCALE_KMH, m.flow_vehph,
+                           self.flow_scale, m.demand_vehph, m.ramp_flow_vehph, task.ramp_saturation_vehph)
 
     def records(self) -> list[ObservationEntry]:
         seg = [ObservationEntry(f, "segment", s) for f in (SPEED, FLOW) for s in self.segments]
@@ -100,9 +104,7 @@ class RichObservation(DefaultObservation):
 
     def fill(self, out: np.ndarray) -> None:
         super().fill(out)
-        t, m = self.task, self.task.measured
-        _fill_rich(out, len(self.segments) + 2 * len(self.ramps) + 1, m.speed_kmh, 1.0 / SPEED_SCALE_KMH, m.flow_vehph,
-                   self.flow_scale, m.demand_vehph, m.ramp_flow_vehph, t.ramp_saturation_vehph)
+        _fill_rich(out, *self._rich_args)
 
 
 class FaultFlags:

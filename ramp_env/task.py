@@ -289,7 +289,7 @@ class MeteringTask:
         if self.faults is not None:
             self.observation_type = FaultFlags(self.observation_type)
         width = self.observation_type.dim + self.n_gantries
-        self._rows = np.zeros((n, width))
+        self._rows = np.zeros((n, width), np.float32)  # the observation's dtype: each entry rounded once, when filled
         k = config.history_cycles
         self.history = History(n, k, width) if k > 1 else None
         self.obs_dim = k * width
@@ -521,7 +521,7 @@ class MeteringTask:
         return self.sim.done
 
     def _observation_rows(self) -> np.ndarray:
-        """This cycle's observation rows (n, dim) of the observation type, clipped to [0, 1]."""
+        """This cycle's observation rows (n, dim), float32, of the observation type, clipped to [0, 1]."""
         rows = self._rows
         self.observation_type.fill(rows)
         if self.speed_limits is not None:
