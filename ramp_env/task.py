@@ -281,6 +281,8 @@ class MeteringTask:
             self.action_space = joint_space(self.action_space, self.limit_form.space())
             self.limits_kmh = np.full((n, self.n_gantries), net.vsl.high_kmh)
             self._asked_kmh = None
+        self._action_shape = (self.n_ramps + self.n_gantries,)
+        self._batch_shape = (n, *self._action_shape)
         # detector faults (None when off: no draw, no flag entries)
         self.faults = DetectorFaults(config.sensor_faults, n, self.n_seg, self.cycle_s) if config.sensor_faults else None
         #: per slot: the episode's luck generator (a reset with draw >= 1), else None (the env's generator)
@@ -367,16 +369,14 @@ class MeteringTask:
         a = np.asarray(actions)
         if a.dtype.kind not in "biuf":
             raise ValueError(f"action must be numeric, got {actions!r}")
-        width = self.n_ramps + self.n_gantries
-        expected = (self.n, width)
-        shape = (width,) if single else expected
+        shape = self._action_shape if single else self._batch_shape
         if a.shape != shape:
             raise ValueError(f"action has shape {a.shape}; expected {shape}")
         if a.dtype not in _COMPILED_DTYPES:
             with np.errstate(over="ignore"):  # a longdouble beyond float64's range becomes inf, rejected below
                 a = a.astype(np.float64)
-        copy = np.empty(expected)
-        if not _finite_copy(a.reshape(expected), copy):
+        copy = np.empty(self._batch_shape)
+        if not _finite_copy(a[None] if single else a, copy):
             raise ValueError("action contains NaN or infinite values")
         if self.speed_limits is None:
             return self.action_type.greens(copy)
