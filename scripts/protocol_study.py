@@ -171,17 +171,24 @@ def page(proto: dict, study: dict) -> str:
               "protocol's hindsight test cases."]
     behind = [t for t in proto["tasks"] if study["tasks"][t]["causal_room_pct_ci95"][1] < 0.0]
     if behind:
-        lines += ["", f"On {', '.join(behind)} the open-loop plan trails the best classical controller significantly: "
-                  "where the luck arrives during the day and a controller sees it when it does (an incident), a plan fixed "
-                  "in the morning is not a fair 1, and a reactive rule beats it. "
-                  + ("These tasks are scored as do-no-harm, so their 1 is not used. " if all(
-                      proto["tasks"][t]["scored_as"] == "do-no-harm" for t in behind) else "")
-                  + "A plan that replans when the incident is reported (a fair 1 for such tasks) is left for a later "
-                  "version of the protocol."]
+        lines += ["", f"On {', '.join(behind)} the open-loop plan trails the best classical controller significantly, so "
+                  "a reactive rule scores above 1 there: the plan is warm-started from the controllers' realised schedules, "
+                  "but fixed in the morning it cannot react to the day's luck as it comes. "
+                  + " ".join(BEHIND_WHY[t] for t in behind if t in BEHIND_WHY)
+                  + " A task scored as a share keeps its rule (the score is still the share of the plan's gain); a plan "
+                  "that replans as the luck is seen (a fair 1 for such tasks) is left for a later version of the protocol."]
     return "\n".join(lines) + "\n"
 
 
 FIGURE = ROOT / "docs" / "figures" / "causal_room.png"
+#: Why the open-loop plan may trail the best classical controller on a task, where it does.
+BEHIND_WHY = {
+    "incident": "On incident the luck arrives during the day (the incident) and a controller sees it when it does; "
+                "the task is scored as do-no-harm, so its 1 is not used.",
+    "corridor": "On corridor (10 ramps, 240 block variables a day instead of 72, at the same search budget as the 3-ramp "
+                "tasks) whether the gap is the open loop or a search far from its optimum is not measured yet "
+                "(the search's gain-vs-budget curve); it is scored as a share, so hero-tuned scores above 1 there.",
+}
 
 
 def gain_pct(row: dict, policy: str, over: str = DARK) -> tuple[float, tuple[float, float]]:
