@@ -74,8 +74,20 @@ def hindsight_bound(task: str, data: dict, proto: dict, directory: Path = hindsi
     drift = max(abs(old_dark[d] - x) / x for d, x in zip(days, dark))
     value = float((dark - hind).mean() / (dark - plan).mean())
     ci = bootstrap_ci(lambda i: (dark[i] - hind[i]).mean(1) / (dark[i] - plan[i]).mean(1), len(days))
-    return {"hindsight_bound": value, "hindsight_bound_ci95": ci, "hindsight_days": len(days), "hindsight_draw": draw,
-            "hindsight_tts": float(hind.mean()), "dark_drift_rel": float(drift)}
+    gain = float(100.0 * (dark - hind).mean() / dark.mean())
+    gain_ci = bootstrap_ci(lambda i: 100.0 * (dark[i] - hind[i]).mean(1) / dark[i].mean(1), len(days))
+    return {"hindsight_bound": value, "hindsight_bound_ci95": ci, "hindsight_gain_pct": gain, "hindsight_gain_pct_ci95": gain_ci,
+            "hindsight_days": len(days), "hindsight_draw": draw, "hindsight_tts": float(hind.mean()), "dark_drift_rel": float(drift)}
+
+
+def _bound(r: dict) -> str:
+    """A row's hindsight bound: on the score's scale, or on a do-no-harm task (whose plan's gain may be
+    near 0, so the ratio means nothing) its TTS gain over dark signals (% of dark TTS)."""
+    if "hindsight_bound" not in r:
+        return "—"
+    if r["do_no_harm"]:
+        return f"{r['hindsight_gain_pct']:+.2f} %{_ci(r['hindsight_gain_pct_ci95'], '+.2f')} gain vs dark"
+    return f"{r['hindsight_bound']:.2f}{_ci(r['hindsight_bound_ci95'], '.2f')}"
 
 
 def score_task(task: str, policy: str, tts: np.ndarray, data: dict, proto: dict,
@@ -192,8 +204,7 @@ def markdown(rows: Sequence[dict]) -> str:
               "signals' TTS (negative = less time spent), * where its CI excludes 0.", "",
               "Per task: " + "; ".join(
                   f"{t}: {first[t]['n_days']} days x {first[t]['n_draws']} draws, comparison {first[t]['comparison']}"
-                  + (f", hindsight bound {first[t]['hindsight_bound']:.2f}{_ci(first[t]['hindsight_bound_ci95'], '.2f')} "
-                     f"({first[t]['hindsight_days']} days, draw {first[t]['hindsight_draw']})"
+                  + (f", hindsight bound {_bound(first[t])} ({first[t]['hindsight_days']} days, draw {first[t]['hindsight_draw']})"
                      if "hindsight_bound" in first[t] else "") for t in tasks) + "."]
     return "\n".join(lines) + "\n"
 
@@ -203,15 +214,15 @@ def task_table(rows: Sequence[dict]) -> str:
     the hindsight bound, and the comparison controller's score; the README's score-2 references."""
     tasks = list(dict.fromkeys(r["task"] for r in rows))
     by = {(r["task"], r["policy"]): r for r in rows}
-    lines = ["| task | cases (days × draws) | scored as | stochastic plan: TTS gain vs dark, % | hindsight bound (score) "
-             "| best classical (validation days) |", "|---|---|---|---|---|---|"]
+    lines = ["| task | cases (days × draws) | scored as | stochastic plan: TTS gain vs dark, % | hindsight bound (score; "
+             "do no harm: gain vs dark) | best classical (validation days) |", "|---|---|---|---|---|---|"]
     for t in tasks:
         plan = by[(t, STOCHASTIC_PLAN)]
         best = by[(t, plan["comparison"])]
         lines.append("| " + " | ".join([
             t, f"{plan['n_days']} × {plan['n_draws']}", "do no harm" if plan["do_no_harm"] else "share",
             f"{plan['reference_gain_pct']:.2f}{_ci(plan['reference_gain_pct_ci95'], '.2f')}",
-            f"{plan['hindsight_bound']:.2f}{_ci(plan['hindsight_bound_ci95'], '.2f')}" if "hindsight_bound" in plan else "—",
+            _bound(plan),
             f"{plan['comparison']}: {_value(best)}"]) + " |")
     return "\n".join(lines) + "\n"
 
@@ -220,7 +231,7 @@ def aggregate_markdown(summary: Sequence[dict]) -> str:
     """:func:`aggregate`'s rows as a table: per policy its task count, mean score over the tasks scored
     as shares, do-no-harm violations, and mean paired difference against the comparison controllers."""
     lines = ["| policy | tasks | mean score (tasks scored as shares) | do-no-harm violations "
-             "| vs best classical, mean % of dark TTS [95 % CI] |", "|---|---|---|---|---|"]
+             "| vs best classical: mean TTS difference, % of dark TTS (+ = more time spent) [95 % CI] |", "|---|---|---|---|---|"]
     for a in sorted(summary, key=lambda a: (-a["tasks"], a["diff_vs_comparison_pct"])):
         score = f"{a['mean_score']:.2f} ({a['tasks_scored_as_shares']})" if a["tasks_scored_as_shares"] else "—"
         lines.append(f"| {a['policy']} | {a['tasks']} | {score} | {a['violations']} | {a['diff_vs_comparison_pct']:+.2f}"

@@ -48,6 +48,7 @@ POLICIES: dict[str, tuple[str, ...]] = {
     "learning-curves": ("no-metering", "hero-tuned", "alinea-tuned"),  # the levels drawn on the learning curves
     "score-v2": ("ppo", "ppo-residual", "recurrent-ppo", "ppo-shared"),  # the learners run on score 2's grid (the
     # controllers' records ship with its references)
+    "score-v2-aggregate": ("ppo", "ppo-residual", "recurrent-ppo", "ppo-shared"),
 }
 #: How the tables mark the references (as agents.evaluation.MARKS) and name the Godunov-trained agent on METANET.
 MARKS = {"mpc": "‡", "oracle": "†"}
@@ -178,18 +179,35 @@ def leaderboard_aggregate(out: Path) -> str:
     return aggregate_markdown(read(out / "leaderboard.json"))
 
 
-def score_v2_table(out: Path) -> str:
-    """The README's score-2 tables: per task the shipped grid references; per task and learner (run by
-    ``ramp-env score``) the score and paired difference; per policy the aggregate, the best classical
-    controllers' beside the learners'."""
+def _score_v2_rows(out: Path) -> tuple[list[dict], list[dict]]:
+    """(the shipped grid references' rows, the learners' rows of a ``ramp-env score`` run) on its tasks."""
     sys.path.insert(0, str(ROOT))
-    from agents.grid_score import aggregate, aggregate_markdown, markdown, shipped_rows, task_table
+    from agents.grid_score import shipped_rows
 
     learned = read(out / "runs.json")["summary"]
-    tasks = list(dict.fromkeys(r["task"] for r in learned))
-    shipped = shipped_rows(tasks)
+    return shipped_rows(list(dict.fromkeys(r["task"] for r in learned))), learned
+
+
+def _score_v2_aggregate(shipped: list[dict], learned: list[dict]) -> str:
+    from agents.grid_score import aggregate, aggregate_markdown
+
     classical = [r for r in shipped if r["policy"] in {s["comparison"] for s in shipped}]
-    return "\n".join([task_table(shipped), markdown(learned), aggregate_markdown(aggregate([*classical, *learned]))])
+    return aggregate_markdown(aggregate([*classical, *learned]))
+
+
+def score_v2_table(out: Path) -> str:
+    """docs/score_v2.md's tables: per task the shipped grid references; per task and learner (run by
+    ``ramp-env score``) the score and paired difference; per policy the aggregate, the best classical
+    controllers' beside the learners'."""
+    from agents.grid_score import markdown, task_table
+
+    shipped, learned = _score_v2_rows(out)
+    return "\n".join([task_table(shipped), markdown(learned), _score_v2_aggregate(shipped, learned)])
+
+
+def score_v2_aggregate(out: Path) -> str:
+    """The README's score-2 table: the aggregate of :func:`score_v2_table`."""
+    return _score_v2_aggregate(*_score_v2_rows(out))
 
 
 #: The page name of the README (outside docs/).
@@ -229,7 +247,9 @@ TABLES: dict[str, Table] = {
     "leaderboard": Table("ramp-env leaderboard --out {out}", "", "leaderboard", leaderboard_aggregate,
                          (("leaderboard.png", "leaderboard.png"),), page=README),
     "score-v2": Table("ramp-env score --policy {policies} --tasks shipped --out {out} --no-progress", "", "score_v2",
-                      score_v2_table, page=README),
+                      score_v2_table, page="score_v2.md"),
+    "score-v2-aggregate": Table("ramp-env score --policy {policies} --tasks shipped --out {out} --no-progress", "",
+                                "score_v2", score_v2_aggregate, page=README),
     "learning-curves": Table("ramp-env plot agents/models --out {out} --references {policies}", "", "learning_curves", None,
                              tuple((f"learning_curves_{k}.png", f"agents/learning_curves_{k}.png")
                                    for k in ("nominal", "nominal-metanet", "lane-drop", "heavy", "incident", "sensor-faults",
@@ -271,6 +291,7 @@ def main() -> int:
             page = readme if TABLES[name].page == README else docs / TABLES[name].page
             replace_block(page.read_text(), name, "", str(page))
     differs: list[str] = []
+    ran: set[str] = set()
     for name in names:
         table = TABLES[name]
         seeds = args.seeds or table.seeds
@@ -278,8 +299,9 @@ def main() -> int:
         day = 1 if seeds and 1 in _seed_list(seeds) else _seed_list(seeds)[0] if seeds else 0
         command = table.command.format(seeds=seeds, out=out, policies=",".join(POLICIES.get(name, ())), day=day)
         print(f"[{name}] {command}", file=sys.stderr, flush=True)
-        if not args.no_run:
+        if not args.no_run and command not in ran:  # two tables of one run (score-v2's) run it once
             run(command)
+            ran.add(command)
         if table.format is not None:
             page = readme if table.page == README else docs / table.page
             new = replace_block(page.read_text(), name, table.format(out), str(page))

@@ -125,3 +125,17 @@ def test_the_readme_tables_name_every_task_and_policy(toy):
     assert [line.split(" | ")[0] for line in lines[2:]] == ["| hero-tuned", "| alinea"]  # the better one first
     hero = next(a for a in summary if a["policy"] == "hero-tuned")
     assert hero["diff_vs_comparison_pct"] == 0.0 and hero["tasks_scored_as_shares"] == 1
+
+
+@pytest.mark.slow
+def test_the_docs_score_2_references_are_the_shipped_ones():
+    from pathlib import Path
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "score_v2.md").read_text()
+    block = page.split("<!-- table: score-v2 -->\n")[1].split("<!-- /table -->")[0]
+    first = block.split("\n\n")[0] + "\n"
+    tasks = [line.split(" | ")[0].lstrip("| ") for line in first.splitlines()[2:]]
+    assert set(tasks) == {p.stem for p in stochastic_plan.GRID_DIR.glob("*.json")} - {"protocol"}, (
+        "docs/score_v2.md lacks shipped tasks: python scripts/readme_tables.py --only score-v2,score-v2-aggregate --write")
+    assert first == grid_score.task_table(grid_score.shipped_rows(tasks)), (
+        "docs/score_v2.md's references differ from the shipped ones: python scripts/readme_tables.py --only score-v2 --write")
