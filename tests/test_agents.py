@@ -209,7 +209,9 @@ def test_training_interrupted_by_sigint_keeps_scorable_folders_and_resumes_to_th
     out = tmp_path / "run"
     argv = [sys.executable, "-m", "agents.cli", "train", "--task", "nominal", "--preset", "fast", "--timesteps", "57600",
             "--eval-every", "5760", "--out", str(out), "--no-progress"]
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # a shell's background job starts with SIGINT ignored, and a child inherits that: give it the default
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 240
     while not (out / "last" / "meta.json").is_file() and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.2)
