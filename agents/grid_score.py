@@ -234,6 +234,8 @@ def aggregate_markdown(summary: Sequence[dict]) -> str:
              "| vs best classical: mean TTS difference, % of dark TTS (+ = more time spent) [95 % CI] |", "|---|---|---|---|---|"]
     for a in sorted(summary, key=lambda a: (-a["tasks"], a["diff_vs_comparison_pct"])):
         score = f"{a['mean_score']:.2f} ({a['tasks_scored_as_shares']})" if a["tasks_scored_as_shares"] else "—"
-        lines.append(f"| {a['policy']} | {a['tasks']} | {score} | {a['violations']} | {a['diff_vs_comparison_pct']:+.2f}"
-                     f"{_ci(a['diff_vs_comparison_pct_ci95'], '+.2f')}{' *' if a['significant'] else ''} |")
+        lo, hi = a["diff_vs_comparison_pct_ci95"]
+        fmt = "+.3f" if max(abs(lo), abs(hi)) < 0.005 else "+.2f"  # a comparison controller's own near-0 difference
+        lines.append(f"| {a['policy']} | {a['tasks']} | {score} | {a['violations']} | {a['diff_vs_comparison_pct']:{fmt}}"
+                     f"{_ci(a['diff_vs_comparison_pct_ci95'], fmt)}{' *' if a['significant'] else ''} |")
     return "\n".join(lines) + "\n"
