@@ -191,12 +191,13 @@ BEHIND_WHY = {
 }
 
 
-def gain_pct(row: dict, policy: str, over: str = DARK) -> tuple[float, tuple[float, float]]:
-    """``policy``'s paired TTS gain over ``over`` (dark signals by default) as % of dark TTS on a
-    task's validation cases (day means, bootstrap 95 % CI over days), from the study's TTS matrices."""
-    dark, base, tts = (np.array(row["tts"][p]).mean(1) for p in (DARK, over, policy))
-    value = float(100.0 * (base - tts).mean() / dark.mean())
-    return value, bootstrap_ci(lambda i: 100.0 * (base[i] - tts[i]).mean(1) / dark[i].mean(1), len(dark))
+def gain_pct(tts: dict, policy: str, over: str = DARK) -> tuple[float, tuple[float, float]]:
+    """``policy``'s paired TTS gain over ``over`` (dark signals by default), mean(TTS_over − TTS_policy)
+    as % of dark TTS, on a task's validation cases (day means, bootstrap 95 % CI over days); ``tts``:
+    policy -> (days, draws) veh h, arrays or the study's lists."""
+    dark, base, mine = (np.asarray(tts[p]).mean(1) for p in (DARK, over, policy))
+    value = float(100.0 * (base - mine).mean() / dark.mean())
+    return value, bootstrap_ci(lambda i: 100.0 * (base[i] - mine[i]).mean(1) / dark[i].mean(1), len(dark))
 
 
 def ladder(study: dict, path: Path) -> None:
@@ -221,7 +222,7 @@ def ladder(study: dict, path: Path) -> None:
                 row = study["tasks"][t]
                 if pick(row) not in row["tts"] or (panel == 1 and k == 0):
                     continue
-                value, ci = gain_pct(row, pick(row), DARK if panel == 0 else row["best_classical"])
+                value, ci = gain_pct(row["tts"], pick(row), DARK if panel == 0 else row["best_classical"])
                 ax.errorbar(value, y + (k - 1) * 0.22, xerr=[[value - ci[0]], [ci[1] - value]], fmt=marker, color=color,
                             capsize=2, label=None if label in labelled else label)
                 labelled.add(label)
@@ -291,20 +292,12 @@ def summary(task: str, data: dict) -> dict:
 
 def decide(task: str, tts: dict[str, np.ndarray]) -> dict:
     """What the protocol takes from one task's validation TTS (veh h, policy -> (days, draws))."""
-    dark = tts[DARK]
-    day = {p: v.mean(axis=1) for p, v in tts.items()}
-    n = dark.shape[0]
     classical = [p for p in warm_policies(get_task(task)) if p != DARK]
     best = min(classical, key=lambda p: float(tts[p].mean()))
 
-    def pct(a: str, b: str) -> tuple[float, tuple[float, float]]:  # mean(b - a) as % of dark TTS: a's gain over b
-        value = float(100.0 * (day[b] - day[a]).mean() / day[DARK].mean())
-        ci = bootstrap_ci(lambda i: 100.0 * (day[b][i] - day[a][i]).mean(1) / day[DARK][i].mean(1), n)
-        return value, ci
-
-    room, room_ci = pct(STOCHASTIC_PLAN, DARK)
-    causal, causal_ci = pct(STOCHASTIC_PLAN, best)
-    best_gain, best_gain_ci = pct(best, DARK)
+    room, room_ci = gain_pct(tts, STOCHASTIC_PLAN)
+    causal, causal_ci = gain_pct(tts, STOCHASTIC_PLAN, best)
+    best_gain, best_gain_ci = gain_pct(tts, best)
     return {"mean_tts": {p: float(v.mean()) for p, v in tts.items()},
             "best_classical": best, "best_classical_gain_pct": best_gain, "best_classical_gain_pct_ci95": best_gain_ci,
             "plan_room_pct": room, "plan_room_pct_ci95": room_ci,

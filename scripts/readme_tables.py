@@ -36,6 +36,8 @@ ROOT = Path(__file__).resolve().parents[1]
 #: The classical controllers tuned on validation days (baselines/params), and the agent trained on METANET.
 TUNED_CLASSICAL = ("alinea-tuned", "pi-alinea-tuned", "ip-tuned", "hero-tuned")
 METANET_AGENT = "agents/models/metanet-nominal"
+#: The shipped learning agents.
+LEARNERS = ("ppo", "ppo-residual", "recurrent-ppo", "ppo-shared")
 #: The policies of each table, in the order of its rows (Results) or columns (maps, METANET).
 #: Add a policy to a table here, one line each.
 POLICIES: dict[str, tuple[str, ...]] = {
@@ -46,9 +48,8 @@ POLICIES: dict[str, tuple[str, ...]] = {
                         "ppo", METANET_AGENT),
     "map-metanet": ("fixed-time", "alinea-critical", "alinea", "pi-alinea", "ip", "hero", *TUNED_CLASSICAL, "mpc", "oracle"),
     "learning-curves": ("no-metering", "hero-tuned", "alinea-tuned"),  # the levels drawn on the learning curves
-    "score-v2": ("ppo", "ppo-residual", "recurrent-ppo", "ppo-shared"),  # the learners run on score 2's grid (the
-    # controllers' records ship with its references)
-    "score-v2-aggregate": ("ppo", "ppo-residual", "recurrent-ppo", "ppo-shared"),
+    "score-v2": LEARNERS,  # run on score 2's grid (the controllers' records ship with its references)
+    "score-v2-aggregate": LEARNERS,
 }
 #: How the tables mark the references (as agents.evaluation.MARKS) and name the Godunov-trained agent on METANET.
 MARKS = {"mpc": "‡", "oracle": "†"}
