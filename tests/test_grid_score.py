@@ -139,3 +139,15 @@ def test_the_docs_score_2_references_are_the_shipped_ones():
         "docs/score_v2.md lacks shipped tasks: python scripts/readme_tables.py --only score-v2,score-v2-aggregate --write")
     assert first == grid_score.task_table(grid_score.shipped_rows(tasks)), (
         "docs/score_v2.md's references differ from the shipped ones: python scripts/readme_tables.py --only score-v2 --write")
+
+
+def test_the_docs_score_2_prose_quotes_its_table():
+    from pathlib import Path
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "score_v2.md").read_text()
+    block = page.split("<!-- table: score-v2 -->\n")[1].split("<!-- /table -->")[0]
+    prose = page.split("<!-- /table -->")[1]
+    # the figures the reading of the tables quotes are the table's (rewritten with it, or the prose is stale)
+    assert "**1.11** [1.02, 1.21]" in prose and "| nominal-vsl | ppo | 1.11 [1.02, 1.21] | -1.05 [-1.55, -0.57] * |" in block
+    assert "1.05 % of dark signals' TTS\n[0.57, 1.55]" in prose
+    assert "0.11 % [0.01, 0.20]" in prose and "| lane-drop-vsl | ppo | +0.30 % [-0.05, +0.75] (do no harm) | -0.11 [-0.20, -0.01] * |" in block
