@@ -24,7 +24,7 @@ import json
 import math
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -358,11 +358,14 @@ TRACE_KEYS = ("time_h", "occupancy_pct", "flow_vehph", "speed_kmh", "green_s", "
 
 def run_policy(policy: Policy, scenario: str, seeds: Sequence[int], trace: bool = False,
                env_overrides: dict[str, Any] | None = None, task: str | None = None,
-               draws: Sequence[int] | None = None) -> tuple[list[dict], dict[str, np.ndarray] | None]:
+               draws: Sequence[int] | None = None,
+               scenario_overrides: Mapping[str, Any] | None = None) -> tuple[list[dict], dict[str, np.ndarray] | None]:
     """Run ``policy`` on ``scenario`` for every seed in one vector env; returns (records, traces).
 
     ``draws``: one luck draw per seed (the env's reset option ``draw``: the cases are (day, draw)
     pairs, and each record holds its ``draw``); None: every seed's own stream, records without a draw.
+    ``scenario_overrides``: the reset option ``scenario`` (fields of the scenario replaced for every
+    episode, e.g. ``{"variation": {"noise_source": "luck"}}``), None: the scenario as it is.
 
     ``trace``: also return per-cycle series, arrays (cycles, seeds, ...) of :data:`TRACE_KEYS`, the
     cell occupancies and, for controllers with one, the setpoints (for the paper's figures).
@@ -379,7 +382,9 @@ def run_policy(policy: Policy, scenario: str, seeds: Sequence[int], trace: bool 
         raise ValueError(f"policy {policy.name!r}{f' on task {task!r}' if task else ''}: {why}")
     if draws is not None and len(draws) != len(seeds):
         raise ValueError(f"draws: {len(draws)} draws for {len(seeds)} seeds (one per case)")
-    obs, info = venv.reset(seed=[int(s) for s in seeds], options=None if draws is None else {"draw": [int(d) for d in draws]})
+    reset_options = {**({} if draws is None else {"draw": [int(d) for d in draws]}),
+                     **({"scenario": dict(scenario_overrides)} if scenario_overrides else {})}
+    obs, info = venv.reset(seed=[int(s) for s in seeds], options=reset_options or None)
     actor = policy.build(venv, seeds)
     step = venv.step_greens if policy.privileged else venv.step
     series: dict[str, list] = {}
@@ -407,8 +412,8 @@ def run_policy(policy: Policy, scenario: str, seeds: Sequence[int], trace: bool 
 
 
 def run_task(policy: Policy | str, task: Task | str, seeds: Sequence[int], trace: bool = False,
-             env_overrides: dict[str, Any] | None = None,
-             draws: Sequence[int] | None = None) -> tuple[list[dict], dict[str, np.ndarray] | None]:
+             env_overrides: dict[str, Any] | None = None, draws: Sequence[int] | None = None,
+             scenario_overrides: Mapping[str, Any] | None = None) -> tuple[list[dict], dict[str, np.ndarray] | None]:
     """:func:`run_policy` on a suite ``task`` (a :class:`~ramp_env.suite.Task` or its name): its env
     options, with ``env_overrides`` on top (agent-side ones; a traffic option that changes the task
     raises ValueError), the task's name in every record; ``policy``: a :class:`Policy` or a name
@@ -418,7 +423,8 @@ def run_task(policy: Policy | str, task: Task | str, seeds: Sequence[int], trace
     scenario = options.pop("scenario", "nominal")
     if isinstance(policy, str):
         policy = resolve_policy(policy, scenario, task=task.name)
-    return run_policy(policy, scenario, seeds, trace=trace, env_overrides=options, task=task.name, draws=draws)
+    return run_policy(policy, scenario, seeds, trace=trace, env_overrides=options, task=task.name, draws=draws,
+                      scenario_overrides=scenario_overrides)
 
 
 def _record(policy: Policy, scenario: str, seed: int, ep: dict, i: int, venv: RampMeteringVectorEnv,

@@ -17,7 +17,7 @@ import dataclasses
 import json
 import time
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -58,16 +58,17 @@ def warm_policies(task: Task) -> list[str]:
     return names + (list(MTFC_CONTROLLERS) if task.options.get("vsl") else [])
 
 
-def plan_days(task: Task, days: Sequence[int], search: OracleParams = SEARCH,
-              plan_draws: Sequence[int] = PLAN_DRAWS) -> tuple[dict[str, np.ndarray], OracleResult]:
+def plan_days(task: Task, days: Sequence[int], search: OracleParams = SEARCH, plan_draws: Sequence[int] = PLAN_DRAWS,
+              scenario_overrides: Mapping[str, Any] | None = None) -> tuple[dict[str, np.ndarray], OracleResult]:
     """The stochastic plans of ``days`` of ``task``: (plan :data:`agents.evaluation.PLAN_KEYS` ->
     (days, cycles, ...), the search's result). A day's plan does not depend on the other days
-    searched with it (per-day search streams, batch-independent controllers)."""
+    searched with it (per-day search streams, batch-independent controllers). ``scenario_overrides``:
+    the reset option ``scenario`` of every run (warm starts and search), None: the task as it is."""
     seeds, draws = cases(days, plan_draws)
     k = len(plan_draws)
     warm, warm_limits = {}, {}
     for name in warm_policies(task):
-        _, trace = run_task(name, task, seeds, trace=True, draws=draws)
+        _, trace = run_task(name, task, seeds, trace=True, draws=draws, scenario_overrides=scenario_overrides)
         per_day = lambda series: np.swapaxes(series, 0, 1).reshape(len(days), k, series.shape[0], -1)  # noqa: E731
         greens = per_day(trace["green_s"])
         limits = per_day(trace["speed_limit_kmh"]) if "speed_limit_kmh" in trace else None
@@ -76,7 +77,7 @@ def plan_days(task: Task, days: Sequence[int], search: OracleParams = SEARCH,
             if limits is not None:
                 warm_limits[f"{name}@{draw}"] = limits[:, j]
     venv = RampMeteringVectorEnv(len(seeds), **task.env_options())
-    venv.reset(seed=seeds, options={"draw": draws})
+    venv.reset(seed=seeds, options={"draw": draws, **({"scenario": dict(scenario_overrides)} if scenario_overrides else {})})
     result = plan_task(venv.task, warm, search, day_keys=list(days), warm_limits=warm_limits or None, draws=k)
     return plan_of(result), result
 

@@ -196,7 +196,7 @@ class Simulator:
         self._n_chunks = min(self.n, 4 * get_num_threads())
 
     # ------------------------------------------------------------------ episodes
-    def reset(self, rngs, indices=None, scenarios=None, luck=None) -> None:
+    def reset(self, rngs, indices=None, scenarios=None, luck=None, noise=None) -> None:
         """Start new episodes in scenario slots ``indices`` (default all).
 
         ``rngs``: one ``numpy.random.Generator`` (or None: the nominal day, median breakdown flows,
@@ -209,6 +209,8 @@ class Simulator:
         ``luck``: optional generators (one per index) that draw the breakdown flows, the incident, the
         rain that falls and the overrun instead of ``rngs`` (the demand, the forecast and the published
         closure stay ``rngs``').
+        ``noise``: optional generators (one per index, or None for the day's own) that draw the
+        demand's per-cycle noise (:meth:`Scenario.demand_days`); the day's scale and shift stay ``rngs``'.
         """
         idx = self._rows if indices is None else np.asarray(indices, dtype=np.int64)
         if len(rngs) != len(idx):
@@ -232,10 +234,10 @@ class Simulator:
             if scen is not self.scenario or scenarios is not None:
                 self.lanes_schedules[i] = scen.lanes_schedule(self.network, cyc)
         if all(sc is self.scenario for sc in scens):
-            self.demand_days[idx] = self.scenario.demand_days(self.network, cyc, rngs)
+            self.demand_days[idx] = self.scenario.demand_days(self.network, cyc, rngs, noise)
         else:
             for j, i in enumerate(idx):
-                self.demand_days[i] = scens[j].demand_days(self.network, cyc, [rngs[j]])[0]
+                self.demand_days[i] = scens[j].demand_days(self.network, cyc, [rngs[j]], None if noise is None else [noise[j]])[0]
         streams = ("origin", *self.network.ramp_names)
         t_mid = self.scenario.cycle_mid_h(cyc)
         for j, i in enumerate(idx):  # the calendar and the forecast are the day's: an operator has them in the morning

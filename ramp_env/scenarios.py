@@ -17,6 +17,8 @@ Scenario TOML schema::
     shift_sd_min = 10.0      # sd of the day's peak timing shift (min)
     noise_sd = 0.05          # relative sd of per-cycle noise, AR(1) in time
     noise_corr = 0.8         # AR(1) correlation of the noise from one cycle to the next
+    noise_source = "day"     # optional: "day" (the noise is the day's, as its scale and shift) or "luck"
+                             # (drawn anew for each luck draw >= 1 of the day: ramp_env.task.noise_generator)
     [[lane_changes]]         # the paper's "sudden change"
     segment = "S2"
     lanes = 2
@@ -104,6 +106,11 @@ class DemandProfile:
         return np.stack([np.interp(times_h, self.times_h, self.flows_vehph[n]) for n in names], axis=-1)
 
 
+#: Where a day's per-cycle demand noise comes from: the day's generator (a plan for the day knows
+#: it), or the luck of each draw (a plan for the day knows only the scale, the shift and the profile).
+NOISE_SOURCES = ("day", "luck")
+
+
 @dataclass(frozen=True)
 class DemandVariation:
     """Day-to-day demand variation (see the module docstring for the meaning of each field)."""
@@ -112,6 +119,7 @@ class DemandVariation:
     shift_sd_min: float = 10.0
     noise_sd: float = 0.05
     noise_corr: float = 0.8
+    noise_source: str = field(default="day", metadata={"omit_at_default": True})
 
     def __post_init__(self) -> None:
         for name, high in (("scale_sd", 0.5), ("shift_sd_min", 120.0), ("noise_sd", 0.5)):
@@ -120,6 +128,8 @@ class DemandVariation:
                 raise ValueError(f"variation.{name} must be in [0, {high}], got {v!r}")
         if not (isinstance(self.noise_corr, (int, float)) and 0.0 <= self.noise_corr < 1.0):
             raise ValueError(f"variation.noise_corr must be in [0, 1), got {self.noise_corr!r}")
+        if self.noise_source not in NOISE_SOURCES:
+            raise ValueError(f"variation.noise_source must be one of {list(NOISE_SOURCES)}, got {self.noise_source!r}")
 
 
 @dataclass(frozen=True)
@@ -224,11 +234,14 @@ class Scenario:
             raise ValueError(f"scenario {self.name!r}: initial_state.density_vehpkmpl has {len(self.initial_state.density_vehpkmpl)} "
                              f"values; the network has {network.n_cells} cells")
 
-    def demand_days(self, network: Network, cycle_s: float, rngs) -> np.ndarray:
+    def demand_days(self, network: Network, cycle_s: float, rngs, noise=None) -> np.ndarray:
         """Demand (veh/h) per cycle, shape (len(rngs), n_cycles, 1 + ramps), columns [origin, ramps...].
 
         Each entry of ``rngs`` is a ``numpy.random.Generator`` (one drawn day: one call drawing the
         scale, the peak shift and the AR(1) innovations, in that order) or None (the nominal profile).
+        ``noise``: optional generators, one per entry (None: that day's own), that draw the AR(1)
+        innovations in place of the day's (which are still drawn, so the day's generator moves on
+        as without them).
         """
         names = (ORIGIN, *network.ramp_names)
         t_mid = self.cycle_mid_h(cycle_s)
@@ -240,6 +253,8 @@ class Scenario:
             if rng is not None:
                 rng.standard_normal(out=z[j])
                 drawn[j] = True
+                if noise is not None and noise[j] is not None:
+                    noise[j].standard_normal(out=z[j, 2:])
         knots = np.array([self.demand.flows_vehph[name] for name in names], dtype=float)
         out = np.empty((n, n_t, n_s))
         _demand_days(np.asarray(self.demand.times_h, dtype=float), knots, t_mid, z, drawn, v.scale_sd, v.shift_sd_min / 60.0,

@@ -192,8 +192,14 @@ class EnvConfig:
 
 
 RESET_OPTIONS = ("demand_seed", "nominal_day", "scenario", "draw")
-#: The spawn-key element that marks a day's luck generators (:func:`luck_generator`).
-LUCK_KEY = 0x1CC
+#: The spawn-key elements that mark a day's luck generators (:func:`luck_generator`) and its
+#: demand-noise generators (:func:`noise_generator`).
+LUCK_KEY, NOISE_KEY = 0x1CC, 0x401
+
+
+def _derived(day_rng: np.random.Generator, key: int, draw: int) -> np.random.Generator:
+    seq = day_rng.bit_generator.seed_seq
+    return np.random.default_rng(np.random.SeedSequence(seq.entropy, spawn_key=(*seq.spawn_key, key, int(draw))))
 
 
 def luck_generator(day_rng: np.random.Generator, draw: int) -> np.random.Generator:
@@ -201,8 +207,14 @@ def luck_generator(day_rng: np.random.Generator, draw: int) -> np.random.Generat
     sequence of ``day_rng``, with spawn key ``(..., LUCK_KEY, draw)``), nothing drawn from ``day_rng``.
     It draws what a causal controller cannot know ahead: the breakdown flows, the incident, the
     sensor noise and the detector faults; the demand of the day stays ``day_rng``'s."""
-    seq = day_rng.bit_generator.seed_seq
-    return np.random.default_rng(np.random.SeedSequence(seq.entropy, spawn_key=(*seq.spawn_key, LUCK_KEY, int(draw))))
+    return _derived(day_rng, LUCK_KEY, draw)
+
+
+def noise_generator(day_rng: np.random.Generator, draw: int) -> np.random.Generator:
+    """Draw ``draw`` (>= 1) of a day's per-cycle demand noise, where the scenario's
+    ``variation.noise_source`` is ``"luck"``: spawn key ``(..., NOISE_KEY, draw)`` of the day's seed,
+    apart from :func:`luck_generator`'s (the breakdowns and the rest of the luck stay as they are)."""
+    return _derived(day_rng, NOISE_KEY, draw)
 
 
 def check_draws(value: Any, n: int) -> list[int]:
@@ -440,10 +452,14 @@ class MeteringTask:
             day_rngs = [np.random.default_rng(int(options["demand_seed"])) for _ in idx]
         luck = [rng if d == 0 else luck_generator(rng, d) for rng, d in zip(day_rngs, draws)]
         scenarios = None
+        scen = self.sim.scenario
         if options.get("scenario"):
-            scen = self.sim.scenario.with_overrides(**dict(options["scenario"]))
+            scen = scen.with_overrides(**dict(options["scenario"]))
             scenarios = [scen] * len(idx)
-        self.sim.reset(day_rngs, idx, scenarios, luck)
+        noise = None
+        if scen.variation.noise_source == "luck":  # a draw >= 1 brings its own minute-scale demand noise
+            noise = [noise_generator(rng, d) if d and rng is not None else None for rng, d in zip(day_rngs, draws)]
+        self.sim.reset(day_rngs, idx, scenarios, luck, noise)
         for j, i in enumerate(idx):
             self.luck[i] = luck[j] if draws[j] else None
         for reading in self.readings.values():

@@ -102,3 +102,35 @@ def test_a_plan_replays_on_every_draw_of_its_day():
     recs = run_task(replay_on_draws({"green_s": greens}, 2), "nominal", seeds, draws=draws)[0]
     fixed = run_task(replay_on_draws({"green_s": greens[:1]}, 1), "nominal", [141], draws=[1])[0]
     assert recs[3]["tts"] == pytest.approx(fixed[0]["tts"], rel=1e-12)
+
+
+NOISE_AS_LUCK = {"variation": {"noise_source": "luck"}}
+
+
+def _reset_noise_as_luck(draws, seed=7, scenario="rain"):
+    venv = RampMeteringVectorEnv(len(draws), scenario=scenario)
+    venv.reset(seed=[seed] * len(draws), options={"draw": list(draws), "scenario": NOISE_AS_LUCK})
+    return venv.task.sim
+
+
+def test_noise_as_luck_changes_only_the_minute_scale_noise():
+    day, luck = _reset([0, 1, 2], scenario="rain"), _reset_noise_as_luck([0, 1, 2, 1])
+    quiet = RampMeteringVectorEnv(1, scenario="rain")
+    quiet.reset(seed=[7], options={"scenario": {"variation": {"noise_sd": 0.0}}})
+    profile = quiet.task.sim.demand_days[0]
+    np.testing.assert_array_equal(luck.demand_days[0], day.demand_days[0])  # draw 0: the day's own noise
+    np.testing.assert_array_equal(luck.demand_days[1], luck.demand_days[3])  # the same draw, the same noise
+    assert not np.array_equal(luck.demand_days[1], luck.demand_days[2])
+    for i in (1, 2):  # the day's scale and shift kept: the noise is relative (5 % sd) around the same profile
+        ratio = luck.demand_days[i][profile > 0] / profile[profile > 0]
+        assert abs(np.mean(ratio) - 1.0) < 0.02 and 0.02 < np.std(ratio) < 0.08
+    np.testing.assert_array_equal(luck.breakdown_fraction, np.concatenate([day.breakdown_fraction, day.breakdown_fraction[1:2]]))
+    for i in range(3):  # the forecast is the day's, the rain that falls the luck's, both as before
+        np.testing.assert_array_equal(luck.forecasts[i], day.forecasts[i])
+        assert luck.rains[i] == day.rains[i]
+
+
+def test_a_bad_noise_source_is_named():
+    with pytest.raises(ValueError, match=r"variation.noise_source must be one of \['day', 'luck'\]"):
+        RampMeteringVectorEnv(1).reset(
+            seed=[1], options={"scenario": {"variation": {"noise_source": "week"}}})
