@@ -346,11 +346,11 @@ AGENT_TARGET_SCORE, AGENT_TARGET_CHANGE_PCT = 0.7, -3.0
 
 
 def agents_table() -> str:
-    """Per task: the best shipped agent (the per-task ones, :data:`agents.evaluation.PER_TASK_AGENTS`,
-    and the shared one; by score, by ΔTTS on a do-no-harm task), the best causal classical controller
+    """Per task: the best shipped agent (the registered ones, :func:`agents.evaluation.agent_kinds`;
+    by score, by ΔTTS on a do-no-harm task), the best causal classical controller
     on the same test days, the paired TTS change of the agent against it (%, 95 % CI) and whether
     the agents' bar is met, from the shipped references and submissions."""
-    from agents.evaluation import PER_TASK_AGENTS, SHARED
+    from agents.evaluation import agent_kinds
     from agents.references import load, shipped_tasks
     from agents.leaderboard import shipped_records
     from agents.score import best_classical, by_policy, cell, paired_change_pct, score_records, training_note
@@ -359,7 +359,7 @@ def agents_table() -> str:
     for name in shipped_tasks():
         data = load(name)[0]
         records, days = shipped_records(name), data["days"]
-        agents = [p for p in (*PER_TASK_AGENTS, SHARED) if any(r["policy"] == p for r in records)]
+        agents = [p for p in agent_kinds() if any(r["policy"] == p for r in records)]
         classical = best_classical(records, days)
         classical_cell = f"`{classical}` {cell(score_records(records, data, [classical])[0])}"
         if not agents:

@@ -2,9 +2,11 @@
 
 Policies are controller names (:data:`baselines.CONTROLLERS`), the model-based references ``mpc``
 (causal, privileged: it reads the simulator state) and ``oracle`` (the best plan found in hindsight, not an optimum: it knows
-the day in advance, non-causal), ``ppo`` (the model shipped for the scenario), or a path to a
-saved PPO model. Every policy runs on the native vector env, one batch of all seeds per (policy,
-scenario); seed s is the demand day ``env.reset(seed=s)`` gives. A suite task
+the day in advance, non-causal), the registered agents (:func:`register`, :func:`agent_kinds`:
+this project's are in :mod:`agents.shipped_agents`), an outside method (``PKG.MODULE:FACTORY``:
+:func:`callable_policy`), or a path to a saved model folder (:func:`model_policy`). Every policy
+runs on the native vector env, one batch of all seeds per (policy, scenario); seed s is the demand
+day ``env.reset(seed=s)`` gives. A suite task
 (:data:`ramp_env.suite.TASKS`) runs with :func:`run_task`: its env options, and its name in the records.
 
 Record keys (one run): ``policy``, ``scenario``, ``task`` (the suite task's name; only in runs by
@@ -19,6 +21,7 @@ ramps), ``excess`` (veh h of queue above storage), ``throughput`` (veh), ``break
 from __future__ import annotations
 
 import csv
+import importlib
 import io
 import json
 import math
@@ -50,18 +53,6 @@ CLASSICAL = ("no-metering", "fixed-time", "alinea-critical", "alinea", "pi-aline
 REFERENCES = ("mpc", "oracle")
 #: The classical controllers with speed limits (env option vsl), warm starts of the oracle with vsl.
 MTFC_CONTROLLERS = tuple(f"{b}+mtfc" for b in MTFC_BASES)
-#: The shipped shared per-ramp PPO model (:mod:`agents.shared`): one network at every ramp of any task.
-SHARED = "ppo-shared"
-#: The per-task recurrent models (sb3-contrib RecurrentPPO), ``agents/models/<task folder>-recurrent``.
-RECURRENT = "recurrent-ppo"
-#: The per-task residual models on a classical controller (:mod:`agents.residual`), ``agents/models/<task folder>-residual``.
-RESIDUAL = "ppo-residual"
-#: The agent policies whose model is one per task, and the suffix of their model folders.
-PER_TASK_AGENTS = {"ppo": "", RECURRENT: "-recurrent", RESIDUAL: "-residual"}
-POLICY_NAMES = (*CONTROLLERS, *REFERENCES, *PER_TASK_AGENTS, SHARED)
-MODELS_DIR = Path(__file__).resolve().parent / "models"
-#: The folder under :data:`MODELS_DIR` of each task's shipped PPO model where it is not the task's name.
-MODEL_FOLDERS = {"nominal-metanet": "metanet-nominal"}
 
 
 class ControllerActor:
@@ -206,35 +197,96 @@ def controller_policy(name: str, **kwargs: Any) -> Policy:
     return Policy(name, env_options(name), lambda venv, seeds: ControllerActor(name, venv, **kwargs))
 
 
+# ------------------------------------------------------------------ the registry of agent policies
+#: What builds a policy's actor: ``build(venv, seeds)`` (:attr:`Policy.build`).
+ActorBuild = Callable[[RampMeteringVectorEnv, Sequence[int]], Any]
+#: What builds the actor of a trained model from (model, observation normaliser, its folder's
+#: ``meta.json``), or None where the model is not the kind's (:attr:`AgentKind.model_actor`).
+ModelActor = Callable[[Any, Callable[[np.ndarray], np.ndarray], dict[str, Any]], ActorBuild | None]
+#: The module whose import registers this project's own agents; :func:`agent_kinds` imports it at the first look-up.
+OWN_AGENTS = "agents.shipped_agents"
+
+
+def runs_anywhere(scenario: str, task: str | None) -> None:
+    """The default :attr:`AgentKind.unavailable`: no reason not to run."""
+    return None
+
+
+@dataclass(frozen=True)
+class AgentKind:
+    """An agent policy the harness runs by its name (:func:`register`).
+
+    ``policy(scenario, task)`` builds its :class:`Policy` for a run on ``scenario``, or on the suite
+    task ``task`` where given (ValueError where it cannot, e.g. no model ships for it);
+    ``unavailable(scenario, task)`` says in one line why it does not run there, or None (the
+    protocol skips the task with that line: :func:`agents.score.resolve_on`); ``model_folder(task)``
+    is where its shipped model for a task lives (its ``meta.json`` gives the score's training
+    note), None for a kind that ships none; ``model_actor(model, normalize, meta)`` builds the actor
+    of a trained model whose folder's ``meta.json`` marks it this kind's, and returns None for any
+    other (a model folder given by path runs with the first kind that takes it: :func:`model_policy`);
+    ``warm_start``: its runs are among the references' warm starts
+    (:func:`agents.references.shipped_policies`) rather than a submission (:mod:`agents.leaderboard`)."""
+
+    name: str
+    policy: Callable[[str, str | None], Policy]
+    unavailable: Callable[[str, str | None], str | None] = runs_anywhere
+    model_folder: Callable[[str], Path] | None = None
+    model_actor: ModelActor | None = None
+    warm_start: bool = False
+
+
+_KINDS: dict[str, AgentKind] = {}
+
+
+def register(kind: AgentKind) -> AgentKind:
+    """Make ``kind`` a policy name that :func:`resolve_policy`, the runs and the score
+    (:func:`agents.score.run_scores`) accept in this process, after this project's own agents in
+    every list of names; returns ``kind``. An outside method registers from its own code (the
+    harness imports nothing of it; the command line knows the shipped names and, with no
+    registration, ``PKG.MODULE:FACTORY``: :func:`callable_policy`). ValueError where the name is
+    taken (a controller, a reference, a kind registered before) or holds ``:`` (a factory's spec)."""
+    taken = policy_names()
+    if kind.name in taken or ":" in kind.name:
+        raise ValueError(f"register: the policy name {kind.name!r} is taken or holds ':'; taken: {list(taken)}")
+    _KINDS[kind.name] = kind
+    return kind
+
+
+def agent_kinds() -> dict[str, AgentKind]:
+    """Every registered agent kind by name, in the order registered (this project's own,
+    :data:`OWN_AGENTS`, first)."""
+    importlib.import_module(OWN_AGENTS)
+    return dict(_KINDS)
+
+
+def policy_names() -> tuple[str, ...]:
+    """Every policy name :func:`resolve_policy` knows: the controllers, the references and the registered agents."""
+    return (*CONTROLLERS, *REFERENCES, *agent_kinds())
+
+
 def resolve_policy(name: str, scenario: str, task: str | None = None) -> Policy:
-    """A controller by name, ``mpc``, ``oracle``, ``ppo``, ``recurrent-ppo`` or ``ppo-residual`` (the
-    shipped model of ``task`` if given, else of ``scenario``), ``ppo-shared`` or a PPO model path."""
+    """A controller by name, ``mpc``, ``oracle``, a registered agent (:func:`agent_kinds`: its
+    policy for ``task`` if given, else for ``scenario``), ``PKG.MODULE:FACTORY`` or a model folder."""
     if name in CONTROLLERS:
         return controller_policy(name)
     if name == "mpc":
         return Policy(name, {}, lambda venv, seeds: MpcActor(venv, seeds), privileged=True)
     if name == "oracle":
         return Policy(name, {}, lambda venv, seeds: OracleActor(venv, seeds), privileged=True, causal=False)
-    if name in PER_TASK_AGENTS:
-        path = model_folder(name, task if task is not None else _scenario_key(scenario))
-        if not (path / "model.zip").is_file():
-            what = f"task {task!r}" if task is not None else f"scenario {scenario!r}"
-            raise ValueError(f"no shipped {name} model for {what} (looked in {path}); "
-                             f"shipped: {sorted(p.name for p in MODELS_DIR.glob('*') if p.is_dir())}")
-        return _ppo_policy(path, name)
-    if name == SHARED:
-        return _ppo_policy(model_folder(SHARED, ""), SHARED)
+    kinds = agent_kinds()
+    if name in kinds:
+        return kinds[name].policy(scenario, task)
     if ":" in name:
         return callable_policy(name)
     path = Path(name)
     if path.is_file() and path.suffix == ".zip":
         path = path.parent
     if path.is_dir() and (path / "model.zip").is_file():
-        return _ppo_policy(path, str(name))
+        return model_policy(path, str(name))
     if path.is_dir() and (path / "last" / "model.zip").is_file():
         raise ValueError(f"{path}: training incomplete (no model.zip yet): score {path / 'best'} or {path / 'last'}, "
                          f"or finish it with `ramp-env train --resume --out {path}` (and the same options)")
-    raise ValueError(f"unknown policy {name!r}: valid are {list(POLICY_NAMES)}, a model folder (model.zip inside), "
+    raise ValueError(f"unknown policy {name!r}: valid are {list(policy_names())}, a model folder (model.zip inside), "
                      "or PKG.MODULE:FACTORY / path/to/file.py:FACTORY (docs/getting_started.md, 'Score your method')")
 
 
@@ -312,32 +364,18 @@ def callable_policy(spec: str) -> Policy:
     return Policy(spec, dict(options), build)
 
 
-def model_folder(name: str, key: str) -> Path:
-    """The folder of the shipped model of agent policy ``name`` (one of :data:`PER_TASK_AGENTS`, or
-    ``ppo-shared``) for the task (or scenario) ``key``."""
-    if name == SHARED:
-        return MODELS_DIR / "shared"
-    return MODELS_DIR / (MODEL_FOLDERS.get(key, key) + PER_TASK_AGENTS[name])
-
-
-def _scenario_key(scenario: str) -> str:
-    return Path(str(scenario)).stem if str(scenario).endswith(".toml") else str(scenario)
-
-
-def _ppo_policy(path: Path, name: str) -> Policy:
+def model_policy(path: Path, name: str) -> Policy:
+    """The policy ``name`` of the model folder ``path`` (:func:`agents.training.load_trained`): the
+    actor of the first registered kind that takes its ``meta.json`` (:attr:`AgentKind.model_actor`),
+    else the model acting on the env's observation (:class:`PpoActor`, its spaces checked against the env's)."""
     from agents.training import load_trained, read_meta
 
     model, normalize, options = load_trained(path)
     meta = read_meta(path)
-    if meta.get("face") == "per-ramp":
-        from agents.shared import SharedActor, face_of
-
-        return Policy(name, options, lambda venv, seeds: SharedActor(model, normalize, venv, face_of(meta)))
-    if "residual" in meta:
-        from agents.residual import ResidualActor, ResidualSpec
-
-        spec = ResidualSpec(**meta["residual"])
-        return Policy(name, options, lambda venv, seeds: ResidualActor(model, normalize, venv, spec))
+    for kind in agent_kinds().values():
+        build = kind.model_actor(model, normalize, meta) if kind.model_actor is not None else None
+        if build is not None:
+            return Policy(name, options, build)
     return Policy(name, options, lambda venv, seeds: PpoActor(model, normalize, venv.task.action_type, venv.task.n_ramps),
                   check=lambda venv: spaces_mismatch(model, venv))
 
@@ -417,7 +455,7 @@ def run_task(policy: Policy | str, task: Task | str, seeds: Sequence[int], trace
     """:func:`run_policy` on a suite ``task`` (a :class:`~ramp_env.suite.Task` or its name): its env
     options, with ``env_overrides`` on top (agent-side ones; a traffic option that changes the task
     raises ValueError), the task's name in every record; ``policy``: a :class:`Policy` or a name
-    (the ``ppo`` name finds the task's shipped model)."""
+    (a registered agent's name finds its model for the task)."""
     task = get_task(task) if isinstance(task, str) else task
     options = task.env_options(**(env_overrides or {}))
     scenario = options.pop("scenario", "nominal")
@@ -627,7 +665,7 @@ def share_of_oracle_gain(records: Sequence[dict], scenario: str, policy: str, re
 
 
 def _order(policy: str) -> tuple[int, str]:
-    names = list(POLICY_NAMES)
+    names = list(policy_names())
     return (names.index(policy), "") if policy in names else (len(names), policy)
 
 

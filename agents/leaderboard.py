@@ -25,7 +25,7 @@ import numpy as np
 
 import ramp_env
 from agents import files
-from agents.evaluation import RECURRENT, RESIDUAL, SHARED, run_task
+from agents.evaluation import agent_kinds, run_task
 from agents.references import REFERENCES_DIR, load, load_or_none
 from agents.score import resolve_on, score_records
 from ramp_env.provenance import machine
@@ -33,8 +33,6 @@ from ramp_env.suite import FILE_TASKS, TASKS, get_task
 
 #: Shipped run records of agents scored like any new method (not warm starts of the references).
 SUBMISSIONS_DIR = Path(__file__).resolve().parent / "submissions"
-#: The shipped policy names that ship as submissions: the shared per-ramp PPO, the recurrent and residual models.
-SUBMITTABLE = (SHARED, RECURRENT, RESIDUAL)
 #: The submissions' layout version.
 FORMAT = 2
 #: Sampled days per task a check replays.
@@ -48,6 +46,12 @@ KEYS: dict[str, type | tuple[type, ...]] = {"format": int, "policy": str, "metho
                                             "skipped": list, "machine": dict, "command": (str, type(None)), "records": list}
 RECORD_KEYS: dict[str, type | tuple[type, ...]] = {"policy": str, "task": str, "seed": int, "tts": (int, float),
                                                    "excess": (int, float)}
+
+
+def submittable() -> list[str]:
+    """The registered agents whose records ship as submissions: those that are not warm starts of
+    the references (:attr:`agents.evaluation.AgentKind.warm_start`)."""
+    return [name for name, kind in agent_kinds().items() if not kind.warm_start]
 
 
 def submission_path(policy: str, directory: Path = SUBMISSIONS_DIR) -> Path:
@@ -68,12 +72,12 @@ def submission(policy: str, records: Sequence[dict], skipped: Sequence[str], env
 def write_submission(policy: str, records: Sequence[dict], skipped: Sequence[str], directory: Path = SUBMISSIONS_DIR,
                      command: str | None = None, name: str | None = None, references: Path = REFERENCES_DIR) -> Path:
     """Write the submission of ``policy`` atomically; returns the file. Without ``name``: a shipped
-    policy that is not one of the references' warm starts (:data:`SUBMITTABLE`), as
+    policy that is not one of the references' warm starts (:func:`submittable`), as
     ``<policy>.json``. With ``name``: any method (a model folder, ``MODULE:FACTORY``), its records
     and file named ``name`` (:func:`check_name`)."""
     if name is None:
-        if policy not in SUBMITTABLE:
-            raise ValueError(f"submission: {policy!r} is not a shipped policy name to submit; valid: {list(SUBMITTABLE)} "
+        if policy not in submittable():
+            raise ValueError(f"submission: {policy!r} is not a shipped policy name to submit; valid: {submittable()} "
                              "(or give --name NAME for your own method)")
         return files.write_json(submission_path(policy, directory), submission(policy, records, skipped, command=command))
     check_name(name)
@@ -86,10 +90,10 @@ def check_name(name: str) -> None:
     none of the names the shipped references' and submissions' rows already carry."""
     import re
 
-    from agents.evaluation import CLASSICAL, MTFC_CONTROLLERS, POLICY_NAMES
+    from agents.evaluation import CLASSICAL, MTFC_CONTROLLERS, policy_names
     from agents.references import REFERENCE
 
-    taken = {*POLICY_NAMES, *CLASSICAL, *MTFC_CONTROLLERS, REFERENCE, *SUBMITTABLE}
+    taken = {*policy_names(), *CLASSICAL, *MTFC_CONTROLLERS, REFERENCE}
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}", name):
         raise ValueError(f"--name: {name!r}: letters, digits, '.', '_', '-' (at most 64, a letter or digit first)")
     if name in taken:

@@ -35,8 +35,8 @@ import numpy as np
 
 import ramp_env
 from agents import files, seeds as seed_ranges
-from agents.evaluation import (CLASSICAL, MTFC_CONTROLLERS, PLAN_KEYS, Policy, ReplayActor, plan_of, resolve_policy,
-                               run_policy, run_task)
+from agents.evaluation import (CLASSICAL, MTFC_CONTROLLERS, PLAN_KEYS, Policy, ReplayActor, agent_kinds, plan_of,
+                               resolve_policy, run_policy, run_task)
 from baselines.oracle import OracleParams, plan_task
 from baselines.tuned import TUNED, is_available
 from ramp_env.provenance import machine
@@ -165,18 +165,15 @@ def shipped_policies(task: Task) -> list[str]:
     """Every shipped causal policy of ``task``, the fixed warm-start set of its reference: the
     classical controllers (:data:`agents.evaluation.CLASSICAL`, the tuned ones where their
     parameters ship for the task's traffic context, :func:`ramp_env.suite.context_key`; with speed
-    limits also the ``+mtfc`` ones), ``mpc``, and ``ppo`` where a model ships for it."""
+    limits also the ``+mtfc`` ones), ``mpc``, and the registered agents that warm-start the references
+    (:attr:`agents.evaluation.AgentKind.warm_start`: ``ppo``) where they run on the task."""
     context = context_key(EnvConfig(**task.env_options()))
     names = [p for p in CLASSICAL if p not in TUNED or is_available(p.removesuffix("-tuned"), context)]
     if task.options.get("vsl"):
         names += list(MTFC_CONTROLLERS)
     names.append("mpc")
-    try:
-        task_policy("ppo", task)
-        names.append("ppo")
-    except ValueError:
-        pass
-    return names
+    return names + [name for name, kind in agent_kinds().items()
+                    if kind.warm_start and kind.unavailable(task.scenario, task.name) is None]
 
 
 def replay_policy(plan: dict[str, np.ndarray], name: str = REFERENCE) -> Policy:

@@ -24,7 +24,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from agents.evaluation import CLASSICAL, MTFC_CONTROLLERS, PER_TASK_AGENTS, SHARED, model_folder, run_task
+from agents.evaluation import CLASSICAL, MTFC_CONTROLLERS, agent_kinds, run_task
 from agents.references import DARK, REFERENCE, REFERENCES_DIR, SETUP, load, task_policy
 from ramp_env.suite import DO_NO_HARM_LIMIT_PCT, DO_NO_HARM_ROOM_PCT, get_task
 from ramp_env.vector_env import RampMeteringVectorEnv
@@ -102,16 +102,15 @@ def score_records(records: Sequence[dict], data: dict, policies: Sequence[str]) 
 
 
 def resolve_on(name: str, task) -> tuple[object | None, str | None]:
-    """``name`` as a policy on ``task``, or None and why it does not run there (``ppo`` where no
-    model ships for the task, a speed-limit controller on a task without speed limits); unknown
+    """``name`` as a policy on ``task``, or None and why it does not run there (a registered agent
+    that says so, :attr:`agents.evaluation.AgentKind.unavailable`, or fails to build there, e.g. no
+    model ships for the task; a speed-limit controller on a task without speed limits); unknown
     names raise ValueError."""
-    if name == SHARED and (model_folder(SHARED, task.name) / "model.zip").is_file():
-        from agents.shared import mismatch
-
-        why = mismatch(model_folder(SHARED, task.name), task.name)
+    kind = agent_kinds().get(name)
+    if kind is not None:
+        why = kind.unavailable(task.scenario, task.name)
         if why is not None:
-            return None, f"{name} does not run on {why}"
-    if name in (*PER_TASK_AGENTS, SHARED):
+            return None, why
         try:
             return task_policy(name, task), None
         except ValueError as err:
@@ -214,11 +213,12 @@ def markdown(rows: Sequence[dict], cis_apart: bool = False) -> str:
 
 
 def training_note(policy: str, tasks: Sequence[str]) -> str:
-    """Steps and wall time (this project's 2-core machine) of the shipped models behind an agent
-    policy on ``tasks`` (``ppo``, ``recurrent-ppo``, ``ppo-residual``: one model per task; ``ppo-shared``:
-    one for all), naming the tasks whose shipped checkpoint is from the critic-only warm-up (its
+    """Steps and wall time (this project's 2-core machine) of the shipped models behind a registered
+    agent on ``tasks`` (their folders: :attr:`agents.evaluation.AgentKind.model_folder`; one per task,
+    or one for all), naming the tasks whose shipped checkpoint is from the critic-only warm-up (its
     actor untrained: ``actor_warmup_steps``); "" for the others."""
-    folders = {f: t for t in tasks for f in [model_folder(policy, t)]} if policy in (*PER_TASK_AGENTS, SHARED) else {}
+    kind = agent_kinds().get(policy)
+    folders = {kind.model_folder(t): t for t in tasks} if kind is not None and kind.model_folder is not None else {}
     metas = {t: json.loads((f / "meta.json").read_text()) for f, t in folders.items() if (f / "meta.json").is_file()}
     if not metas:
         return ""

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.evaluation import MODELS_DIR
 from agents.inference import actor_chain, predict_rows
+from agents.shipped_agents import MODELS_DIR
 from agents.training import load_trained
 
 MODELS = sorted(p.name for p in MODELS_DIR.iterdir() if (p / "model.zip").is_file())

@@ -13,9 +13,10 @@ import numpy as np
 import pytest
 
 from agents import cli, files, references, tuning
-from agents.evaluation import MODELS_DIR, Policy, run_task
+from agents.evaluation import Policy, run_task
 from agents.leaderboard import SUBMISSIONS_DIR, check_submission, leaderboard_rows, load_submission, submitted
 from agents.references import REFERENCE, ReferenceSetup, load, shipped_tasks
+from agents.shipped_agents import MODELS_DIR
 from baselines.oracle import OracleParams
 from baselines.tuned import PARAMS_DIR
 from ramp_env.suite import get_task

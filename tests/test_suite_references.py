@@ -14,13 +14,14 @@ import ramp_env
 from ramp_env import diagrams
 
 from agents import cli
-from agents.evaluation import MODEL_FOLDERS, MODELS_DIR, PER_TASK_AGENTS, RECURRENT, RESIDUAL, SHARED, run_task
+from agents.evaluation import agent_kinds, run_task
 from agents.leaderboard import REPLAY_RTOL, leaderboard_rows, load_submission, submitted
 from agents.references import (DARK, REFERENCE, RTOL_ELSEWHERE, fingerprint, fingerprint_mismatch, load, machine,
                                merge_best, replay_reference, shipped_policies, shipped_tasks, task_policy)
 from agents.score import aggregate, aggregate_markdown, bootstrap_ci, markdown, resolve_on, run_scores, score_records, task_score
+from agents.shipped_agents import SHARED_FOLDER
 from baselines.cmaes import BatchedCMAES, reflect
-from ramp_env.suite import DO_NO_HARM_ROOM_PCT, get_task
+from ramp_env.suite import DO_NO_HARM_ROOM_PCT, TASKS, get_task
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = shipped_tasks()
@@ -307,7 +308,7 @@ def test_only_a_shipped_submittable_name_is_submitted_and_before_anything_runs(c
 
 
 def test_the_shared_policy_ships_with_its_submission():
-    assert (MODELS_DIR / "shared" / "model.zip").is_file() == (SHARED in submitted())
+    assert (SHARED_FOLDER / "model.zip").is_file() == ("ppo-shared" in submitted())
 
 
 @pytest.mark.slow
@@ -327,12 +328,12 @@ def test_shipped_submissions_are_for_the_shipped_references_and_replay(policy):
             assert tts == pytest.approx(stored[day], rel=REPLAY_RTOL["other machine"]), day
 
 
-@pytest.mark.parametrize("policy", [RECURRENT, RESIDUAL])
+@pytest.mark.parametrize("policy", ["recurrent-ppo", "ppo-residual"])
 def test_the_per_task_models_of_a_submission_ship_with_it(policy):
-    suffix = PER_TASK_AGENTS[policy]
-    shipped = {p.parent.name.removesuffix(suffix) for p in MODELS_DIR.glob(f"*{suffix}/model.zip")}
+    folder = agent_kinds()[policy].model_folder
+    shipped = {t for t in TASKS if (folder(t) / "model.zip").is_file()}
     tasks = set(load_submission(policy)["tasks"]) if policy in submitted() else set()
-    assert shipped == {MODEL_FOLDERS.get(t, t) for t in tasks}
+    assert shipped == tasks
 
 
 @pytest.mark.slow

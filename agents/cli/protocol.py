@@ -145,7 +145,7 @@ def _scores(run_scores: Callable[..., tuple[list[dict], list[dict], list[str]]],
 
 def cmd_score(args: argparse.Namespace) -> int:
     """Run ``score`` under score version 1 (the test days, against the best known plan), or 2 (:func:`cmd_grid_score`)."""
-    from agents.leaderboard import SUBMITTABLE, check_name, write_submission
+    from agents.leaderboard import check_name, submittable, write_submission
     from agents.references import REFERENCES_DIR, shipped_tasks
     from agents.score import aggregate, markdown, run_scores
     from ramp_env.suite import task_names
@@ -155,8 +155,8 @@ def cmd_score(args: argparse.Namespace) -> int:
     references = Path(args.references or REFERENCES_DIR)
     tasks = shipped_tasks(references) if args.tasks == "shipped" else task_names(args.tasks)
     policies = [p for p in args.policy.split(",") if p]
-    if args.submit and args.name is None and (len(policies) != 1 or policies[0] not in SUBMITTABLE):
-        raise ValueError(f"--submit: one shipped policy name of {list(SUBMITTABLE)}, got {policies} "
+    if args.submit and args.name is None and (len(policies) != 1 or policies[0] not in submittable()):
+        raise ValueError(f"--submit: one shipped policy name of {submittable()}, got {policies} "
                          "(your own method: --submit --name NAME)")
     if args.submit and args.name is not None:
         if len(policies) != 1:
