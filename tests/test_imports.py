@@ -1,6 +1,7 @@
 """The house's layering, read from the imports (AST, no import run): no import circle in the
-``ramp_env`` package (typing-only imports included), and the CLI package in modules of at most
-300 lines."""
+``ramp_env`` package nor in the ``agents`` one (typing-only imports included), the harness and the
+protocol reaching our agents only through the policy registry, and the CLI package in modules of
+at most 300 lines."""
 
 from __future__ import annotations
 
@@ -54,6 +55,26 @@ def test_no_import_circle_in_the_env_package():
     assert len(graph) > 30 and "ramp_env.task" in graph["ramp_env.env"]  # the scan sees the package
     assert _cycle(graph) is None, f"import circle: {' -> '.join(_cycle(graph))}"
     assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]  # the check finds one
+
+
+def test_no_import_circle_in_the_agents_package():
+    graph = _module_imports("agents")
+    assert "agents.evaluation" in graph["agents.score"]  # the scan sees the package
+    assert _cycle(graph) is None, f"import circle: {' -> '.join(_cycle(graph))}"
+
+
+#: The modules of our own agents, and their names, which the harness and the protocol look up in the registry.
+OWN_AGENT_MODULES = {"agents.shared", "agents.residual", "agents.shipped_agents"}
+OWN_AGENT_NAMES = ("ppo-shared", "recurrent-ppo", "ppo-residual")
+
+
+def test_the_harness_and_the_protocol_know_our_agents_only_by_the_registry():
+    graph = _module_imports("agents")
+    for module in ("agents.evaluation", "agents.score", "agents.leaderboard", "agents.references"):
+        assert not graph[module] & OWN_AGENT_MODULES, f"{module} imports {sorted(graph[module] & OWN_AGENT_MODULES)}"
+        code = (ROOT / f"{module.replace('.', '/')}.py").read_text()
+        named = [n for n in OWN_AGENT_NAMES if f'"{n}"' in code or f"'{n}'" in code]
+        assert not named, f"{module} names {named}: look them up in the registry (agents.evaluation.agent_kinds)"
 
 
 def test_the_cli_package_has_no_module_over_300_lines():
