@@ -25,8 +25,9 @@ from conftest import doc_pages, load_script
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
-#: The tested blocks other tests run with their own assertions (tests/test_cli_inputs.py).
-TESTED_ELSEWHERE = {"rl-quickstart", "controller-example", "marl-example", "your-own-motorway"}
+#: The tested blocks other tests run with their own assertions (tests/test_cli_inputs.py; a name's
+#: registration in a fresh interpreter, tests/test_outside_methods.py).
+TESTED_ELSEWHERE = {"rl-quickstart", "controller-example", "marl-example", "your-own-motorway", "register-your-method"}
 
 
 @pytest.fixture(scope="module")

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -14,8 +16,10 @@ from agents import cli
 from agents.evaluation import MethodView, Policy, resolve_policy, run_task
 from agents.references import load
 from agents.score import run_scores
+from conftest import doc_block
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "score_your_own"
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT / "examples" / "score_your_own"
 
 
 def _module(name: str):
@@ -157,3 +161,22 @@ def test_the_model_folder_page_names_every_key_loading_reads():
     page = (Path(__file__).resolve().parents[1] / "docs" / "training.md").read_text()
     for key in META_KEYS:
         assert f"| `{key}` |" in page, key
+
+
+def test_a_registered_name_runs_like_a_shipped_one():
+    """docs/getting_started.md's registration, in a fresh interpreter (a name is the process's):
+    the score runs it under its name with the factory's numbers; a taken name is refused."""
+    checks = """
+from agents.evaluation import policy_names, run_task
+assert policy_names()[-1] == "my-feedback" and not skipped
+assert {r["policy"] for r in records} == {"my-feedback"}
+assert {r["seed"]: r["tts"] for r in records} == {r["seed"]: r["tts"] for r in run_task(SPEC, "nominal", [r["seed"] for r in records])[0]}
+for taken in ("my-feedback", "ppo", "alinea", "a:b"):
+    try:
+        register(AgentKind(taken, lambda scenario, task: None))
+    except ValueError:
+        continue
+    raise AssertionError(f"{taken!r} registered")
+"""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    subprocess.run([sys.executable, "-c", doc_block("register-your-method") + checks], cwd=ROOT, env=env, check=True)
