@@ -59,11 +59,13 @@ def warm_policies(task: Task) -> list[str]:
 
 
 def plan_days(task: Task, days: Sequence[int], search: OracleParams = SEARCH, plan_draws: Sequence[int] = PLAN_DRAWS,
-              scenario_overrides: Mapping[str, Any] | None = None) -> tuple[dict[str, np.ndarray], OracleResult]:
+              scenario_overrides: Mapping[str, Any] | None = None,
+              optimizer: str = "cmaes") -> tuple[dict[str, np.ndarray], OracleResult]:
     """The stochastic plans of ``days`` of ``task``: (plan :data:`agents.evaluation.PLAN_KEYS` ->
     (days, cycles, ...), the search's result). A day's plan does not depend on the other days
     searched with it (per-day search streams, batch-independent controllers). ``scenario_overrides``:
-    the reset option ``scenario`` of every run (warm starts and search), None: the task as it is."""
+    the reset option ``scenario`` of every run (warm starts and search), None: the task as it is;
+    ``optimizer``: the search's CMA-ES (:data:`baselines.oracle.OPTIMIZERS`)."""
     seeds, draws = cases(days, plan_draws)
     k = len(plan_draws)
     warm, warm_limits = {}, {}
@@ -78,7 +80,8 @@ def plan_days(task: Task, days: Sequence[int], search: OracleParams = SEARCH, pl
                 warm_limits[f"{name}@{draw}"] = limits[:, j]
     venv = RampMeteringVectorEnv(len(seeds), **task.env_options())
     venv.reset(seed=seeds, options={"draw": draws, **({"scenario": dict(scenario_overrides)} if scenario_overrides else {})})
-    result = plan_task(venv.task, warm, search, day_keys=list(days), warm_limits=warm_limits or None, draws=k)
+    result = plan_task(venv.task, warm, search, day_keys=list(days), warm_limits=warm_limits or None, draws=k,
+                       optimizer=optimizer)
     return plan_of(result), result
 
 

@@ -31,6 +31,7 @@ import numpy as np
 
 from baselines.cmaes import BOUNDARIES, BatchedCMAES
 from baselines.planning import GreenCodec, LimitCodec, Rollout, block_cycles_of, check_schedule_options, day_generators
+from baselines.pycma_batch import PycmaBatch
 from ramp_env.dynamics import SimConfig
 from ramp_env.signals import SIGNAL
 from ramp_env.network import Network
@@ -80,6 +81,12 @@ class OracleParams:
         return self.seeds * self.runs * self.generations * self.popsize
 
 
+#: The searches a plan may use, by name: (mean0, sigma0, popsize, rngs, boundary) -> ask/tell. pycma
+#: keeps its own box handling (:mod:`baselines.pycma_batch`), so ``boundary`` is the batched one's only.
+OPTIMIZERS = {"cmaes": BatchedCMAES,
+              "pycma": lambda mean, sigma, popsize, rngs, boundary: PycmaBatch(mean, sigma, popsize, rngs)}
+
+
 @dataclass
 class OracleResult:
     """Per day: the best greens (days, cycles, ramps) in s (a whole cycle = dark), their objective,
@@ -103,7 +110,7 @@ class OracleResult:
 def plan_days(snapshots: Sequence[tuple], network: Network, scenario: Scenario, config: SimConfig,
               warm_starts: Mapping[str, np.ndarray], params: OracleParams = OracleParams(),
               day_keys: Sequence[int] | None = None, warm_limits: Mapping[str, np.ndarray] | None = None,
-              draws: int = 1) -> OracleResult:
+              draws: int = 1, optimizer: str = "cmaes") -> OracleResult:
     """The best green schedules of the days in ``snapshots`` (each taken at the start of its day).
 
     ``draws``: snapshots per day (day-major: the same day under ``draws`` draws of its luck); a
@@ -115,8 +122,11 @@ def plan_days(snapshots: Sequence[tuple], network: Network, scenario: Scenario, 
     ``default_rng([params.seed, day_keys[i]])``, so its plan does not depend on the other days of
     the batch; default: the days' positions. ``warm_limits``: name -> the same runs' speed limits
     (days, cycles, gantries) km/h, to plan the network's speed limits beside the greens (None: greens only).
+    ``optimizer``: the search's CMA-ES, a key of :data:`OPTIMIZERS` (the project's batched one, or pycma).
     """
     t0 = time.perf_counter()
+    if optimizer not in OPTIMIZERS:
+        raise ValueError(f"optimizer: unknown {optimizer!r}; valid: {list(OPTIMIZERS)}")
     if not (isinstance(draws, (int, np.integer)) and draws >= 1 and len(snapshots) % draws == 0):
         raise ValueError(f"draws must be an int >= 1 dividing the {len(snapshots)} snapshots, got {draws!r}")
     n_days = len(snapshots) // draws
@@ -157,7 +167,7 @@ def plan_days(snapshots: Sequence[tuple], network: Network, scenario: Scenario, 
         mean, sigma = start.copy(), params.sigma0
         seed_obj, seed_x = warm_obj.copy(), start.copy()
         for _ in range(params.runs):
-            es = BatchedCMAES(mean, sigma, params.popsize, rngs, params.boundary)
+            es = OPTIMIZERS[optimizer](mean, sigma, params.popsize, rngs, params.boundary)
             for _ in range(params.generations):
                 x = es.ask()
                 xb = x.reshape(n_days, params.popsize, -1, width)
@@ -186,20 +196,20 @@ def plan_days(snapshots: Sequence[tuple], network: Network, scenario: Scenario, 
 
 def plan_task(task, warm_starts: Mapping[str, np.ndarray], params: OracleParams = OracleParams(),
               day_keys: Sequence[int] | None = None, warm_limits: Mapping[str, np.ndarray] | None = None,
-              draws: int = 1) -> OracleResult:
+              draws: int = 1, optimizer: str = "cmaes") -> OracleResult:
     """:func:`plan_days` on the days of a just-reset :class:`ramp_env.task.MeteringTask` (its
     snapshots, network, scenario and plant). With the task's speed limits (env option ``vsl``): the
     metering-only optimum is planned first and joins the warm starts with no limit shown, so the
     joint plan of greens and limits is never worse than metering alone; ``warm_limits`` (name ->
     realised limits (days, cycles, gantries) km/h) default to the highest limit (no limit shown).
-    ``draws``: the task's slots are ``draws`` per day (day-major; :func:`plan_days`)."""
+    ``draws``: the task's slots are ``draws`` per day (day-major; :func:`plan_days`); ``optimizer``: :func:`plan_days`'s."""
     snaps = [task.snapshot(i) for i in range(task.n)]
     args = (task.network, task.scenario, task.plant_config)
     if task.speed_limits is None:
-        return plan_days(snaps, *args, warm_starts, params, day_keys=day_keys, draws=draws)
+        return plan_days(snaps, *args, warm_starts, params, day_keys=day_keys, draws=draws, optimizer=optimizer)
     no_limit = lambda greens: np.full((*greens.shape[:2], task.n_gantries), task.speed_limits.high_kmh)  # noqa: E731
     warm, limits = dict(warm_starts), dict(warm_limits or {})
-    metering = plan_days(snaps, *args, warm, params, day_keys=day_keys, draws=draws)
+    metering = plan_days(snaps, *args, warm, params, day_keys=day_keys, draws=draws, optimizer=optimizer)
     warm["oracle (metering)"] = metering.greens_s
     limits = {name: limits.get(name, no_limit(greens)) for name, greens in warm.items()}
-    return plan_days(snaps, *args, warm, params, day_keys=day_keys, warm_limits=limits, draws=draws)
+    return plan_days(snaps, *args, warm, params, day_keys=day_keys, warm_limits=limits, draws=draws, optimizer=optimizer)

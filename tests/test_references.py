@@ -39,6 +39,28 @@ def test_cmaes_finds_interior_and_boundary_optima_of_batched_problems():
         BatchedCMAES(np.zeros((2, 2)), 0.1, 4, [rng])
 
 
+def test_pycma_behind_the_batched_interface_solves_each_problem_on_its_own():
+    from baselines.oracle import OPTIMIZERS
+
+    target = np.random.default_rng(0).uniform(0.2, 0.8, (2, 6))
+    make = OPTIMIZERS["pycma"]
+    np.random.seed(5)  # pycma draws from the problems' generators only, never numpy's global state
+    expected = np.random.rand()
+    np.random.seed(5)
+    es = make(np.full((2, 6), 0.5), 0.3, 12, [np.random.default_rng(1), np.random.default_rng(2)], "reflect")
+    alone = make(np.full((1, 6), 0.5), 0.3, 12, [np.random.default_rng(2)], "reflect")
+    for _ in range(120):
+        x, y = es.ask(), alone.ask()
+        assert x.shape == (2, 12, 6) and x.min() >= 0.0 and x.max() <= 1.0
+        np.testing.assert_array_equal(x[1], y[0])  # problem 1's search does not depend on problem 0's
+        es.tell(((x - target[:, None]) ** 2).sum(-1))
+        alone.tell(((y - target[1:, None]) ** 2).sum(-1))
+    assert ((x - target[:, None]) ** 2).sum(-1).min(1).max() < 1e-6
+    assert np.random.rand() == expected
+    with pytest.raises(ValueError, match="unknown 'nelder-mead'"):
+        plan_days([], None, None, None, {}, optimizer="nelder-mead")
+
+
 def test_green_codec_round_trips_blocks_and_dark_signals():
     codec = GreenCodec(block_cycles=3, green_min_s=15.0, green_max_s=29.0, cycle_s=40.0)
     x = np.array([[0.0, 0.5], [1.0, 14.0 / 15.0]])  # (blocks, ramps)
