@@ -2,7 +2,7 @@
 privileged-teacher route).
 
 The teacher is the score's own "1": the open-loop plan searched for a day's demand over sampled
-luck (:func:`agents.stochastic_plan.plan_days`), computed on **training days** only. The student
+luck (:func:`agents.protocol.stochastic_plan.plan_days`), computed on **training days** only. The student
 sees what any causal controller sees (the env's rich observation, the task's readings such as the
 rain forecast included) plus exponential averages of it (its memory of the day so far), and is
 fitted to the teacher's greens (s) by regression, DAgger-style: first on the teacher's own runs,
@@ -22,8 +22,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from agents.evaluation import Policy
+from agents.protocol.stochastic_plan import cases, plan_days
 from agents.seeds import TRAIN, format_seeds
-from agents.stochastic_plan import cases, plan_days
 from ramp_env.suite import Task, get_task
 from ramp_env.vector_env import RampMeteringVectorEnv
 
@@ -266,7 +266,7 @@ def train(task_name: str, days: Sequence[int], folder: Path, params: DistillPara
         rmse = student.fit(x, y, b, rng)
         progress(f"round {r + 1} (student's runs added): {len(x)} samples, RMSE {rmse:.2f} s")
     meta = {"task": task.name, "n_ramps": venv.task.n_ramps, "train_days": format_seeds(list(days)),
-            "train_draws": format_seeds(list(draws)), "teacher": "stochastic-plan (agents.stochastic_plan.SEARCH)",
+            "train_draws": format_seeds(list(draws)), "teacher": "stochastic-plan (agents.protocol.stochastic_plan.SEARCH)",
             "env_options": ENV_OPTIONS, "wall_s": {"plans": round(t_plans, 1),
                                                   "total": round(time.perf_counter() - t0, 1)}}
     student.save(folder, meta)

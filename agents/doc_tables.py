@@ -214,11 +214,11 @@ def tasks_table() -> str:
 
 def leaderboard_table() -> str:
     """The leaderboard: every shipped policy's score per task, from the shipped references
-    and the verified submissions (:func:`agents.leaderboard.leaderboard_rows`; no runs but the
+    and the verified submissions (:func:`agents.protocol.leaderboard.leaderboard_rows`; no runs but the
     submissions' checks, no figure typed by hand; a submission that fails its check is named)."""
-    from agents.leaderboard import leaderboard_rows
-    from agents.references import shipped_tasks
-    from agents.score import markdown
+    from agents.protocol.leaderboard import leaderboard_rows
+    from agents.protocol.references import shipped_tasks
+    from agents.protocol.score import markdown
 
     tasks = shipped_tasks()
     if not tasks:
@@ -236,8 +236,8 @@ def references_table() -> str:
     dark signals' TTS, paired bootstrap 95 % CI) and how it is scored."""
     import json
 
-    from agents.leaderboard import leaderboard_rows
-    from agents.references import REFERENCE, paths, shipped_tasks
+    from agents.protocol.leaderboard import leaderboard_rows
+    from agents.protocol.references import REFERENCE, paths, shipped_tasks
     from agents.seeds import format_seeds
 
     tasks = shipped_tasks()
@@ -276,7 +276,7 @@ def vsl_suite_table() -> str:
     """Paired TTS differences (veh·h, mean ± 95 % CI across the shared test days) of the speed-limit
     comparisons :data:`VSL_COMPARISONS`, from the shipped references."""
     from agents.evaluation import mean_ci
-    from agents.references import load, shipped_tasks
+    from agents.protocol.references import load, shipped_tasks
 
     shipped = set(shipped_tasks())
     rows = []
@@ -351,9 +351,9 @@ def agents_table() -> str:
     on the same test days, the paired TTS change of the agent against it (%, 95 % CI) and whether
     the agents' bar is met, from the shipped references and submissions."""
     from agents.evaluation import agent_kinds
-    from agents.references import load, shipped_tasks
-    from agents.leaderboard import shipped_records
-    from agents.score import best_classical, by_policy, cell, paired_change_pct, score_records, training_note
+    from agents.protocol.references import load, shipped_tasks
+    from agents.protocol.leaderboard import shipped_records
+    from agents.protocol.score import best_classical, by_policy, cell, paired_change_pct, score_records, training_note
 
     rows = []
     for name in shipped_tasks():

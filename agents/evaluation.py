@@ -219,13 +219,14 @@ class AgentKind:
     ``policy(scenario, task)`` builds its :class:`Policy` for a run on ``scenario``, or on the suite
     task ``task`` where given (ValueError where it cannot, e.g. no model ships for it);
     ``unavailable(scenario, task)`` says in one line why it does not run there, or None (the
-    protocol skips the task with that line: :func:`agents.score.resolve_on`); ``model_folder(task)``
+    protocol skips the task with that line: :func:`agents.protocol.score.resolve_on`); ``model_folder(task)``
     is where its shipped model for a task lives (its ``meta.json`` gives the score's training
     note), None for a kind that ships none; ``model_actor(model, normalize, meta)`` builds the actor
     of a trained model whose folder's ``meta.json`` marks it this kind's, and returns None for any
     other (a model folder given by path runs with the first kind that takes it: :func:`model_policy`);
     ``warm_start``: its runs are among the references' warm starts
-    (:func:`agents.references.shipped_policies`) rather than a submission (:mod:`agents.leaderboard`)."""
+    (:func:`agents.protocol.references.shipped_policies`) rather than a submission
+    (:mod:`agents.protocol.leaderboard`)."""
 
     name: str
     policy: Callable[[str, str | None], Policy]
@@ -240,7 +241,7 @@ _KINDS: dict[str, AgentKind] = {}
 
 def register(kind: AgentKind) -> AgentKind:
     """Make ``kind`` a policy name that :func:`resolve_policy`, the runs and the score
-    (:func:`agents.score.run_scores`) accept in this process, after this project's own agents in
+    (:func:`agents.protocol.score.run_scores`) accept in this process, after this project's own agents in
     every list of names; returns ``kind``. An outside method registers from its own code (the
     harness imports nothing of it; the command line knows the shipped names and, with no
     registration, ``PKG.MODULE:FACTORY``: :func:`callable_policy`). ValueError where the name is

@@ -2,9 +2,9 @@
 
     python benchmarks/bench_references.py [--task nominal] [--days 0-3] [--workers 1,2]
 
-Runs :func:`agents.stochastic_plan.compute_day` (the stochastic plan's search over its sampled draws,
+Runs :func:`agents.protocol.stochastic_plan.compute_day` (the stochastic plan's search over its sampled draws,
 then every classical controller and the plan on the protocol's draws of the day) for each day:
-serially in this process, then through :mod:`agents.fanout` on a local Ray of each ``--workers``
+serially in this process, then through :mod:`agents.protocol.fanout` on a local Ray of each ``--workers``
 count. Reports wall seconds, CPU seconds per day and per (day, draw) case, the speed-up over the
 serial run, whether every worker count gave the serial run's plans bit for bit, and, labelled as an
 extrapolation, the wall time of a task's whole grid (the protocol's days) on 16 workers and on 64
@@ -22,9 +22,9 @@ import time
 
 import numpy as np
 
-from agents import fanout, grid_score
+from agents.protocol import fanout, grid_score
+from agents.protocol.stochastic_plan import compute_day
 from agents.seeds import parse_seeds
-from agents.stochastic_plan import compute_day
 from ramp_env.suite import get_task
 
 

@@ -19,8 +19,8 @@ import numpy as np
 
 from agents.distill import DistillParams, distilled_policy, train
 from agents.evaluation import mean_ci, run_task
+from agents.protocol.stochastic_plan import cases
 from agents.seeds import parse_seeds
-from agents.stochastic_plan import cases
 
 ROOT = Path(__file__).resolve().parents[1]
 STUDY = ROOT / "docs" / "protocol_study.json"

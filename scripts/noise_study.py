@@ -1,6 +1,6 @@
 """How much of the causal room is foresight of the demand's minute-scale noise (validation days only).
 
-Score version 2's "1", the stochastic plan, knows the day's demand (``agents.stochastic_plan``):
+Score version 2's "1", the stochastic plan, knows the day's demand (``agents.protocol.stochastic_plan``):
 its scale, its peak shift and its per-cycle AR(1) noise (5 % sd, correlation 0.8 per 40 s cycle,
 ``ramp_env.scenarios.DemandVariation``), all drawn from the day's generator. No causal
 controller can foresee that noise beyond a few cycles. This study reruns the protocol study's
@@ -33,9 +33,9 @@ import numpy as np
 
 from agents import files
 from agents.evaluation import agent_kinds, run_task
-from agents.score import bootstrap_ci
+from agents.protocol.score import bootstrap_ci
+from agents.protocol.stochastic_plan import cases, plan_days, replay_on_draws, warm_policies
 from agents.seeds import format_seeds, parse_seeds
-from agents.stochastic_plan import cases, plan_days, replay_on_draws, warm_policies
 from ramp_env.suite import TASKS, get_task
 
 NOISE_AS_LUCK = {"variation": {"noise_source": "luck"}}

@@ -2,7 +2,7 @@
 
     python scripts/plan_convergence.py --tasks nominal,corridor,nominal-vsl --days 100-105 --seeds 4
 
-Per task, the stochastic plan's search (:data:`agents.stochastic_plan.SEARCH`, 1 600 candidate
+Per task, the stochastic plan's search (:data:`agents.protocol.stochastic_plan.SEARCH`, 1 600 candidate
 plans a day, each run on the 8 plan draws) is run on ``--seeds`` independent search seeds at once;
 the first 1, 2, 4, ... of them are the budgets x1 (the shipped one), x2, x4 (the per-day best
 sample-average objective over those seeds, as a search with more seeds keeps it). The gain is the
@@ -27,8 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from agents import files
+from agents.protocol.stochastic_plan import SEARCH, plan_days
 from agents.seeds import VALIDATION, parse_seeds
-from agents.stochastic_plan import SEARCH, plan_days
 from ramp_env.suite import get_task, task_names
 
 ROOT = Path(__file__).resolve().parents[1]

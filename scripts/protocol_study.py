@@ -1,7 +1,7 @@
 """The validation-day study that sizes and freezes score version 2's protocol (docs/protocol.md).
 
 On validation days only (seeds 100-199, never a test day), per suite task and (day, draw) case:
-the stochastic plan (:mod:`agents.stochastic_plan`), every classical controller, and ``ppo``
+the stochastic plan (:mod:`agents.protocol.stochastic_plan`), every classical controller, and ``ppo``
 where a model ships. Writes the per-case TTS (veh h) and what the protocol takes from them to
 ``--out`` (default ``results/protocol_study.json``; the shipped ``docs/protocol_study.json`` only
 with ``--write``):
@@ -34,10 +34,10 @@ import numpy as np
 
 from agents import files
 from agents.evaluation import t_quantile_975
-from agents.references import task_policy
-from agents.score import bootstrap_ci
+from agents.protocol.references import task_policy
+from agents.protocol.score import bootstrap_ci
+from agents.protocol.stochastic_plan import PLAN_DRAWS, SEARCH, STOCHASTIC_PLAN, compute, load, warm_policies
 from agents.seeds import format_seeds, parse_seeds
-from agents.stochastic_plan import PLAN_DRAWS, SEARCH, STOCHASTIC_PLAN, compute, load, warm_policies
 from ramp_env.suite import DO_NO_HARM_LIMIT_PCT, DO_NO_HARM_ROOM_PCT, TASKS, get_task
 
 DARK = "no-metering"
@@ -121,7 +121,7 @@ def page(proto: dict, study: dict) -> str:
         f"{int(proto['test_days'].split('-')[1]) + 1} x {proto['test_draws']} cases per task;",
         f"- the stochastic plan of a day is searched over its draws {proto['plan_draws'][0]}-{proto['plan_draws'][-1]} "
         f"(never test draws), {study['search']['popsize']} x {study['search']['generations']} x {study['search']['runs']} "
-        "candidate plans per day (`agents.stochastic_plan.SEARCH`);",
+        "candidate plans per day (`agents.protocol.stochastic_plan.SEARCH`);",
         f"- the hindsight bound: the shipped best known plans on test days {proto['hindsight_days']}, draw "
         f"{proto['hindsight_draw']} (the draws they were planned on).", "",
         "## Why this grid", "",

@@ -175,7 +175,7 @@ def claims_table(out: Path) -> str:
 def leaderboard_aggregate(out: Path) -> str:
     """The README's leaderboard: each shipped policy's mean score, from ``ramp-env leaderboard``'s rows."""
     sys.path.insert(0, str(ROOT))
-    from agents.score import aggregate_markdown
+    from agents.protocol.score import aggregate_markdown
 
     return aggregate_markdown(read(out / "leaderboard.json"))
 
@@ -184,14 +184,14 @@ def _score_v2_rows(out: Path) -> tuple[list[dict], list[dict]]:
     """(the shipped grid references' rows on every task whose references ship, the learners' rows of
     a ``ramp-env score`` run: none on a task where no learner runs)."""
     sys.path.insert(0, str(ROOT))
-    from agents.grid_score import shipped_rows
-    from agents.stochastic_plan import shipped_tasks
+    from agents.protocol.grid_score import shipped_rows
+    from agents.protocol.stochastic_plan import shipped_tasks
 
     return shipped_rows(shipped_tasks()), read(out / "runs.json")["summary"]
 
 
 def _score_v2_aggregate(shipped: list[dict], learned: list[dict]) -> str:
-    from agents.grid_score import aggregate, aggregate_markdown
+    from agents.protocol.grid_score import aggregate, aggregate_markdown
 
     classical = [r for r in shipped if r["policy"] in {s["comparison"] for s in shipped}]
     return aggregate_markdown(aggregate([*classical, *learned]))
@@ -201,7 +201,7 @@ def score_v2_table(out: Path) -> str:
     """docs/score_v2.md's tables: per task the shipped grid references; per task and learner (run by
     ``ramp-env score``) the score and paired difference; per policy the aggregate, the best classical
     controllers' beside the learners'."""
-    from agents.grid_score import markdown, task_table
+    from agents.protocol.grid_score import markdown, task_table
 
     shipped, learned = _score_v2_rows(out)
     return "\n".join([task_table(shipped), markdown(learned), _score_v2_aggregate(shipped, learned)])

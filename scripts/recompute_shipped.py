@@ -45,9 +45,9 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.perturb_ulp:
         perturb_diagrams_by_one_ulp()
-    from agents.references import REFERENCE, load, replay_reference, shipped_tasks, task_policy
+    from agents.protocol.references import REFERENCE, load, replay_reference, shipped_tasks, task_policy
     from agents.evaluation import run_task
-    from agents.leaderboard import load_submission, submitted
+    from agents.protocol.leaderboard import load_submission, submitted
     from ramp_env.provenance import machine
     from ramp_env.suite import get_task
 

@@ -4,7 +4,7 @@
 
 Per task: every shipped causal policy (the reference's fixed warm-start set) runs once on the days;
 then the search plans every day from those warm starts: the old boundary handling on one seed, and
-:data:`agents.references.SETUP`'s search on ``--seeds`` seeds, whose first 1, 2, 4 seeds are the
+:data:`agents.protocol.references.SETUP`'s search on ``--seeds`` seeds, whose first 1, 2, 4 seeds are the
 budgets x1, x2, x4 of the curve (mean gain over dark signals in the search's objective, TTS +
 storage penalty; the full search's plan is also replayed in the env for its TTS gain). ``--out`` (JSON) holds every number, ``--figure`` the curve.
 Design only: test days 0-99 are refused.
@@ -26,8 +26,8 @@ sys.path.insert(0, str(ROOT))
 
 from agents import seeds as seed_ranges  # noqa: E402
 from agents.evaluation import plan_of  # noqa: E402
-from agents.references import SETUP, best_known_plan, replay_policy, shipped_policies, task_policy  # noqa: E402
 from agents.evaluation import run_task  # noqa: E402
+from agents.protocol.references import SETUP, best_known_plan, replay_policy, shipped_policies, task_policy  # noqa: E402
 from baselines.oracle import OracleParams  # noqa: E402
 from ramp_env.suite import get_task, task_names  # noqa: E402
 

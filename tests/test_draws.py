@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from agents.evaluation import run_task
-from agents.stochastic_plan import PLAN_DRAWS, cases, replay_on_draws
+from agents.protocol.stochastic_plan import PLAN_DRAWS, cases, replay_on_draws
 from baselines.planning import Rollout
 from ramp_env.env import RampMeteringEnv
 from ramp_env.vector_env import RampMeteringVectorEnv

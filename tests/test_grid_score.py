@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from agents import grid_score, stochastic_plan
-from agents.stochastic_plan import STOCHASTIC_PLAN, compute_day, join, load, replay_on_draws, write
+from agents.protocol import grid_score, stochastic_plan
+from agents.protocol.stochastic_plan import STOCHASTIC_PLAN, compute_day, join, load, replay_on_draws, write
 from baselines.oracle import OracleParams
 
 TINY = OracleParams(popsize=4, generations=1, runs=1, seeds=1, start_margin=0.05, boundary="reflect")

@@ -59,7 +59,7 @@ def test_no_import_circle_in_the_env_package():
 
 def test_no_import_circle_in_the_agents_package():
     graph = _module_imports("agents")
-    assert "agents.evaluation" in graph["agents.score"]  # the scan sees the package
+    assert "agents.evaluation" in graph["agents.protocol.score"]  # the scan sees the package
     assert _cycle(graph) is None, f"import circle: {' -> '.join(_cycle(graph))}"
 
 
@@ -70,7 +70,7 @@ OWN_AGENT_NAMES = ("ppo-shared", "recurrent-ppo", "ppo-residual")
 
 def test_the_harness_and_the_protocol_know_our_agents_only_by_the_registry():
     graph = _module_imports("agents")
-    for module in ("agents.evaluation", "agents.score", "agents.leaderboard", "agents.references"):
+    for module in ("agents.evaluation", "agents.protocol.score", "agents.protocol.leaderboard", "agents.protocol.references"):
         assert not graph[module] & OWN_AGENT_MODULES, f"{module} imports {sorted(graph[module] & OWN_AGENT_MODULES)}"
         code = (ROOT / f"{module.replace('.', '/')}.py").read_text()
         named = [n for n in OWN_AGENT_NAMES if f'"{n}"' in code or f"'{n}'" in code]

@@ -12,10 +12,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents import cli, files, references, tuning
+from agents import cli, files, tuning
 from agents.evaluation import Policy, run_task
-from agents.leaderboard import SUBMISSIONS_DIR, check_submission, leaderboard_rows, load_submission, submitted
-from agents.references import REFERENCE, ReferenceSetup, load, shipped_tasks
+from agents.protocol import references
+from agents.protocol.leaderboard import SUBMISSIONS_DIR, check_submission, leaderboard_rows, load_submission, submitted
+from agents.protocol.references import REFERENCE, ReferenceSetup, load, shipped_tasks
 from agents.shipped_agents import MODELS_DIR
 from baselines.oracle import OracleParams
 from baselines.tuned import PARAMS_DIR

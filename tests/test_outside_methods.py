@@ -14,8 +14,8 @@ import pytest
 
 from agents import cli
 from agents.evaluation import MethodView, Policy, resolve_policy, run_task
-from agents.references import load
-from agents.score import run_scores
+from agents.protocol.references import load
+from agents.protocol.score import run_scores
 from conftest import doc_block
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -109,7 +109,7 @@ def test_a_model_folder_of_your_own_sb3_code_needs_only_model_zip(tmp_path):
 
 
 def test_a_model_is_checked_against_every_task_before_any_runs(monkeypatch):
-    import agents.score as score
+    import agents.protocol.score as score
 
     ran = []
     monkeypatch.setattr(score, "run_task", lambda *a, **k: ran.append(a) or ([], None))

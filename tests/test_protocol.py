@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents import grid_score
+from agents.protocol import grid_score
+from agents.protocol.stochastic_plan import GRID_DIR, PLAN_DRAWS, SEARCH
 from agents.seeds import VALIDATION, parse_seeds
-from agents.stochastic_plan import GRID_DIR, PLAN_DRAWS, SEARCH
 from ramp_env.suite import TASKS
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import ramp_env  # noqa: F401  (registers the ids)
-from agents.references import canonical
+from agents.protocol.references import canonical
 from baselines.schedules import WeatherSchedule
 from conftest import assert_schedule_at_defaults_is_its_base, run_tampered, task_env
 from ramp_env.network import paper_network

@@ -29,7 +29,7 @@ def cmd_tasks(args: argparse.Namespace) -> int:
 
 def add_references(add_parser: AddParser) -> None:
     """``references``: the references of suite tasks (score 1's, or with ``--grid`` score 2's)."""
-    from agents.references import SETUP
+    from agents.protocol.references import SETUP
 
     p = add_parser("references", help="compute the references of suite tasks (dark signals, best known plan, "
                                       "every shipped causal policy) into --out, one checkpoint a day")
@@ -52,7 +52,7 @@ def add_references(add_parser: AddParser) -> None:
 
 def cmd_references(args: argparse.Namespace) -> int:
     """Run ``references`` (score 1's references; with ``--grid``, :func:`cmd_grid_references`)."""
-    from agents.references import REFERENCES_DIR, checkpoint_dir, checkpointed_days, compute, parse_days
+    from agents.protocol.references import REFERENCES_DIR, checkpoint_dir, checkpointed_days, compute, parse_days
     from ramp_env.suite import task_names
 
     if args.grid:
@@ -78,8 +78,8 @@ def cmd_references(args: argparse.Namespace) -> int:
 
 def cmd_grid_references(args: argparse.Namespace) -> int:
     """``references --grid``: the score-2 references on the frozen protocol's (day, draw) grid."""
-    from agents import stochastic_plan
-    from agents.grid_score import protocol
+    from agents.protocol import stochastic_plan
+    from agents.protocol.grid_score import protocol
     from ramp_env.suite import task_names
 
     proto = protocol()
@@ -145,9 +145,9 @@ def _scores(run_scores: Callable[..., tuple[list[dict], list[dict], list[str]]],
 
 def cmd_score(args: argparse.Namespace) -> int:
     """Run ``score`` under score version 1 (the test days, against the best known plan), or 2 (:func:`cmd_grid_score`)."""
-    from agents.leaderboard import check_name, submittable, write_submission
-    from agents.references import REFERENCES_DIR, shipped_tasks
-    from agents.score import aggregate, markdown, run_scores
+    from agents.protocol.leaderboard import check_name, submittable, write_submission
+    from agents.protocol.references import REFERENCES_DIR, shipped_tasks
+    from agents.protocol.score import aggregate, markdown, run_scores
     from ramp_env.suite import task_names
 
     if args.score_version == 2:
@@ -176,7 +176,7 @@ def cmd_score(args: argparse.Namespace) -> int:
 
 def cmd_grid_score(args: argparse.Namespace) -> int:
     """``score`` under score version 2 (the default): the (day, draw) grid, against the stochastic plan."""
-    from agents import grid_score, stochastic_plan
+    from agents.protocol import grid_score, stochastic_plan
     from ramp_env.suite import task_names
 
     if args.submit:
@@ -193,7 +193,7 @@ def cmd_grid_score(args: argparse.Namespace) -> int:
 
 def add_leaderboard(add_parser: AddParser) -> None:
     """``leaderboard``: the scores of every shipped policy and submission."""
-    from agents.references import REFERENCES_DIR
+    from agents.protocol.references import REFERENCES_DIR
 
     p = add_parser("leaderboard", help="scores of every shipped policy from the shipped references (no runs)")
     p.add_argument("--tasks", default="shipped", help="comma-separated task names, 'all', or 'shipped' (default)")
@@ -207,9 +207,9 @@ def add_leaderboard(add_parser: AddParser) -> None:
 
 def cmd_leaderboard(args: argparse.Namespace) -> int:
     """Run ``leaderboard``: write and print the table, its JSON and its figure."""
-    from agents.leaderboard import SUBMISSIONS_DIR, leaderboard_rows
-    from agents.references import shipped_tasks
-    from agents.score import markdown, plot_scores
+    from agents.protocol.leaderboard import SUBMISSIONS_DIR, leaderboard_rows
+    from agents.protocol.references import shipped_tasks
+    from agents.protocol.score import markdown, plot_scores
     from ramp_env.suite import task_names
 
     references = Path(args.references)

@@ -23,7 +23,7 @@ import numpy as np
 
 from agents import files
 from agents.evaluation import CLASSICAL, MTFC_CONTROLLERS, PLAN_KEYS, Policy, ReplayActor, plan_of, run_task
-from agents.references import canonical, fingerprint, fingerprint_mismatch, task_options
+from agents.protocol.references import canonical, fingerprint, fingerprint_mismatch, task_options
 from baselines.oracle import OracleParams, OracleResult, plan_task
 from baselines.tuned import TUNED, is_available
 from ramp_env.provenance import machine
@@ -32,7 +32,7 @@ from ramp_env.task import EnvConfig
 from ramp_env.vector_env import RampMeteringVectorEnv
 
 #: Where the grid references ship (one JSON and one plan file per task) and where a run writes by default.
-GRID_DIR = Path(__file__).resolve().parent / "references" / "grid"
+GRID_DIR = Path(__file__).resolve().parents[1] / "references" / "grid"
 RESULTS_DIR = Path("results/grid")
 #: The data files' layout version.
 FORMAT = 2
@@ -197,11 +197,11 @@ def compute(names: Sequence[str], days: Sequence[int], draws: Sequence[int], out
             search: OracleParams = SEARCH, plan_draws: Sequence[int] = PLAN_DRAWS,
             ray: str | None = None) -> list[Path]:
     """The grid references of the tasks ``names`` on ``days`` x ``draws``, one day at a time (with
-    ``ray``, an address or ``"local"``: each day a Ray task, :mod:`agents.fanout`), each finished
+    ``ray``, an address or ``"local"``: each day a Ray task, :mod:`agents.protocol.fanout`), each finished
     day checkpointed in ``<out>/<task>.days/`` (a rerun resumes there; a checkpoint of another
     fingerprint, draws, policies or search is recomputed), then joined into ``<out>/<task>.json``
     and ``_plan.npz``. Returns the data files written."""
-    from agents import fanout
+    from agents.protocol import fanout
 
     say = progress or (lambda msg: None)
     tasks = [get_task(n) for n in names]

@@ -26,13 +26,13 @@ import numpy as np
 import ramp_env
 from agents import files
 from agents.evaluation import agent_kinds, run_task
-from agents.references import REFERENCES_DIR, load, load_or_none
-from agents.score import resolve_on, score_records
+from agents.protocol.references import REFERENCES_DIR, load, load_or_none
+from agents.protocol.score import resolve_on, score_records
 from ramp_env.provenance import machine
 from ramp_env.suite import FILE_TASKS, TASKS, get_task
 
 #: Shipped run records of agents scored like any new method (not warm starts of the references).
-SUBMISSIONS_DIR = Path(__file__).resolve().parent / "submissions"
+SUBMISSIONS_DIR = Path(__file__).resolve().parents[1] / "submissions"
 #: The submissions' layout version.
 FORMAT = 2
 #: Sampled days per task a check replays.
@@ -91,7 +91,7 @@ def check_name(name: str) -> None:
     import re
 
     from agents.evaluation import CLASSICAL, MTFC_CONTROLLERS, policy_names
-    from agents.references import REFERENCE
+    from agents.protocol.references import REFERENCE
 
     taken = {*policy_names(), *CLASSICAL, *MTFC_CONTROLLERS, REFERENCE}
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}", name):

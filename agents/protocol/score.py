@@ -1,8 +1,8 @@
-"""The normalized score of a policy on the suite, against the shipped references (:mod:`agents.references`).
+"""The normalized score of a policy on the suite, against the shipped references (:mod:`agents.protocol.references`).
 
 Per task, on the reference's test days: score = mean(TTS_dark - TTS_P) / mean(TTS_dark - TTS_ref)
 (0 = dark signals, 1 = the best known plan), with a paired bootstrap 95 % CI (days resampled
-together for the policy, dark signals and the reference; :data:`agents.references.SETUP`'s
+together for the policy, dark signals and the reference; :data:`agents.protocol.references.SETUP`'s
 resamples and seed). A task whose reference gain is not reliably above
 :data:`ramp_env.suite.DO_NO_HARM_ROOM_PCT` % of dark signals' mean TTS (the lower end of its paired
 bootstrap 95 % CI below it; decided from the shipped data) is a *do-no-harm* task: it reports the
@@ -11,7 +11,7 @@ time spent) with its CI, and a violation where it is below :data:`ramp_env.suite
 The aggregate of a policy: its mean score over the tasks with room, and its count of violations.
 Only the submitted policies run; dark signals' and the reference's TTS come from the shipped files.
 Agents that are not warm starts of the references ship their run records as *submissions*
-(:mod:`agents.leaderboard`: checked before they are shown), scored from the files beside the
+(:mod:`agents.protocol.leaderboard`: checked before they are shown), scored from the files beside the
 references' policies on the leaderboard.
 """
 
@@ -25,7 +25,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from agents.evaluation import CLASSICAL, MTFC_CONTROLLERS, agent_kinds, run_task
-from agents.references import DARK, REFERENCE, REFERENCES_DIR, SETUP, load, task_policy
+from agents.protocol.references import DARK, REFERENCE, REFERENCES_DIR, SETUP, load, task_policy
 from ramp_env.suite import DO_NO_HARM_LIMIT_PCT, DO_NO_HARM_ROOM_PCT, get_task
 from ramp_env.vector_env import RampMeteringVectorEnv
 

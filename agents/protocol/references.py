@@ -44,7 +44,7 @@ from ramp_env.suite import TASKS, Task, context_key, get_task
 from ramp_env.task import EnvConfig
 from ramp_env.vector_env import RampMeteringVectorEnv
 
-REFERENCES_DIR = Path(__file__).resolve().parent / "references"
+REFERENCES_DIR = Path(__file__).resolve().parents[1] / "references"
 #: Where ``ramp-env references`` writes by default (the shipped files change only with ``--update-shipped``).
 RESULTS_DIR = Path("results/references")
 #: The data files' layout version (a change of layout, not of numbers).
@@ -80,7 +80,7 @@ FINGERPRINT_DIGITS = 12
 #: How far (relative) a recomputed TTS of a classical controller or a replayed plan may lie from the
 #: stored one on a machine other than the one that stored it (measured Intel Xeon -> AMD EPYC by
 #: scripts/recompute_shipped.py: at most 3e-15; a learned policy's float32 actions move more, see
-#: :data:`agents.leaderboard.REPLAY_RTOL`).
+#: :data:`agents.protocol.leaderboard.REPLAY_RTOL`).
 RTOL_ELSEWHERE = 1e-9
 #: How far (relative) dark signals' TTS on day 0 may move from the stored fingerprint's on another
 #: machine (CPU maths in the last bits; docs/references_and_score.md, "Other machines").
@@ -343,13 +343,13 @@ def compute(names: Sequence[str], days: Sequence[int], setup: ReferenceSetup | N
             ship: bool = False, progress: Callable[[str], None] | None = None, ray: str | None = None
             ) -> list[tuple[Path, Path]]:
     """Compute the references of the tasks ``names`` (only those) on ``days``, one day at a time
-    (with ``ray``, an address or ``"local"``: each day a Ray task, :mod:`agents.fanout`), each
+    (with ``ray``, an address or ``"local"``: each day a Ray task, :mod:`agents.protocol.fanout`), each
     finished day checkpointed in :func:`checkpoint_dir` (a rerun of an interrupted run resumes
     there), then stored in ``out`` (:func:`store`) and, with ``ship``, in the package's
     :data:`REFERENCES_DIR`, each merged with what is there. A day's result does not depend on the
     other days computed with it (per-day search streams, batch-independent policies), so per-day
     checkpoints give the batch's numbers. ``setup``: default :data:`SETUP`. Returns the files written."""
-    from agents import fanout
+    from agents.protocol import fanout
 
     setup = setup or SETUP
     say = progress or (lambda msg: None)

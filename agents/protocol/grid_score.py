@@ -1,6 +1,6 @@
 """Score version 2: on a grid of (test day, draw) cases, against the demand-knowing stochastic plan.
 
-Per task (its grid references, :mod:`agents.stochastic_plan`, and the frozen protocol
+Per task (its grid references, :mod:`agents.protocol.stochastic_plan`, and the frozen protocol
 :data:`PROTOCOL`, docs/protocol.md): every policy runs the same (day, draw) cases (common random
 numbers). With TTS averaged over each day's draws (a balanced grid: the grand mean is the mean of
 the day means), score = mean(TTS_dark - TTS_P) / mean(TTS_dark - TTS_plan) (0 = dark signals, 1 =
@@ -8,7 +8,7 @@ the stochastic plan, which knows the day's demand, not its luck), with a bootstr
 days (a day resampled with all its draws). Beside it:
 
 - the **hindsight bound** on the same scale: the shipped best known plans (they know the draws;
-  :mod:`agents.references`) on the protocol's hindsight cases (test days x draw 0, each day's
+  :mod:`agents.protocol.references`) on the protocol's hindsight cases (test days x draw 0, each day's
   own stream), mean(dark - hindsight) / mean(dark - plan) over those cases;
 - the **paired difference** against the task's comparison controller (the best causal classical
   controller on validation days, frozen in the protocol): mean(TTS_P - TTS_best) in veh h and %
@@ -26,10 +26,10 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from agents import references as hindsight_refs
-from agents.score import bootstrap_ci, resolve_on, task_score
+from agents.protocol import references as hindsight_refs
+from agents.protocol.score import bootstrap_ci, resolve_on, task_score
+from agents.protocol.stochastic_plan import GRID_DIR, STOCHASTIC_PLAN, cases, load
 from agents.seeds import parse_seeds
-from agents.stochastic_plan import GRID_DIR, STOCHASTIC_PLAN, cases, load
 from ramp_env.suite import get_task
 from ramp_env.vector_env import RampMeteringVectorEnv
 

@@ -1,0 +1,19 @@
+"""The benchmark's protocol, apart from the agents that compete in it: what a method is scored on, and how.
+
+- :mod:`~agents.protocol.references`: score version 1's references, per suite task and test day
+  (dark signals, the best known plan, every shipped causal policy);
+- :mod:`~agents.protocol.score`: score version 1, against those references;
+- :mod:`~agents.protocol.stochastic_plan`: score version 2's references, the demand-knowing
+  stochastic plan on the grid of (test day, draw) cases;
+- :mod:`~agents.protocol.grid_score`: score version 2, against the stochastic plan and the frozen
+  protocol (docs/protocol.md);
+- :mod:`~agents.protocol.leaderboard`: the submissions, checked, and the leaderboard;
+- :mod:`~agents.protocol.fanout`: the references' days run serially or as Ray tasks.
+
+The tasks are the env's (:mod:`ramp_env.suite`). The protocol depends on the env, the baselines and
+the harness (:mod:`agents.evaluation`, :mod:`agents.seeds`, :mod:`agents.files`), never on our
+agents (:mod:`agents.training`, :mod:`agents.shared`, :mod:`agents.residual`, :mod:`agents.distill`,
+:mod:`agents.shipped_agents`, the models in ``agents/models/``): it runs them by name through the
+harness's policy registry (:func:`agents.evaluation.agent_kinds`), as it would any outside method
+(tests/test_imports.py checks it).
+"""
