@@ -1,4 +1,5 @@
-"""Shipped references (agents/references) and the normalized score: fingerprint, replay, score math, CLI."""
+"""Shipped references (agents/protocol/data/references) and the normalized score: fingerprint, replay, score
+math, CLI."""
 
 from __future__ import annotations
 

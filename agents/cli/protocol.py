@@ -42,7 +42,7 @@ def add_references(add_parser: AddParser) -> None:
                    "interrupted run resumes from (default results/references, with --grid results/grid); merged "
                    "with what is there")
     p.add_argument("--update-shipped", action="store_true", help="also merge them into the shipped references "
-                   "(agents/references/: a day's reference only improves, no day is dropped)")
+                   "(agents/protocol/data/references/: a day's reference only improves, no day is dropped)")
     p.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS", help="run the days as Ray tasks: "
                    "on a local Ray of this machine's CPUs (no ADDRESS), or on the cluster at ADDRESS (auto, HOST:PORT); "
                    "the same numbers as the serial run, each finished day checkpointed (the ray extra)")
@@ -110,8 +110,8 @@ def add_score(add_parser: AddParser) -> None:
     p.add_argument("--json", action="store_true", help="print the scores as JSON instead of a markdown table")
     p.add_argument("--out", default=None, help="also write the records (runs.json, runs.csv) and the table here")
     p.add_argument("--submit", action="store_true", help="write the records as a verifiable submission: of a shipped "
-                   "agent (ppo-shared, recurrent-ppo or ppo-residual) into agents/submissions/, or with --name of "
-                   "your own method into --submissions")
+                   "agent (ppo-shared, recurrent-ppo or ppo-residual) into agents/protocol/data/submissions/, or with "
+                   "--name of your own method into --submissions")
     p.add_argument("--name", default=None, help="with --submit: the name your method's submission and rows carry")
     p.add_argument("--references", default=None, help="the references' folder (default: the shipped ones; a task "
                    "file's: ramp-env references --tasks FILE --out DIR)")

@@ -10,6 +10,11 @@
 - :mod:`~agents.protocol.leaderboard`: the submissions, checked, and the leaderboard;
 - :mod:`~agents.protocol.fanout`: the references' days run serially or as Ray tasks.
 
+The shipped data lie beside the code, in :data:`DATA_DIR`: ``data/references/`` (score version
+1's references, ``<task>.json`` and ``<task>_plan.npz``), ``data/grid/`` (score version 2's grid
+references, the same two files a task, and the frozen protocol ``protocol.json``) and
+``data/submissions/`` (``<policy>.json``: the shipped agents' submissions).
+
 The tasks are the env's (:mod:`ramp_env.suite`). The protocol depends on the env, the baselines and
 the harness (:mod:`agents.evaluation`, :mod:`agents.seeds`, :mod:`agents.files`), never on our
 agents (:mod:`agents.training`, :mod:`agents.shared`, :mod:`agents.residual`, :mod:`agents.distill`,
@@ -17,3 +22,8 @@ agents (:mod:`agents.training`, :mod:`agents.shared`, :mod:`agents.residual`, :m
 harness's policy registry (:func:`agents.evaluation.agent_kinds`), as it would any outside method
 (tests/test_imports.py checks it).
 """
+
+from pathlib import Path
+
+#: The protocol's shipped data: the references of both score versions and the submissions.
+DATA_DIR = Path(__file__).resolve().parent / "data"

@@ -26,13 +26,14 @@ import numpy as np
 import ramp_env
 from agents import files
 from agents.evaluation import agent_kinds, run_task
+from agents.protocol import DATA_DIR
 from agents.protocol.references import REFERENCES_DIR, load, load_or_none
 from agents.protocol.score import resolve_on, score_records
 from ramp_env.provenance import machine
 from ramp_env.suite import FILE_TASKS, TASKS, get_task
 
 #: Shipped run records of agents scored like any new method (not warm starts of the references).
-SUBMISSIONS_DIR = Path(__file__).resolve().parents[1] / "submissions"
+SUBMISSIONS_DIR = DATA_DIR / "submissions"
 #: The submissions' layout version.
 FORMAT = 2
 #: Sampled days per task a check replays.

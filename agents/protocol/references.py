@@ -9,7 +9,7 @@ set, so a new submission does not move the reference), and replays it in the env
 plan is an upper bound on the optimum's TTS, not the optimum: a stronger search may lower it; the
 per-day minimum over every computation is kept (:func:`merge_best`, it only improves).
 
-Written to ``agents/references/<task>.json`` (the records as ``evaluate`` writes them, policy
+Written to ``agents/protocol/data/references/<task>.json`` (the records as ``evaluate`` writes them, policy
 ``reference`` for the best known plan, the search, the days, the ramp-env version and the plant
 fingerprint) and ``<task>_plan.npz`` (the plan's greens per day, cycle and ramp, s, and on a task with speed limits
 its limits per day, cycle and gantry, km/h; float64 exactly as searched: rounding them, even to 0.1 s, can tip a plan that holds a merge just below its breakdown
@@ -37,6 +37,7 @@ import ramp_env
 from agents import files, seeds as seed_ranges
 from agents.evaluation import (CLASSICAL, MTFC_CONTROLLERS, PLAN_KEYS, Policy, ReplayActor, agent_kinds, plan_of,
                                resolve_policy, run_policy, run_task)
+from agents.protocol import DATA_DIR
 from baselines.oracle import OracleParams, plan_task
 from baselines.tuned import TUNED, is_available
 from ramp_env.provenance import machine
@@ -44,7 +45,8 @@ from ramp_env.suite import TASKS, Task, context_key, get_task
 from ramp_env.task import EnvConfig
 from ramp_env.vector_env import RampMeteringVectorEnv
 
-REFERENCES_DIR = Path(__file__).resolve().parents[1] / "references"
+#: Where score version 1's references ship (one JSON and one plan file per task).
+REFERENCES_DIR = DATA_DIR / "references"
 #: Where ``ramp-env references`` writes by default (the shipped files change only with ``--update-shipped``).
 RESULTS_DIR = Path("results/references")
 #: The data files' layout version (a change of layout, not of numbers).

@@ -23,6 +23,7 @@ import numpy as np
 
 from agents import files
 from agents.evaluation import CLASSICAL, MTFC_CONTROLLERS, PLAN_KEYS, Policy, ReplayActor, plan_of, run_task
+from agents.protocol import DATA_DIR
 from agents.protocol.references import canonical, fingerprint, fingerprint_mismatch, task_options
 from baselines.oracle import OracleParams, OracleResult, plan_task
 from baselines.tuned import TUNED, is_available
@@ -32,7 +33,7 @@ from ramp_env.task import EnvConfig
 from ramp_env.vector_env import RampMeteringVectorEnv
 
 #: Where the grid references ship (one JSON and one plan file per task) and where a run writes by default.
-GRID_DIR = Path(__file__).resolve().parents[1] / "references" / "grid"
+GRID_DIR = DATA_DIR / "grid"
 RESULTS_DIR = Path("results/grid")
 #: The data files' layout version.
 FORMAT = 2
