@@ -1,7 +1,7 @@
 """The house's layering, read from the imports (AST, no import run): no import circle in the
 ``ramp_env`` package nor in the ``agents`` one (typing-only imports included), the harness and the
-protocol reaching our agents only through the policy registry, and the CLI package in modules of
-at most 300 lines."""
+protocol reaching our agents only through the policy registry, the protocol package importing of
+``agents`` the harness only, and the CLI package in modules of at most 300 lines."""
 
 from __future__ import annotations
 
@@ -68,13 +68,39 @@ OWN_AGENT_MODULES = {"agents.shared", "agents.residual", "agents.shipped_agents"
 OWN_AGENT_NAMES = ("ppo-shared", "recurrent-ppo", "ppo-residual")
 
 
+#: The protocol package, and the modules of agents/ besides it that it may import: the package's root and the harness.
+PROTOCOL = "agents.protocol"
+HARNESS = {"agents", "agents.evaluation", "agents.seeds", "agents.files"}
+
+
+def _protocol_modules(graph: dict[str, set[str]]) -> list[str]:
+    """The modules of the protocol package in ``graph``."""
+    return sorted(m for m in graph if m == PROTOCOL or m.startswith(f"{PROTOCOL}."))
+
+
+def _source(module: str) -> Path:
+    """The file of ``module`` (a package's ``__init__.py``)."""
+    path = ROOT.joinpath(*module.split("."))
+    return path / "__init__.py" if path.is_dir() else path.with_suffix(".py")
+
+
 def test_the_harness_and_the_protocol_know_our_agents_only_by_the_registry():
     graph = _module_imports("agents")
-    for module in ("agents.evaluation", "agents.protocol.score", "agents.protocol.leaderboard", "agents.protocol.references"):
+    for module in ("agents.evaluation", *_protocol_modules(graph)):
         assert not graph[module] & OWN_AGENT_MODULES, f"{module} imports {sorted(graph[module] & OWN_AGENT_MODULES)}"
-        code = (ROOT / f"{module.replace('.', '/')}.py").read_text()
+        code = _source(module).read_text()
         named = [n for n in OWN_AGENT_NAMES if f'"{n}"' in code or f"'{n}'" in code]
         assert not named, f"{module} names {named}: look them up in the registry (agents.evaluation.agent_kinds)"
+
+
+def test_the_protocol_package_imports_the_harness_and_none_of_our_agents():
+    graph = _module_imports("agents")
+    protocol = _protocol_modules(graph)
+    assert {f"{PROTOCOL}.references", f"{PROTOCOL}.stochastic_plan", f"{PROTOCOL}.leaderboard"} <= set(protocol)
+    for module in protocol:
+        outside = graph[module] - set(protocol) - HARNESS
+        assert not outside, f"{module} imports {sorted(outside)}: the protocol depends on the harness only"
+    assert graph["agents.shipped_agents"] - HARNESS  # the check sees our agents' imports
 
 
 def test_the_cli_package_has_no_module_over_300_lines():
