@@ -1,4 +1,5 @@
-"""ramp-env's applications: training, evaluation, the regime map, sweeps, figures, the ramp-env CLI."""
+"""ramp-env's applications: training, evaluation, the benchmark's protocol (:mod:`agents.protocol`),
+the regime map, sweeps, figures, the ramp-env CLI."""
 
 import os
 
