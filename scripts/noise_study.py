@@ -45,7 +45,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "docs" / "protocol_study.json"
 NOISE_STUDY = ROOT / "docs" / "noise_study.json"
 PAGE = ROOT / "docs" / "noise_study.md"
-TABLE_START, TABLE_END = "<!-- table: noise-study -->\n", "<!-- /table -->"
+TABLE_START, TABLE_END = "<!-- noise-study: table -->\n", "<!-- /noise-study -->"
 
 
 def study_task(name: str, days: list[int], draws: list[int]) -> dict:

@@ -137,7 +137,7 @@ def test_tuned_parameters_for_heavy_are_its_own(monkeypatch):
     class Planned(Exception):
         pass
 
-    def fake_plan(snapshots, network, scenario, config, warm, params, day_keys=None, draws=1):
+    def fake_plan(snapshots, network, scenario, config, warm, params, day_keys=None, draws=1, optimizer="cmaes"):
         starts.append(set(warm))
         raise Planned
 

@@ -123,7 +123,7 @@ def test_oracle_warm_starts_from_every_classical_controller_and_the_tuned_ones_w
 
     starts: list[set] = []
 
-    def fake_plan(snapshots, network, scenario, config, warm, params, day_keys=None, draws=1):
+    def fake_plan(snapshots, network, scenario, config, warm, params, day_keys=None, draws=1, optimizer="cmaes"):
         starts.append(set(warm))
         raise _Planned
 
