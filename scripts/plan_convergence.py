@@ -50,6 +50,22 @@ def convergence(name: str, days: list[int], seeds: int, optimizer: str = "cmaes"
             "wall_s": round(time.perf_counter() - t0, 1)}
 
 
+TABLE_START, TABLE_END = "<!-- plan-convergence: table -->\n", "<!-- /plan-convergence -->"
+
+
+def table(results: list[dict]) -> str:
+    """Markdown: per task and search, the gain at each budget, x1 -> x2, and the search's wall time."""
+    width = max(len(r["budgets"]) for r in results)
+    head = " | ".join(f"x{k}" for k in (1, 2, 4, 8, 16)[:width])
+    lines = [f"| task | search | {head} | x1 → x2 (points) | search wall (s, 2 cores) |",
+             "|---|---|" + "---|" * width + "---|---|"]
+    for r in results:
+        cells = [f"{g:.2f} %" for g in r["gain_pct"]] + ["—"] * (width - len(r["gain_pct"]))
+        step = f"{r['gain_pct'][1] - r['gain_pct'][0]:+.2f}" if len(r["gain_pct"]) > 1 else "—"
+        lines.append(f"| {r['task']} | {r['optimizer']} | {' | '.join(cells)} | {step} | {r['search_wall_s']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
 def figure(results: list[dict], path: Path) -> None:
     """Gain vs candidate plans per day, one line per task, a log-2 axis."""
     import matplotlib
@@ -96,6 +112,7 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps({k: r[k] for k in ("task", "optimizer", "budgets", "plans_per_day", "gain_pct", "search_wall_s")}),
               flush=True)
     figure(list(done.values()), args.figure)
+    print(table(list(done.values())))
     return 0
 
 
