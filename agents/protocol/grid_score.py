@@ -27,11 +27,10 @@ from typing import Callable, Sequence
 import numpy as np
 
 from agents.protocol import references as hindsight_refs
-from agents.protocol.score import bootstrap_ci, resolve_on, task_score
+from agents.protocol.score import bootstrap_ci, resolve_all, task_score
 from agents.protocol.stochastic_plan import GRID_DIR, STOCHASTIC_PLAN, cases, load
 from agents.seeds import parse_seeds
 from ramp_env.suite import get_task
-from ramp_env.vector_env import RampMeteringVectorEnv
 
 DARK = "no-metering"
 PROTOCOL_FILE = GRID_DIR / "protocol.json"
@@ -123,13 +122,7 @@ def run_scores(policies: Sequence[str], tasks: Sequence[str], progress: Callable
         raise ValueError(f"tasks {outside} have no rule in score version 2's protocol (docs/protocol.md: "
                          f"{sorted(proto['tasks'])}); score them with --score-version 1")
     shipped = {name: load(name, directory)[0] for name in tasks}
-    resolved = {(t, p): resolve_on(p, get_task(t)) for t in tasks for p in policies}
-    skipped = [why for policy, why in resolved.values() if policy is None]
-    for (t, p), (policy, _) in resolved.items():
-        if policy is not None and policy.check is not None:
-            why = policy.check(RampMeteringVectorEnv(1, **get_task(t).env_options(**policy.env_options)))
-            if why is not None:
-                raise ValueError(f"policy {p!r} on task {t!r}: {why}")
+    resolved, skipped = resolve_all(policies, tasks)
     from agents.evaluation import run_task
 
     rows, records = [], []

@@ -121,6 +121,18 @@ def resolve_on(name: str, task) -> tuple[object | None, str | None]:
     return policy, None
 
 
+def resolve_all(policies: Sequence[str], tasks: Sequence[str]) -> tuple[dict[tuple[str, str], tuple], list[str]]:
+    """:func:`resolve_on` for every (task, policy) pair, and why the skipped ones do not run; every
+    model checked against every task's spaces before anything runs (ValueError naming the pair)."""
+    resolved = {(t, p): resolve_on(p, get_task(t)) for t in tasks for p in policies}
+    for (t, p), (policy, _) in resolved.items():
+        if policy is not None and policy.check is not None:
+            why = policy.check(RampMeteringVectorEnv(1, **get_task(t).env_options(**policy.env_options)))
+            if why is not None:
+                raise ValueError(f"policy {p!r} on task {t!r}: {why}")
+    return resolved, [why for policy, why in resolved.values() if policy is None]
+
+
 def run_scores(policies: Sequence[str], tasks: Sequence[str], progress: Callable[[str], None] | None = None,
                references: Path = REFERENCES_DIR) -> tuple[list[dict], list[dict], list[str]]:
     """Run ``policies`` (names, model folders, ``MODULE:FACTORY``) on every task's reference days
@@ -128,13 +140,7 @@ def run_scores(policies: Sequence[str], tasks: Sequence[str], progress: Callable
     the skipped pairs and why: :func:`resolve_on`). Unknown tasks or policies, tasks without
     references there, or a model that does not fit a task raise ValueError before anything runs."""
     shipped = {name: load(name, references)[0] for name in tasks}
-    resolved = {(t, p): resolve_on(p, get_task(t)) for t in tasks for p in policies}
-    skipped = [why for policy, why in resolved.values() if policy is None]
-    for (t, p), (policy, _) in resolved.items():  # every model against every task's spaces, before any run
-        if policy is not None and policy.check is not None:
-            why = policy.check(RampMeteringVectorEnv(1, **get_task(t).env_options(**policy.env_options)))
-            if why is not None:
-                raise ValueError(f"policy {p!r} on task {t!r}: {why}")
+    resolved, skipped = resolve_all(policies, tasks)
     rows, records = [], []
     for name, data in shipped.items():
         task = get_task(name)
