@@ -78,8 +78,11 @@ def figure(results: list[dict], path: Path) -> None:
         label = r["task"] + ("" if r["optimizer"] == "cmaes" else f" ({r['optimizer']})")
         ax.plot(r["plans_per_day"], r["gain_pct"], marker="o", ls="-" if r["optimizer"] == "cmaes" else "--", label=label)
     ax.set_xscale("log", base=2)
+    ticks = sorted({n for r in results for n in r["plans_per_day"]})
+    ax.set_xticks(ticks, [f"{n:,} (x{n // SEARCH.search_evaluations})" for n in ticks])
+    ax.minorticks_off()
     ax.axvline(SEARCH.search_evaluations, color="0.6", ls=":", lw=1)
-    ax.set_xlabel("candidate plans per day (shipped search: dotted)")
+    ax.set_xlabel("candidate plans per day, each on 8 plan draws (shipped search: dotted)")
     ax.set_ylabel("plan's gain over dark signals, % of dark objective")
     days = results[0]["days"]
     ax.set_title(f"Stochastic plan vs search budget (validation days {days[0]}-{days[-1]})")
