@@ -35,6 +35,13 @@ def load_script(name: str):
     return module
 
 
+def script_study(name: str) -> tuple[object, dict]:
+    """``scripts/<name>.py`` as a module and the tasks of its shipped ``docs/<name>.json``."""
+    import json
+
+    return load_script(name), json.loads((Path(__file__).resolve().parents[1] / "docs" / f"{name}.json").read_text())["tasks"]
+
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

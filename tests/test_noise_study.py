@@ -1,20 +1,18 @@
 """The noise study (scripts/noise_study.py, docs/noise_study.md): its shipped numbers recomputed, its page generated from them."""
 
-import json
 from pathlib import Path
 
 import pytest
 
 from agents.seeds import parse_seeds
-from conftest import load_script
+from conftest import script_study
 
 ROOT = Path(__file__).resolve().parents[1]
-SHIPPED = ROOT / "docs" / "noise_study.json"
 
 
 @pytest.fixture(scope="module")
 def study():
-    return load_script("noise_study"), json.loads(SHIPPED.read_text())["tasks"]
+    return script_study("noise_study")
 
 
 def test_the_shipped_summaries_are_what_the_cases_give(study):

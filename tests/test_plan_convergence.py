@@ -1,20 +1,18 @@
 """The stochastic plan's convergence study (scripts/plan_convergence.py): its shipped gains recomputed, its page table generated from them."""
 
-import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import load_script
+from conftest import script_study
 
 ROOT = Path(__file__).resolve().parents[1]
-SHIPPED = ROOT / "docs" / "plan_convergence.json"
 
 
 @pytest.fixture(scope="module")
 def study():
-    return load_script("plan_convergence"), json.loads(SHIPPED.read_text())["tasks"]
+    return script_study("plan_convergence")
 
 
 def test_the_gains_are_what_the_seeds_objectives_give(study):
