@@ -22,6 +22,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from agents.evaluation import Policy
+from baselines import ControllerContext, Measurements, make_controller
 from agents.protocol.stochastic_plan import cases, plan_days
 from agents.seeds import TRAIN, format_seeds
 from ramp_env.suite import Task, get_task
@@ -166,22 +167,18 @@ class StudentInputs:
     with a ``base`` controller, that controller's greens (s) from the same cycle's measurements."""
 
     def __init__(self, params: DistillParams, venv: RampMeteringVectorEnv):
-        from baselines import ControllerContext, Measurements, make_controller
-
         self.features = Features(params.ema_cycles)
-        self.base = None
-        if params.base is not None:
-            self.ctx = ControllerContext.from_env(venv)
-            self.base = make_controller(params.base, self.ctx)
+        self.ctx = ControllerContext.from_env(venv)
+        self.base = None if params.base is None else make_controller(params.base, self.ctx)
+        if self.base is not None:
             self.base.reset(venv.num_envs)
-            self.measurements = Measurements.from_info
         self.lo, self.hi = float(venv.task.green_min), float(venv.task.green_max)
 
     def __call__(self, obs: np.ndarray, info: dict) -> tuple[np.ndarray, np.ndarray | None]:
         x = self.features(obs)
         if self.base is None:
             return x, None
-        g = self.base.greens(self.measurements(info, self.ctx))
+        g = self.base.greens(Measurements.from_info(info, self.ctx))
         return np.concatenate([x, ((g - self.lo) / (self.hi - self.lo)).astype(np.float32)], axis=1), g
 
 
