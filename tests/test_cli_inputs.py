@@ -93,6 +93,7 @@ def test_quickstart_and_controller_example_run_as_written(capsys):
     assert "total_timesteps" in out and "ep_rew_mean" in out  # SB3's progress table, VecMonitor's episode returns
 
 
+@pytest.mark.slow
 def test_multi_agent_example_runs_as_written():
     pytest.importorskip("supersuit")
     scope: dict = {}

@@ -39,6 +39,7 @@ def test_the_labels_are_the_teachers_green_of_that_day_and_cycle():
     np.testing.assert_array_equal(labels[:, 3], plans[1].astype(np.float32))
 
 
+@pytest.mark.slow
 def test_the_fit_learns_a_smooth_map_and_survives_a_save(tmp_path):
     rng = np.random.default_rng(1)
     x = rng.uniform(0, 1, (4096, 5)).astype(np.float32)

@@ -84,6 +84,7 @@ def test_shipping_refuses_to_replace_other_grid_references(toy, tmp_path):
         stochastic_plan.ship("nominal", tmp_path / "other", tmp_path)
 
 
+@pytest.mark.slow
 def test_a_run_resumes_from_its_finished_days(tmp_path):
     said = []
     args = (["light"], [160], [0, 1])

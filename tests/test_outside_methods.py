@@ -87,6 +87,7 @@ def test_an_importable_module_factory_is_a_policy_and_may_ask_only_for_agent_opt
         resolve_policy("no_such_module_here:make", "nominal")
 
 
+@pytest.mark.slow
 def test_the_cli_scores_a_file_factory(capsys):
     spec = f"{EXAMPLES / 'hand_written'}.py:make"
     assert cli.main(["score", "--policy", spec, "--tasks", "nominal", "--json", "--no-progress"]) == 0
@@ -163,6 +164,7 @@ def test_the_model_folder_page_names_every_key_loading_reads():
         assert f"| `{key}` |" in page, key
 
 
+@pytest.mark.slow
 def test_a_registered_name_runs_like_a_shipped_one():
     """docs/getting_started.md's registration, in a fresh interpreter (a name is the process's):
     the score runs it under its name with the factory's numbers; a taken name is refused."""

@@ -233,6 +233,7 @@ def test_mpc_is_causal_and_deterministic():
         MpcParams(replan_cycles=9, block_cycles=8)
 
 
+@pytest.mark.slow
 def test_more_search_seeds_keep_the_first_seeds_result_per_day_and_only_improve():
     venv = RampMeteringVectorEnv(2)
     venv.reset(seed=[101, 102])

@@ -137,6 +137,7 @@ def test_a_toy_third_plant_runs_behind_every_face_after_one_registry_line(toy):
     assert not [p for p in package.rglob("*.nbi") if b"test_toy_plant" in p.read_bytes()]
 
 
+@pytest.mark.slow
 def test_the_cli_offers_a_registered_plant(toy, capsys):
     from agents.cli import main
 
