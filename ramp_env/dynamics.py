@@ -24,35 +24,36 @@ from ramp_env.bundle import bundle
 from ramp_env.diagrams import GRID_PCT, GRID_STEP_PCT
 from ramp_env.kpis import EpisodeKPIs
 from ramp_env.network import Network
-from ramp_env.plants import plant_class
-from ramp_env.plants.base import STATE, CycleOutput, Inputs, KernelArgs, State, check_range
+from ramp_env.options import check_options, documented, option
+from ramp_env.plants import PLANTS, plant_class
+from ramp_env.plants.base import STATE, CycleOutput, Inputs, KernelArgs, State
 from ramp_env.signals import SIGNAL, SignalConfig
 from ramp_env.units import SECONDS_PER_HOUR, VEHICLE_LENGTH_KM, occupancy_pct
 
 
+@documented
 @dataclass(frozen=True)
 class SimConfig:
-    """Simulation parameters (units in the names).
-
-    ``plant``: a name of :data:`ramp_env.plants.PLANTS` (``"ctm"``, the default, or ``"metanet"``);
-    ``params``: that plant's parameters dataclass (``CtmParams``, ``MetanetParams``; None: its
-    defaults). ``signal``: cycle and green bounds (:class:`~ramp_env.signals.SignalConfig`).
+    """Simulation parameters: the plant, its parameters dataclass (``params``: ``CtmParams``,
+    ``MetanetParams``; None: its defaults), the signals (``signal``,
+    :class:`~ramp_env.signals.SignalConfig`), the internal step, the queue override and dark signals.
 
     ``dt_s`` = 8 s (5 internal steps per 40 s cycle) is inside the CFL limit of the paper's
     network at 0.5 km cells; episode TTS differs by < 0.1 % from dt_s = 1 s there.
-
-    ``override_fraction``: the queue override forces full-cycle green once a ramp queue reaches
-    this fraction of its storage (``None``: no override). ``metering``: False = dark signals.
     """
 
-    plant: str = "ctm"
+    plant: str = option("ctm", choices=PLANTS, allowed="the names of `ramp_env.plants.PLANTS`",
+                        doc="the simulator: Godunov LWR with stochastic breakdown, or second-order METANET")
     params: Any = None
     signal: SignalConfig = SIGNAL
-    dt_s: float = 8.0
-    override_fraction: float | None = 0.8
-    metering: bool = True
+    dt_s: float = option(8.0, doc="internal simulation step", unit="s", low=0.1, high=60.0,
+                         allowed="a whole divisor of the signal cycle, within the network's CFL limit")
+    override_fraction: float | None = option(0.8, doc="the queue at which the green goes to the full cycle (None: no override)",
+                                             unit="fraction of storage", low=0.0, low_open=True, high=1.0, optional=True)
+    metering: bool = option(True, choices=(True, False), doc="False: dark signals")
 
     def __post_init__(self) -> None:
+        check_options(self)
         cls = plant_class(self.plant)
         if self.params is None:
             object.__setattr__(self, "params", cls.Params())
@@ -60,15 +61,10 @@ class SimConfig:
             raise ValueError(f"params: the {self.plant!r} plant takes {cls.Params.__name__}, got {type(self.params).__name__}")
         if not isinstance(self.signal, SignalConfig):
             raise ValueError(f"signal must be a SignalConfig, got {type(self.signal).__name__}")
-        check_range("dt_s", self.dt_s, 0.1, 60.0)
         n_sub = self.signal.cycle_s / self.dt_s
         if abs(n_sub - round(n_sub)) > 1e-9:
             raise ValueError(f"dt_s must divide cycle_s into whole substeps, got {self.dt_s} for a {self.signal.cycle_s} s cycle")
         cls.check(self)
-        if self.override_fraction is not None and not (
-                isinstance(self.override_fraction, (int, float)) and 0.0 < self.override_fraction <= 1.0):
-            raise ValueError(f"override_fraction must be a fraction of storage in (0, 1] (or None: no override), "
-                             f"got {self.override_fraction!r}")
 
     @property
     def cycle_s(self) -> float:

@@ -10,11 +10,10 @@ import numpy as np
 
 
 class History:
-    """Last ``k`` rows of width ``width`` per slot, ``(n, k, width)``, oldest first."""
+    """Last ``k`` rows of width ``width`` per slot, ``(n, k, width)``, oldest first (``k``: the
+    ``history_cycles`` option, checked by :class:`ramp_env.task.EnvConfig`)."""
 
     def __init__(self, n: int, k: int, width: int):
-        if not (isinstance(k, (int, np.integer)) and 1 <= k <= 64):
-            raise ValueError(f"history_cycles must be an integer in [1, 64], got {k!r}")
         self.rows = np.zeros((n, int(k), width))
 
     def reset(self, idx: np.ndarray, first: np.ndarray) -> None:

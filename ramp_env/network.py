@@ -54,6 +54,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ramp_env.diagrams import Diagram, MetanetSegment, diagram_from_spec
+from ramp_env.options import check_options, option
 from ramp_env.signals import SIGNAL
 from ramp_env.units import M_PER_KM, SECONDS_PER_HOUR, VEHICLE_LENGTH_KM
 
@@ -181,7 +182,8 @@ class Network:
     segments: tuple[Segment, ...]
     onramps: tuple[OnRamp, ...] = ()
     offramps: tuple[OffRamp, ...] = ()
-    cell_length_km: float = 0.5
+    cell_length_km: float = option(0.5, doc="target cell length of the discretisation (0: one cell per segment)",
+                                   unit="km", low=0.0)
     detector: str = "entry"
     detector_span_km: float = 0.5
     vsl: SpeedLimits | None = None
@@ -218,8 +220,7 @@ class Network:
                 raise ValueError(f"offramps[{i}].split must be in [0, 1), got {r.split!r}")
             if r.segment == names[-1]:
                 raise ValueError(f"offramps[{i}].segment: the last segment ends the network; use an earlier one")
-        if not (self.cell_length_km == 0 or (math.isfinite(self.cell_length_km) and self.cell_length_km > 0)):
-            raise ValueError(f"cell_length_km must be 0 (one cell per segment) or > 0, got {self.cell_length_km!r}")
+        check_options(self)
         _known("detector", self.detector, DETECTORS)
         _finite_positive("detector_span_km", self.detector_span_km)
         if self.vsl is not None:

@@ -72,6 +72,7 @@ from ramp_env.day_types import CalendarModel, calendar_model_from_dict
 from ramp_env.roadworks import RoadworksModel, roadworks_model_from_dict
 from ramp_env.weather import Rain, WeatherModel, weather_model_from_dict
 from ramp_env.network import Network, no_unknown_keys
+from ramp_env.options import check_options, option
 from ramp_env.units import SECONDS_PER_HOUR, VEHICLE_LENGTH_KM
 
 ORIGIN = "origin"
@@ -182,7 +183,8 @@ class Scenario:
     demand: DemandProfile
     variation: DemandVariation = field(default_factory=DemandVariation)
     lane_changes: tuple[LaneChange, ...] = ()
-    demand_scale: float = 1.0
+    demand_scale: float = option(1.0, doc="every demand profile multiplied by this factor", unit="× (factor)",
+                                 low=0.0, low_open=True, high=3.0)
     network: str | None = None
     initial_state: InitialState | None = None
     incidents: IncidentModel | None = None
@@ -194,8 +196,7 @@ class Scenario:
     def __post_init__(self) -> None:
         if not (0.0 <= self.start_h < self.end_h <= 48.0):
             raise ValueError(f"scenario {self.name!r}: need 0 <= start_h < end_h <= 48, got {self.start_h}, {self.end_h}")
-        if not (isinstance(self.demand_scale, (int, float)) and math.isfinite(self.demand_scale) and 0.0 < self.demand_scale <= 3.0):
-            raise ValueError(f"scenario {self.name!r}: demand_scale must be in (0, 3], got {self.demand_scale!r}")
+        check_options(self, prefix=f"scenario {self.name!r}: ")
         object.__setattr__(self, "lane_changes", tuple(self.lane_changes))
 
     def n_cycles(self, cycle_s: float) -> int:

@@ -39,12 +39,13 @@ within an episode. The ramps' own detectors (arrivals, ramp flow, queue) stay he
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
 
 from ramp_env.network import finite_number
+from ramp_env.options import fields_of
 from ramp_env.units import SECONDS_PER_MINUTE
 
 #: The stations' states, as stored in :attr:`DetectorFaults.state`.
@@ -99,11 +100,7 @@ class SensorFaults:
         if isinstance(value, cls):
             return value
         if isinstance(value, Mapping):
-            valid = [f.name for f in fields(cls)]
-            unknown = sorted(set(value) - set(valid))
-            if unknown:
-                raise ValueError(f"sensor_faults: unknown field(s) {unknown}; valid: {valid}")
-            return cls(**value)
+            return cls(**fields_of(cls, value, "sensor_faults"))
         raise ValueError(f"sensor_faults must be None, True, a dict of SensorFaults fields or a SensorFaults, got {value!r}")
 
     def leave_probability(self, cycle_s: float) -> tuple[float, float]:

@@ -28,10 +28,11 @@ from ramp_env.measurements import MeasurementBlock
 from ramp_env.network import Network, load_network, paper_network
 from ramp_env.observations import (OBSERVATION_TYPES, READING_ENTRIES, SPEED_LIMIT, ObservationEntry, fault_flags,
                                    stacked_records)
-from ramp_env.plants import plant_class
+from ramp_env.options import check_options, documented, forward, option, owned
+from ramp_env.plants import CtmParams, MetanetParams, plant_class
 from ramp_env.plants.base import CycleOutput
 from ramp_env.rendering import space_time_image, text_summary
-from ramp_env.scenarios import Scenario, load_scenario
+from ramp_env.scenarios import BUILTIN_SCENARIOS, Scenario, load_scenario
 from ramp_env.sensor_faults import DetectorFaults, SensorFaults
 from ramp_env.operator_info import readings_for
 from ramp_env.speed_limit_actions import FORM_OF_KIND, joint_space
@@ -45,79 +46,74 @@ class UnknownOptionError(TypeError, ValueError):
     clients such as torchrl probe for) and a ``ValueError`` (this project's bad-input error)."""
 
 
+#: The reward weights' valid range (per veh h, per % point).
+_WEIGHT = {"low": 0.0, "high": 1e6}
+
+
+@documented
 @dataclass(frozen=True)
 class EnvConfig:
     """Keyword options of every env face (``gym.make(id, **options)``).
 
-    scenario: ``"nominal"``, ``"lane-drop"``, ``"lane-drop-all"``, ``"incident"``, a scenario TOML
-    path, or a :class:`Scenario`. demand_scale: every demand profile multiplied by this factor (default 1).
-    network: a network TOML path or :class:`Network` (default: the scenario's own network if its
-    file names one, else the paper's motorway).
-    plant: a name of :data:`ramp_env.plants.PLANTS`: ``"ctm"`` (default: Godunov LWR with stochastic
-    breakdown, :mod:`ramp_env.plants.ctm`) or ``"metanet"`` (second-order METANET,
-    :mod:`ramp_env.plants.metanet`; the breakdown options do not apply). model: the deprecated name of
-    ``plant`` (accepted with a DeprecationWarning for one more version).
-    metanet: a dict of :class:`ramp_env.plants.metanet.MetanetParams` fields (tau_s, nu_km2ph, ...).
-    breakdown: ``"stochastic"`` (default; Weibull breakdown flows, hysteresis) or ``"deterministic"``
-    (ramp-env 0.1: the drop fires as soon as a merge is overloaded); breakdown_shape,
-    breakdown_scale: the Weibull's shape and scale (fraction of capacity); see :mod:`ramp_env.plants.ctm`.
-    capacity_drop: fraction in [0, 1) by which a broken bottleneck's discharge falls (default 0.1).
-    sensor_noise: relative standard deviation of detector noise on occupancy, speed, flow (0 = none).
-    sensor_faults: mainline detector stations that drop out (held value, flagged) or stick
-    (unflagged) per cycle, :class:`ramp_env.sensor_faults.SensorFaults`: True (its field-based
-    defaults), a dict of its fields, or one; None (default) off. On, the observation ends with a
-    fault flag per segment and the info has ``detector_fault``.
-    vsl: variable speed limits on the network's gantries (its ``[vsl]`` table) beside the ramp
-    signals: the action ends with one entry per gantry (its form follows ``action``:
-    :mod:`ramp_env.speed_limit_actions`), the observation with each gantry's shown limit / the
-    highest, and the info has ``speed_limit_kmh``.
-    observation: ``"default"`` or ``"rich"`` (adds speeds, flows, ramp demands and ramp flows);
-    see :mod:`ramp_env.observations`. history_cycles: stack the observations of the last k cycles.
-    action: ``"normalized"`` (Box(-1, 1) mapped onto [15, 29] s), ``"seconds"`` (Box(15, 29)),
-    ``"discrete"`` (MultiDiscrete, 1 s steps from 15 s), ``"setpoint"`` (occupancy setpoints for an
-    inner ALINEA) or ``"residual"`` (a correction of ALINEA's green), or a dict ``{"type": kind,
-    **params}``; see :mod:`ramp_env.actions`.
-    metering: False = signals dark (no-metering reference; actions are validated, then ignored).
-    reward_scale: reward = -reward_scale * TTS of the cycle (veh h) - storage_penalty * cost
-    - congestion_penalty * congestion.
-    storage_penalty: weight of the storage cost (veh h of queue above storage in the cycle).
-    congestion_penalty: weight of a shaping term, the sum over segments of the detector occupancy
-    above the segment's critical occupancy (% points); 0 (default) leaves the reward the TTS.
-    reward_baseline: ``"no-metering"`` subtracts, each cycle, the TTS of the same day (same demand
-    and breakdown draws) run without metering in a shadow simulator: the reward becomes
-    -reward_scale x (TTS - TTS_no-metering). The subtracted term does not depend on the actions, so
-    the optimal policy is unchanged; it removes most of the day-to-day variance (a training aid;
-    the KPIs in ``info["kpis"]`` are unchanged). None (default): the plain reward.
-    demand_variation: False = the nominal demand day on every reset.
-    cell_length_km: target cell length (km; 0: one cell per segment; None: the network file's own,
-    0.5 km for the paper's motorway). dt_s, override_fraction: internal step and queue override.
+    Each option's default, unit, valid values and meaning are in its field's metadata
+    (:class:`ramp_env.options.OptionSpec`): the one source of its generic checks, of the list below
+    and of the docs' options table (docs/env_api.md). Options of the simulator, the plant, the
+    scenario and the network are forwarded from the class that uses them
+    (:func:`ramp_env.options.forward`).
     """
 
-    scenario: str | Path | Scenario = "nominal"
-    network: str | Path | Network | None = None
-    plant: str = "ctm"
-    model: str | None = None
-    metanet: Mapping[str, float] | None = None
-    demand_scale: float = 1.0
-    breakdown: str = "stochastic"
-    breakdown_shape: float = 12.0
-    breakdown_scale: float = 1.0
-    capacity_drop: float = 0.1
-    sensor_noise: float = 0.0
-    sensor_faults: bool | Mapping[str, Any] | SensorFaults | None = None
-    observation: str = "default"
-    history_cycles: int = 1
-    action: str | Mapping[str, Any] = "normalized"
-    metering: bool = True
-    reward_scale: float = 0.1
-    storage_penalty: float = 0.0
-    congestion_penalty: float = 0.0
-    reward_baseline: str | None = None
-    demand_variation: bool = True
-    cell_length_km: float | None = None
-    dt_s: float = 8.0
-    override_fraction: float | None = 0.8
-    vsl: bool = False
+    scenario: str | Path | Scenario = option(
+        "nominal", doc="the demand day (and incidents) the episode runs",
+        allowed=", ".join(f"`{name}`" for name in BUILTIN_SCENARIOS) + ", a scenario TOML path or a `Scenario`")
+    network: str | Path | Network | None = option(
+        None, doc="the motorway (None: the scenario's own network if its file names one, else the paper's)",
+        allowed="a network TOML path or a `Network`", optional=True)
+    plant: str = forward(SimConfig, "plant", doc="the simulator: Godunov LWR with stochastic breakdown (`ramp_env.plants.ctm`), "
+                         "or second-order METANET (`ramp_env.plants.metanet`; the breakdown options do not apply)")
+    model: str | None = option(None, doc="deprecated name of `plant` (a DeprecationWarning; accepted for one more version)",
+                               allowed="as `plant`", optional=True)
+    metanet: Mapping[str, float] | None = option(None, doc="METANET's parameters (`plant=\"metanet\"` only)",
+                                                 owner=MetanetParams, mapping=True, optional=True)
+    demand_scale: float = forward(Scenario, "demand_scale", allowed="its product with the scenario's own `demand_scale` too")
+    breakdown: str = forward(CtmParams, "breakdown")
+    breakdown_shape: float = forward(CtmParams, "breakdown_shape")
+    breakdown_scale: float = forward(CtmParams, "breakdown_scale")
+    capacity_drop: float = forward(CtmParams, "capacity_drop")
+    sensor_noise: float = option(0.0, doc="detector noise on occupancy, speed and flow (0: none)", unit="relative sd",
+                                 low=0.0, high=1.0)
+    sensor_faults: bool | Mapping[str, Any] | SensorFaults | None = option(
+        None, doc="mainline detector stations that drop out (held, flagged) or stick (unflagged): `ramp_env.sensor_faults`, "
+        "[the sensor-faults task](tasks_sensor_faults.md); on, the observation ends with a fault flag per segment "
+        "and the info has `detector_fault`",
+        allowed="None (off), True (the field-based defaults), a dict of `SensorFaults` fields, or a `SensorFaults`")
+    observation: str = option("default", choices=OBSERVATION_TYPES,
+                              doc="what the agent sees (`ramp_env.observations`; `rich` adds speeds, flows, ramp demands and ramp flows)")
+    history_cycles: int = option(1, doc="stack the observations of the last k cycles, oldest first", unit="cycles",
+                                 low=1, high=64, integer=True)
+    action: str | Mapping[str, Any] = option(
+        "normalized", doc="what an action sets (`ramp_env.actions`)",
+        allowed="a kind's name or `{\"type\": kind, **params}` (the action kinds' table)")
+    metering: bool = forward(SimConfig, "metering", doc="False: signals dark (the no-metering reference; actions validated, then ignored)")
+    reward_scale: float = option(0.1, doc="reward = −reward_scale × TTS of the cycle (veh·h) − penalties",
+                                 unit="per veh·h", **_WEIGHT)
+    storage_penalty: float = option(0.0, doc="weight of the veh·h of queue above storage in the cycle",
+                                    unit="per veh·h", **_WEIGHT)
+    congestion_penalty: float = option(0.0, doc="weight of a shaping term: detector occupancy above critical, summed over "
+                                       "segments (0: the reward is the TTS alone)", unit="per % point", **_WEIGHT)
+    reward_baseline: str | None = option(
+        None, choices=REWARD_BASELINES,
+        doc="`no-metering` subtracts the TTS of the same day (same demand and breakdown draws) without metering, run in a "
+        "shadow simulator: an action-independent baseline, so the optimal policy is unchanged and most of the day-to-day "
+        "variance goes (the KPIs in `info[\"kpis\"]` are unchanged)")
+    demand_variation: bool = option(True, choices=(True, False), doc="False: the nominal demand day on every reset")
+    cell_length_km: float | None = forward(Network, "cell_length_km", default=None, optional=True,
+                                           doc="target cell length of the discretisation (0: one cell per segment; "
+                                           "None: the network file's own, 0.5 km for the paper's motorway)")
+    dt_s: float = forward(SimConfig, "dt_s")
+    override_fraction: float | None = forward(SimConfig, "override_fraction")
+    vsl: bool = option(False, choices=(True, False), allowed="True needs a network with a `[vsl]` table of gantries",
+                       doc="variable speed limits on the network's gantries beside the ramp signals: one action entry and "
+                       "one observation entry per gantry, `info[\"speed_limit_kmh\"]` ([variable speed limits](vsl.md))")
 
     @classmethod
     def from_kwargs(cls, config: Mapping[str, Any] | None = None, **kwargs: Any) -> "EnvConfig":
@@ -135,27 +131,13 @@ class EnvConfig:
         if self.model is not None:
             warnings.warn("the env option 'model' is deprecated: use 'plant' ('model' is accepted for one more version)",
                           DeprecationWarning, stacklevel=3)
-            if self.plant not in ("ctm", self.model):
+            if self.plant not in (SimConfig.plant, self.model):  # the plant at its default, or the same
                 raise ValueError(f"plant={self.plant!r} and its deprecated alias model={self.model!r} disagree")
             object.__setattr__(self, "plant", self.model)
             object.__setattr__(self, "model", None)
-        plant_class(self.plant)
+        check_options(self)
         object.__setattr__(self, "sensor_faults", SensorFaults.from_option(self.sensor_faults))
-        if self.observation not in OBSERVATION_TYPES:
-            raise ValueError(f"observation: unknown value {self.observation!r}; valid: {list(OBSERVATION_TYPES)}")
         parse_action(self.action)
-        if self.reward_baseline not in REWARD_BASELINES:
-            raise ValueError(f"reward_baseline: unknown value {self.reward_baseline!r}; valid: {list(REWARD_BASELINES)}")
-        if not (isinstance(self.history_cycles, int) and 1 <= self.history_cycles <= 64):
-            raise ValueError(f"history_cycles must be an integer in [1, 64], got {self.history_cycles!r}")
-        for name, high in (("sensor_noise", 1.0), ("reward_scale", 1e6), ("storage_penalty", 1e6), ("congestion_penalty", 1e6)):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and 0.0 <= v <= high):
-                raise ValueError(f"{name} must be a number in [0, {high:g}], got {v!r}")
-        if not isinstance(self.metering, bool) or not isinstance(self.demand_variation, bool):
-            raise ValueError("metering and demand_variation must be True or False")
-        if not isinstance(self.vsl, bool):
-            raise ValueError(f"vsl must be True or False, got {self.vsl!r}")
 
     @property
     def action_kind(self) -> str:
@@ -180,10 +162,10 @@ class EnvConfig:
         return net, scen
 
     def sim_config(self) -> SimConfig:
-        """The simulator configuration these options describe."""
-        params = plant_class(self.plant).Params.from_options(self)
-        return SimConfig(plant=self.plant, params=params, dt_s=self.dt_s, override_fraction=self.override_fraction,
-                         metering=self.metering)
+        """The simulator configuration these options describe: the options that go to
+        :class:`SimConfig` and to the plant's ``Params`` (:func:`ramp_env.options.owned`)."""
+        params = plant_class(self.plant).Params
+        return SimConfig(params=params(**owned(self, params)), **owned(self, SimConfig))
 
     def build(self, n: int) -> Simulator:
         """The batched simulator these options describe, for ``n`` scenarios."""

@@ -32,10 +32,6 @@ ToyConsts = namedtuple("ToyConsts", (*SIGNAL_CONSTS, "occ_per_rho"))
 class ToyParams:
     """The toy plant has no parameters of its own."""
 
-    @classmethod
-    def from_options(cls, options) -> "ToyParams":
-        return cls()
-
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def toy_block(args, lo, hi):  # pragma: no cover - compiled by numba

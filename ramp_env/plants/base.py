@@ -5,8 +5,8 @@ kernel's state tuple and the rows of :meth:`~ramp_env.dynamics.Simulator.snapsho
 days, lane schedules and breakdown flows, the ramp queues and the origin queue, the queue override,
 storage, the cycle outputs (:class:`CycleOutput`) and the KPI sums. A plant supplies its physics:
 
-* ``Params``: its own parameters dataclass (``SimConfig.params``), with a classmethod
-  ``from_options(env_config)`` reading the env options that concern it;
+* ``Params``: its own parameters dataclass (``SimConfig.params``), built from keywords of its fields
+  (the env forwards some as options, :func:`ramp_env.options.forward`; the plant knows none of them);
 * ``kernels``: its compiled cycle kernels ``(block, parallel)``: ``block(args, lo, hi)`` advances
   scenarios ``lo`` .. ``hi - 1`` one signal cycle (the shared per-cycle code of
   :mod:`ramp_env.plants.cycle` around its physics), ``parallel(args, n_chunks)`` runs blocks on

@@ -68,6 +68,7 @@ from numba import njit, prange
 
 from ramp_env.diagrams import GRID_STEP_PCT
 from ramp_env.network import Network
+from ramp_env.options import check_options, documented, option
 from ramp_env.plants.base import SIGNAL_CONSTS, Plant, check_range
 from ramp_env.plants.cycle import begin_cycle, end_cycle, past_horizon, queue_step, queue_tts, work_buffers
 from ramp_env.units import SECONDS_PER_HOUR, VEHICLE_LENGTH_KM
@@ -272,42 +273,36 @@ def ctm_parallel(args, n_chunks):  # pragma: no cover - compiled by numba
     return True
 
 
+#: What the Weibull's shape and scale share: the floor must not lie above the median they give.
+_MEDIAN_AT_FLOOR = ("the median breakdown flow at or above `breakdown_floor` (by default 0.8 × capacity: "
+                    "shape ≥ 1.65 at scale 1, scale ≥ 0.825 at shape 12)")
+
+
+@documented
 @dataclass(frozen=True)
 class CtmParams:
-    """The CTM plant's parameters: the breakdown model of the module docstring (``breakdown``,
-    ``breakdown_shape``, ``breakdown_scale`` and ``breakdown_floor`` as fractions of capacity,
-    ``breakdown_window_s`` in whole signal cycles, ``capacity_drop`` eps) and the merge rule
-    (``merge``; ``ramp_priority``: Daganzo's priority share of the ramp at a congested merge, ``None``:
-    lanes-proportional)."""
+    """The CTM plant's parameters: the breakdown model of the module docstring and the merge rule."""
 
-    capacity_drop: float = 0.1
-    breakdown: str = "stochastic"
-    breakdown_shape: float = 12.0
-    breakdown_scale: float = 1.0
-    breakdown_floor: float = 0.8
-    breakdown_window_s: float = 320.0
-    merge: str = "priority"
-    ramp_priority: float | None = None
+    capacity_drop: float = option(0.1, doc="by how much a broken bottleneck's discharge falls (eps)",
+                                  unit="fraction of capacity", low=0.0, high=1.0, high_open=True)
+    breakdown: str = option("stochastic", choices=BREAKDOWN_MODELS,
+                            doc="Weibull breakdown flows with hysteresis, or ramp-env 0.1's drop as soon as a merge is overloaded")
+    breakdown_shape: float = option(12.0, doc="shape of the Weibull of breakdown flows (Brilon et al. 2005: 9–15)",
+                                    low=1.0, high=100.0, allowed=_MEDIAN_AT_FLOOR)
+    breakdown_scale: float = option(1.0, doc="scale of the Weibull of breakdown flows", unit="fraction of capacity",
+                                    low=0.5, high=1.5, allowed=_MEDIAN_AT_FLOOR)
+    breakdown_floor: float = option(0.8, doc="the lowest breakdown flow of a day (a draw below counts as it)",
+                                    unit="fraction of capacity", allowed="in [0, the median breakdown flow]")
+    breakdown_window_s: float = option(320.0, doc="the window over which a bottleneck's inflow is averaged", unit="s",
+                                       allowed="whole signal cycles, up to 1 h")
+    merge: str = option("priority", choices=MERGE_RULES,
+                        doc="the merge rule: Daganzo's priority share, or demand-proportional")
+    ramp_priority: float | None = option(None, low=0.0, high=1.0, optional=True,
+                                         doc="the ramp's priority share at a congested merge (None: lanes-proportional)")
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.capacity_drop, (int, float)) and 0.0 <= self.capacity_drop < 1.0):
-            raise ValueError(f"capacity_drop must be a fraction in [0, 1), got {self.capacity_drop!r}")
-        if self.breakdown not in BREAKDOWN_MODELS:
-            raise ValueError(f"breakdown: unknown model {self.breakdown!r}; valid: {list(BREAKDOWN_MODELS)}")
-        check_range("breakdown_shape", self.breakdown_shape, 1.0, 100.0)
-        check_range("breakdown_scale", self.breakdown_scale, 0.5, 1.5)
+        check_options(self)
         check_range("breakdown_floor", self.breakdown_floor, 0.0, self.median_breakdown_fraction)
-        if self.merge not in MERGE_RULES:
-            raise ValueError(f"merge: unknown rule {self.merge!r}; valid: {list(MERGE_RULES)}")
-        if self.ramp_priority is not None:
-            check_range("ramp_priority", self.ramp_priority, 0.0, 1.0)
-
-    @classmethod
-    def from_options(cls, options) -> "CtmParams":
-        """From the env options (:class:`ramp_env.task.EnvConfig`) ``breakdown``, ``breakdown_shape``,
-        ``breakdown_scale`` and ``capacity_drop``."""
-        return cls(capacity_drop=options.capacity_drop, breakdown=options.breakdown, breakdown_shape=options.breakdown_shape,
-                   breakdown_scale=options.breakdown_scale)
 
     def check(self, cycle_s: float) -> None:
         """The breakdown window must be whole cycles of ``cycle_s`` s, up to an hour."""

@@ -56,7 +56,7 @@ from __future__ import annotations
 
 import math
 from collections import namedtuple
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit, prange
@@ -105,15 +105,6 @@ class MetanetParams:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"metanet.{name} must be a finite number >= 0, got {v!r}")
-
-    @classmethod
-    def from_options(cls, options) -> "MetanetParams":
-        """From the env option ``metanet`` (a dict of these fields; :class:`ramp_env.task.EnvConfig`)."""
-        valid = [f.name for f in fields(cls)]
-        unknown = sorted(set(options.metanet or {}) - set(valid))
-        if unknown:
-            raise ValueError(f"metanet: unknown parameter(s) {unknown}; valid: {valid}")
-        return cls(**dict(options.metanet or {}))
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
