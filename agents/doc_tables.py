@@ -5,7 +5,7 @@ Each generator returns a MyST Markdown snippet; :data:`GENERATED` names them, an
 page never carries a hand-typed copy of a table the code holds:
 
 * ``options``: the env options, from the :class:`ramp_env.task.EnvConfig` dataclass (type, default)
-  and :data:`OPTIONS` (unit, allowed range, meaning);
+  and its fields' metadata (unit, allowed values, meaning: :mod:`ramp_env.options`);
 * ``observation-default``, ``observation-rich``: the observation entries, from ``observation_layout()``;
 * ``actions``: the action kinds, from :data:`ramp_env.actions.ACTION_TYPES` (space, parameters);
 * ``info``: the info keys, from :data:`ramp_env.info.ENTRIES` and :data:`INFO`;
@@ -18,81 +18,16 @@ from these pages or described by none of the tables here.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 from pathlib import Path
 import importlib
 from typing import Any, Callable
 
 from ramp_env.actions import ACTION_TYPES
 from ramp_env.info import ENTRIES
+from ramp_env.options import spec_of
 from ramp_env.suite import TASKS
 from ramp_env.task import EnvConfig
 
-
-@dataclass(frozen=True)
-class Option:
-    """What an env option means: its ``unit``, its ``allowed`` values (as the docs print them), and
-    ``bounds`` (low, high, low inclusive, high inclusive) where the allowed values are one numeric
-    interval (``tests/test_docs.py`` checks them against the env's validation)."""
-
-    unit: str
-    allowed: str
-    meaning: str
-    bounds: tuple[float, float, bool, bool] | None = None
-
-
-#: Unit, allowed values and meaning of every :class:`ramp_env.task.EnvConfig` field (type and
-#: default come from the dataclass itself).
-OPTIONS: dict[str, Option] = {
-    "scenario": Option("—", "`nominal`, `lane-drop`, `lane-drop-all`, `incident`, `hegyi2005`, `corridor`, a scenario TOML path or a `Scenario`",
-                       "the demand day (and incidents) the episode runs"),
-    "network": Option("—", "a network TOML path, a `Network`, or None",
-                      "the motorway (None: the scenario's own network if its file names one, else the paper's)"),
-    "plant": Option("—", "`ctm`, `metanet` (`ramp_env.plants.PLANTS`)",
-                    "the simulator: Godunov LWR with stochastic breakdown, or second-order METANET"),
-    "model": Option("—", "as `plant`, or None", "deprecated name of `plant` (a DeprecationWarning)"),
-    "metanet": Option("—", "a dict of `MetanetParams` fields (`tau_s`, `nu_km2ph`, ...), or None",
-                      "METANET's parameters (`plant=\"metanet\"` only)"),
-    "demand_scale": Option("× (factor)", "(0, 3]", "every demand profile multiplied by this factor", (0.0, 3.0, False, True)),
-    "breakdown": Option("—", "`stochastic`, `deterministic`",
-                        "Weibull breakdown flows with hysteresis, or ramp-env 0.1's drop as soon as a merge is overloaded"),
-    "breakdown_shape": Option("—", "[1, 100], with the median breakdown flow at or above the 0.8 × capacity floor "
-                              "(shape ≥ 1.65 at scale 1)", "shape of the Weibull of breakdown flows (Brilon et al. 2005: 9–15)"),
-    "breakdown_scale": Option("fraction of capacity", "[0.5, 1.5], with the median breakdown flow at or above the "
-                              "0.8 × capacity floor (scale ≥ 0.825 at shape 12)", "scale of the Weibull of breakdown flows"),
-    "capacity_drop": Option("fraction of capacity", "[0, 1)", "by how much a broken bottleneck's discharge falls",
-                            (0.0, 1.0, True, False)),
-    "sensor_noise": Option("relative sd", "[0, 1]", "detector noise on occupancy, speed and flow (0: none)",
-                           (0.0, 1.0, True, True)),
-    "sensor_faults": Option("—", "None, True (the field-based defaults), a dict of `SensorFaults` fields, or a `SensorFaults`",
-                            "mainline detector stations that drop out (held, flagged) or stick (unflagged): "
-                            "`ramp_env.sensor_faults`, [the sensor-faults task](tasks_sensor_faults.md)"),
-    "vsl": Option("—", "True, False (True needs a network with a `[vsl]` table of gantries)",
-                  "variable speed limits on the network's gantries beside the ramp signals: one action entry and one "
-                  "observation entry per gantry, `info[\"speed_limit_kmh\"]` ([variable speed limits](vsl.md))"),
-    "observation": Option("—", "`default`, `rich` (`ramp_env.observations.OBSERVATION_TYPES`)",
-                          "what the agent sees (tables below)"),
-    "history_cycles": Option("cycles", "integer in [1, 64]", "stack the observations of the last k cycles, oldest first",
-                             (1, 64, True, True)),
-    "action": Option("—", "a kind's name or `{\"type\": kind, **params}` (table below)", "what an action sets"),
-    "metering": Option("—", "True, False", "False: signals dark (actions validated, then ignored)"),
-    "reward_scale": Option("per veh·h", "[0, 1e6]", "reward = −reward_scale × TTS of the cycle − penalties",
-                           (0.0, 1e6, True, True)),
-    "storage_penalty": Option("per veh·h", "[0, 1e6]", "weight of the veh·h of queue above storage in the cycle",
-                              (0.0, 1e6, True, True)),
-    "congestion_penalty": Option("per % point", "[0, 1e6]",
-                                 "weight of a shaping term: detector occupancy above critical, summed over segments",
-                                 (0.0, 1e6, True, True)),
-    "reward_baseline": Option("—", "None, `no-metering`",
-                              "subtract the TTS of the same day without metering (an action-independent baseline)"),
-    "demand_variation": Option("—", "True, False", "False: the nominal demand day on every reset"),
-    "cell_length_km": Option("km", "0 (one cell per segment), > 0, or None (the network file's own)",
-                             "target cell length of the discretisation"),
-    "dt_s": Option("s", "in [0.1, 60], a whole divisor of the 40 s cycle, within the network's CFL limit",
-                   "internal simulation step"),
-    "override_fraction": Option("fraction of storage", "(0, 1], or None (no override)",
-                                "the queue at which the green goes to the full cycle", (0.0, 1.0, False, True)),
-}
 
 #: Unit and meaning of every info key: the entries of :data:`ramp_env.info.ENTRIES`, then the keys the
 #: faces add after a step (``tts``, ``cost``) and at the episode's end (``kpis``).
@@ -140,14 +75,15 @@ def table(header: tuple[str, ...], rows: list[tuple]) -> str:
 
 
 def options_table() -> str:
-    """Every env option: name, type and default (from the dataclass), unit, allowed values, meaning."""
-    missing = [f.name for f in dataclasses.fields(EnvConfig) if f.name not in OPTIONS]
+    """Every env option: name, type and default, unit, allowed values and meaning, from the
+    :class:`ramp_env.task.EnvConfig` dataclass and its fields' :class:`ramp_env.options.OptionSpec`."""
+    missing = [f.name for f in dataclasses.fields(EnvConfig) if spec_of(f) is None]
     if missing:
-        raise ValueError(f"env option(s) {missing} have no entry in agents.doc_tables.OPTIONS")
+        raise ValueError(f"env option(s) {missing} have no OptionSpec: declare them with ramp_env.options.option or forward")
     rows = []
     for f in dataclasses.fields(EnvConfig):
-        o = OPTIONS[f.name]
-        rows.append((f"`{f.name}`", f"`{f.type}` = `{f.default!r}`", o.unit, o.allowed, o.meaning))
+        spec = spec_of(f)
+        rows.append((f"`{f.name}`", f"`{f.type}` = `{f.default!r}`", spec.unit, spec.allowed_text(), spec.doc))
     return table(("option", "type = default", "unit", "allowed", "meaning"), rows)
 
 

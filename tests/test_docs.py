@@ -15,10 +15,11 @@ import gymnasium as gym
 import pytest
 
 from agents import cli
-from agents.doc_tables import GENERATED, INFO, OPTIONS
+from agents.doc_tables import GENERATED, INFO
 from ramp_env.actions import ACTION_TYPES
 from ramp_env.env import RampMeteringEnv
 from ramp_env.observations import OBSERVATION_TYPES
+from ramp_env.options import spec_of
 from ramp_env.task import EnvConfig
 
 from conftest import doc_pages, load_script
@@ -46,7 +47,6 @@ def test_every_generated_table_is_on_a_page():
 
 def test_the_options_table_names_every_env_option(generated):
     names = [f.name for f in dataclasses.fields(EnvConfig)]
-    assert sorted(OPTIONS) == sorted(names)  # a new option needs its unit, range and meaning in agents.doc_tables
     for name in names:
         assert f"| `{name}` |" in generated["options"], name
     assert "`'nominal'`" in generated["options"] and "`8.0`" in generated["options"]  # defaults from the dataclass
@@ -100,9 +100,13 @@ def _accepts(name: str, value) -> bool:
     return True
 
 
-@pytest.mark.parametrize("name", [n for n, o in OPTIONS.items() if o.bounds is not None])
+#: The options whose valid values are one interval, and no more than that (:attr:`OptionSpec.bounds`).
+INTERVALS = {f.name: spec_of(f).bounds for f in dataclasses.fields(EnvConfig) if spec_of(f).bounds and not spec_of(f).allowed}
+
+
+@pytest.mark.parametrize("name", list(INTERVALS))
 def test_documented_ranges_are_the_envs(name):
-    low, high, low_in, high_in = OPTIONS[name].bounds
+    low, high, low_in, high_in = INTERVALS[name]
     integer = isinstance(low, int) and isinstance(high, int)
     step = 1 if integer else 1e-9 * max(1.0, abs(high))
     assert _accepts(name, low) is low_in and _accepts(name, high) is high_in, (name, low, high)
