@@ -12,7 +12,7 @@ from agents import seeds as seed_ranges
 from agents.cli.common import (SCENARIO_HELP, AddParser, checked_run_options, fraction, green_s, messages,
                                no_progress_option, non_negative_int, plant_options, positive_int, progress_bar,
                                road_options, run_options, task_option, task_options)
-from ramp_env.plants.ctm import BREAKDOWN_MODELS
+from ramp_env.plants.ctm import BREAKDOWN_MODELS, CtmParams
 from ramp_env.signals import SIGNAL
 
 SCENARIOS = ("nominal", "lane-drop")
@@ -220,9 +220,9 @@ def add_simulate(add_parser: AddParser) -> None:
     p.add_argument("--green", type=green_s, default=None, help=f"fixed-time green in s per {SIGNAL.cycle_s:g} s cycle, "
                    f"in [{SIGNAL.green_min_s:g}, {SIGNAL.green_max_s:g}]")
     p.add_argument("--capacity-drop", type=fraction, default=None, help="capacity drop, a fraction in [0, 1) "
-                   "(default: the env's, 0.1)")
+                   f"(default: the env's, {CtmParams.capacity_drop:g})")
     p.add_argument("--breakdown", default=None, choices=BREAKDOWN_MODELS, help="breakdown model (CTM; default: "
-                   "the env's, stochastic)")
+                   f"the env's, {CtmParams.breakdown})")
     p.set_defaults(func=cmd_simulate)
 
 
