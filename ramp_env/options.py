@@ -75,7 +75,9 @@ class OptionSpec:
             kinds = (int, np.integer) if self.integer else (int, float, np.integer, np.floating)
             if isinstance(value, bool) or not isinstance(value, kinds) or not self._inside(value):
                 unit = "" if self.unit == "—" else f" ({self.unit})"
-                raise ValueError(f"{name} must be {self.interval()}{' or None' if self.optional else ''}{unit}, got {value!r}")
+                finite = "" if self.integer or self.bounds else "a finite number "
+                raise ValueError(f"{name} must be {finite}{self.interval()}{' or None' if self.optional else ''}{unit}, "
+                                 f"got {value!r}")
 
     def _inside(self, value: float) -> bool:
         if not math.isfinite(value):
@@ -168,5 +170,6 @@ def documented(cls: type) -> type:
         if spec is not None:
             unit = "" if spec.unit == "—" else f"{spec.unit}; "
             lines.append(f"* ``{f.name}`` = ``{f.default!r}`` ({unit}{_rst(spec.allowed_text())}): {_rst(spec.doc)}")
-    cls.__doc__ = inspect.cleandoc(cls.__doc__ or "") + "\n\nOptions (default, unit and valid values, meaning):\n\n" + "\n".join(lines) + "\n"
+    heading = "Fields (default, unit and valid values, meaning):"
+    cls.__doc__ = f"{inspect.cleandoc(cls.__doc__ or '')}\n\n{heading}\n\n" + "\n".join(lines) + "\n"
     return cls

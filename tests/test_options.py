@@ -41,7 +41,7 @@ class Front:
     ({"count": 2.0}, r"^count must be an integer in \[1, 8\], got 2.0$"),
     ({"count": 9}, "count must be an integer in"),
     ({"rule": "c"}, r"^rule: unknown value 'c'; valid: \['a', 'b'\]$"),
-    ({"cap": 0.0}, r"^cap must be > 0 or None, got 0.0$"),
+    ({"cap": 0.0}, r"^cap must be a finite number > 0 or None, got 0.0$"),
 ])
 def test_a_bad_value_is_named_with_the_valid_ones(values, message):
     with pytest.raises(ValueError, match=message):

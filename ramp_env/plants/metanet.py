@@ -63,6 +63,7 @@ from numba import njit, prange
 
 from ramp_env.diagrams import MetanetSegment
 from ramp_env.network import Network
+from ramp_env.options import check_options, documented, option
 from ramp_env.plants.base import SIGNAL_CONSTS, Plant
 from ramp_env.plants.ctm import CtmParams
 from ramp_env.plants.cycle import begin_cycle, end_cycle, past_horizon, queue_step, queue_tts, work_buffers
@@ -82,29 +83,25 @@ MetanetConsts = namedtuple("MetanetConsts", (*SIGNAL_CONSTS, "tau_h", "nu", "kap
                                              "occ_per_rho"))
 
 
+#: The valid values of METANET's positive and non-negative parameters.
+_POSITIVE, _NON_NEGATIVE = {"low": 0.0, "low_open": True}, {"low": 0.0}
+
+
+@documented
 @dataclass(frozen=True)
 class MetanetParams:
-    """Model parameters (Hegyi et al. 2005's benchmark values): relaxation ``tau_s`` (s),
-    anticipation ``nu_km2ph`` (η, km²/h), ``kappa_vehpkmpl`` (veh/km/lane), merging ``delta``,
-    lane drop ``phi``, and the jam density of the ramp-flow limit ``rho_max_vehpkmpl``
-    (default: 1 / the vehicle length)."""
+    """The METANET plant's parameters, at Hegyi et al. 2005's benchmark values."""
 
-    tau_s: float = 18.0
-    nu_km2ph: float = 60.0
-    kappa_vehpkmpl: float = 40.0
-    delta: float = 0.0122
-    phi: float = 2.98
-    rho_max_vehpkmpl: float = 1.0 / VEHICLE_LENGTH_KM
+    tau_s: float = option(18.0, doc="relaxation time (τ)", unit="s", **_POSITIVE)
+    nu_km2ph: float = option(60.0, doc="anticipation (η)", unit="km²/h", **_POSITIVE)
+    kappa_vehpkmpl: float = option(40.0, doc="anticipation's density offset (κ)", unit="veh/km/lane", **_POSITIVE)
+    delta: float = option(0.0122, doc="weight of the merging term (δ)", **_NON_NEGATIVE)
+    phi: float = option(2.98, doc="weight of the lane-drop term (φ)", **_NON_NEGATIVE)
+    rho_max_vehpkmpl: float = option(1.0 / VEHICLE_LENGTH_KM, unit="veh/km/lane", **_POSITIVE,
+                                     doc="jam density of the ramp-flow limit (default: 1 / the vehicle length)")
 
     def __post_init__(self) -> None:
-        for name in ("tau_s", "nu_km2ph", "kappa_vehpkmpl", "rho_max_vehpkmpl"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"metanet.{name} must be a finite number > 0, got {v!r}")
-        for name in ("delta", "phi"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ValueError(f"metanet.{name} must be a finite number >= 0, got {v!r}")
+        check_options(self, prefix="metanet.")
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
