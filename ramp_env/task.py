@@ -74,7 +74,8 @@ class EnvConfig:
                                allowed="as `plant`", optional=True)
     metanet: Mapping[str, float] | None = option(None, doc="METANET's parameters (`plant=\"metanet\"` only)",
                                                  owner=MetanetParams, mapping=True, optional=True)
-    demand_scale: float = forward(Scenario, "demand_scale", allowed="its product with the scenario's own `demand_scale` too")
+    demand_scale: float = forward(Scenario, "demand_scale", doc="every demand profile multiplied by this factor, on top of "
+                                  "the scenario's own `demand_scale` (their product, too, in the range)")
     breakdown: str = forward(CtmParams, "breakdown")
     breakdown_shape: float = forward(CtmParams, "breakdown_shape")
     breakdown_scale: float = forward(CtmParams, "breakdown_scale")
@@ -87,13 +88,15 @@ class EnvConfig:
         "and the info has `detector_fault`",
         allowed="None (off), True (the field-based defaults), a dict of `SensorFaults` fields, or a `SensorFaults`")
     observation: str = option("default", choices=OBSERVATION_TYPES,
-                              doc="what the agent sees (`ramp_env.observations`; `rich` adds speeds, flows, ramp demands and ramp flows)")
+                              doc="what the agent sees (`ramp_env.observations`; `rich` adds speeds, flows, ramp "
+                              "demands and ramp flows)")
     history_cycles: int = option(1, doc="stack the observations of the last k cycles, oldest first", unit="cycles",
                                  low=1, high=64, integer=True)
     action: str | Mapping[str, Any] = option(
         "normalized", doc="what an action sets (`ramp_env.actions`)",
         allowed="a kind's name or `{\"type\": kind, **params}` (the action kinds' table)")
-    metering: bool = forward(SimConfig, "metering", doc="False: signals dark (the no-metering reference; actions validated, then ignored)")
+    metering: bool = forward(SimConfig, "metering",
+                             doc="False: signals dark (the no-metering reference; actions validated, then ignored)")
     reward_scale: float = option(0.1, doc="reward = −reward_scale × TTS of the cycle (veh·h) − penalties",
                                  unit="per veh·h", **_WEIGHT)
     storage_penalty: float = option(0.0, doc="weight of the veh·h of queue above storage in the cycle",
@@ -102,9 +105,10 @@ class EnvConfig:
                                        "segments (0: the reward is the TTS alone)", unit="per % point", **_WEIGHT)
     reward_baseline: str | None = option(
         None, choices=REWARD_BASELINES,
-        doc="`no-metering` subtracts the TTS of the same day (same demand and breakdown draws) without metering, run in a "
-        "shadow simulator: an action-independent baseline, so the optimal policy is unchanged and most of the day-to-day "
-        "variance goes (the KPIs in `info[\"kpis\"]` are unchanged)")
+        doc="`no-metering` subtracts, each cycle, the TTS of the same day (same demand and breakdown draws) without "
+        "metering, run in a shadow simulator: the reward becomes −reward_scale × (TTS − TTS without metering), an "
+        "action-independent baseline, so the optimal policy is unchanged and most of the day-to-day variance goes "
+        "(the KPIs in `info[\"kpis\"]` are unchanged)")
     demand_variation: bool = option(True, choices=(True, False), doc="False: the nominal demand day on every reset")
     cell_length_km: float | None = forward(Network, "cell_length_km", default=None, optional=True,
                                            doc="target cell length of the discretisation (0: one cell per segment; "
@@ -112,8 +116,10 @@ class EnvConfig:
     dt_s: float = forward(SimConfig, "dt_s")
     override_fraction: float | None = forward(SimConfig, "override_fraction")
     vsl: bool = option(False, choices=(True, False), allowed="True needs a network with a `[vsl]` table of gantries",
-                       doc="variable speed limits on the network's gantries beside the ramp signals: one action entry and "
-                       "one observation entry per gantry, `info[\"speed_limit_kmh\"]` ([variable speed limits](vsl.md))")
+                       doc="variable speed limits on the network's gantries beside the ramp signals: one action entry per "
+                       "gantry (its form follows `action`: `ramp_env.speed_limit_actions`), one observation entry "
+                       "per gantry (its shown limit / the highest), `info[\"speed_limit_kmh\"]` "
+                       "([variable speed limits](vsl.md))")
 
     @classmethod
     def from_kwargs(cls, config: Mapping[str, Any] | None = None, **kwargs: Any) -> "EnvConfig":

@@ -286,7 +286,8 @@ class CtmParams:
     capacity_drop: float = option(0.1, doc="by how much a broken bottleneck's discharge falls (eps)",
                                   unit="fraction of capacity", low=0.0, high=1.0, high_open=True)
     breakdown: str = option("stochastic", choices=BREAKDOWN_MODELS,
-                            doc="Weibull breakdown flows with hysteresis, or ramp-env 0.1's drop as soon as a merge is overloaded")
+                            doc="Weibull breakdown flows with hysteresis, or ramp-env 0.1's drop as soon as a merge "
+                            "is overloaded")
     breakdown_shape: float = option(12.0, doc="shape of the Weibull of breakdown flows (Brilon et al. 2005: 9–15)",
                                     low=1.0, high=100.0, allowed=_MEDIAN_AT_FLOOR)
     breakdown_scale: float = option(1.0, doc="scale of the Weibull of breakdown flows", unit="fraction of capacity",
