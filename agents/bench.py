@@ -59,10 +59,10 @@ def sweep_bound_cycles_per_s(n: int, n_cells: int, n_sub: int, repeats: int = 15
     best = np.inf
     for k in range(repeats + 1):  # the first one compiles / warms up
         rho = rho0.copy()
-        t0 = time.perf_counter()
+        t0 = time.thread_time()  # the thread's CPU time: a shared machine's other loads count less
         godunov_sweep(rho, table, x_fac, len_fac, acc, n_sub)
         if k:
-            best = min(best, time.perf_counter() - t0)
+            best = min(best, time.thread_time() - t0)
     return n / best
 
 
@@ -112,18 +112,19 @@ def single_vs_reference(env_id: str, reference_id: str, seconds: float, rounds: 
     return float(np.median(a)), float(np.median(b)), float(np.median(np.divide(a, b)))
 
 
-def vector_steps_per_s(make, n: int, seconds: float) -> float:
-    """Env-steps per second of the vector env ``make(n)`` with random actions (autoresets included)."""
+def vector_steps_per_s(make, n: int, seconds: float, clock=time.perf_counter) -> float:
+    """Env-steps per second of the vector env ``make(n)`` with random actions (autoresets included), over
+    ``seconds`` of ``clock`` (``time.thread_time``: the calling thread's CPU time, for a one-thread run)."""
     venv = make(n)
     venv.reset(seed=0)
     actions = [venv.action_space.sample() for _ in range(16)]
     venv.step(actions[0])
-    steps, t0 = 0, time.perf_counter()
-    while time.perf_counter() - t0 < seconds:
+    steps, t0 = 0, clock()
+    while clock() - t0 < seconds:
         venv.step(actions[steps % 16])
         steps += 1
     venv.close()
-    return steps * n / (time.perf_counter() - t0)
+    return steps * n / (clock() - t0)
 
 
 def ppo_timesteps_per_s(make_venv, n_envs: int, total: int, **ppo_kwargs) -> float:
@@ -175,10 +176,72 @@ def oracle_report(days: int = 4, scenario: str = "nominal") -> dict:
             "target_seconds_per_day": 8.0}
 
 
+#: What one unit of each rate of :func:`one_thread_vs_bound` is (the JSON states it beside the ratios).
+WORK_PER_STEP = {
+    "native_env_step": "one env step of RampMetering-v2 (nominal, ctm, paper network: 26 cells, 3 on-ramps): one "
+                       "40 s signal cycle = 5 internal steps of the Godunov loop over 27 interfaces with the ramp merges, "
+                       "queues, breakdown state, detectors and KPI sums (the kernel), then observation, reward, info and "
+                       "autoreset (Python); random actions; mean over the measuring time",
+    "kernel_scenario_cycle": "the kernel's part of that step alone (ctm_block over 1024 scenarios, the state of cycle 120 "
+                             "restored before each call, thread CPU time)",
+    "bare_sweep_scenario_cycle": "the same 5 internal steps over the same 26 cells and 27 interfaces of the bare sweep "
+                                 "(agents.bench.godunov_sweep): density -> demand/supply interpolated in one 1001-point "
+                                 "table -> min -> density update, one accumulator; no ramps, queues, breakdowns, "
+                                 "detectors, books or env; its 1024 x 26 state stays in L2 from repeat to repeat (best of "
+                                 "15), where the kernel reads and writes ~3 kB per scenario-cycle",
+}
+
+
+def kernel_cycles_per_s(n: int, repeats: int = 20) -> float:
+    """Scenario-cycles per second of the CTM kernel alone on the calling thread: ``ctm_block`` over ``n``
+    nominal days at cycle 120 (the state restored before each call, outside the timing; thread CPU time,
+    best of ``repeats``, so that a shared machine's other loads count less)."""
+    sim = Simulator(paper_network(), load_scenario("nominal"), SimConfig(), n=n)
+    sim.reset([np.random.default_rng(i) for i in range(n)])
+    rng = np.random.default_rng(1)
+    for _ in range(120):
+        sim.step(rng.uniform(15.0, 29.0, (n, 3)))
+    arrays = sim.row_arrays()
+    saved = {name: a.copy() for name, a in arrays.items()}
+    block = sim.plant.kernels[0]
+    best = np.inf
+    for k in range(repeats + 1):  # the first one warms up
+        for name, a in arrays.items():
+            a[...] = saved[name]
+        t0 = time.thread_time()
+        block(sim._args, 0, n)
+        if k:
+            best = min(best, time.thread_time() - t0)
+    return n / best
+
+
+def one_thread_vs_bound(seconds: float, rounds: int = 3) -> dict:
+    """The native vector env at N = 1024 and the CTM kernel alone, both on one numba thread, against the bare
+    sweep's one-thread bound (:data:`WORK_PER_STEP`), in ``rounds`` interleaved rounds (bound, env, kernel),
+    all three in the thread's CPU time: the median rates and the median of each round's ratios."""
+    n_cells, n_sub = paper_network().n_cells, SimConfig().substeps
+    native = lambda n: gym.make_vec(ID, num_envs=n, vectorization_mode="vector_entry_point")  # noqa: E731
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)  # the bound is one thread's: so are the rates set beside it
+    try:
+        rows = [(sweep_bound_cycles_per_s(1024, n_cells, n_sub), vector_steps_per_s(native, 1024, seconds, time.thread_time),
+                 kernel_cycles_per_s(1024)) for _ in range(rounds)]
+    finally:
+        numba.set_num_threads(threads)
+    bound, env, kernel = (np.array(col) for col in zip(*rows))
+    return {"bare_sweep_bound_N1024_per_thread": round(float(np.median(bound))),
+            "native_N1024_one_thread_env_steps_per_s": round(float(np.median(env))),
+            "native_N1024_one_thread_ratio_to_bare_sweep": round(float(np.median(env / bound)), 3),
+            "kernel_N1024_one_thread_scenario_cycles_per_s": round(float(np.median(kernel))),
+            "kernel_N1024_one_thread_ratio_to_bare_sweep": round(float(np.median(kernel / bound)), 3),
+            "rounds": rounds, "work_per_step": WORK_PER_STEP}
+
+
 def env_report(seconds: float, ppo_steps: int = 0) -> dict:
     """Single env vs CartPole, vector envs, and (``ppo_steps`` > 0) PPO training throughput."""
-    # the bound first: measured after the parallel runs it came out at about half (1.6 M vs 2.9 M on 2 vCPUs)
-    bound = sweep_bound_cycles_per_s(1024, paper_network().n_cells, SimConfig().substeps)
+    # the one-thread comparison first: measured after the parallel runs the bound came out at about half
+    # (1.6 M vs 2.9 M on 2 vCPUs); its rounds interleave the bound and the rates set beside it
+    one = one_thread_vs_bound(seconds)
     ours, cart, ratio = single_vs_reference(ID, "CartPole-v1", 2 * seconds)
     out: dict = {"single": {"cartpole_steps_per_s": round(cart), "ramp_env_steps_per_s": round(ours),
                             "ratio_to_cartpole": round(ratio, 3), "target_ratio": 0.3}}
@@ -189,16 +252,8 @@ def env_report(seconds: float, ppo_steps: int = 0) -> dict:
     vec["sync_vector_env_N64_env_steps_per_s"] = round(vector_steps_per_s(
         lambda n: gym.make_vec(ID, num_envs=n, vectorization_mode="sync"), 64, seconds))
     vec["target_native_N1024"] = 2_000_000
-    threads = numba.get_num_threads()
-    numba.set_num_threads(1)  # the bound is one thread's: so is the rate set beside it
-    try:
-        one = vector_steps_per_s(native, 1024, seconds)
-    finally:
-        numba.set_num_threads(threads)
-    vec["numba_threads"] = threads
-    vec["native_N1024_one_thread_env_steps_per_s"] = round(one)
-    vec["bare_sweep_bound_N1024_per_thread"] = round(bound)
-    vec["native_N1024_one_thread_ratio_to_bare_sweep"] = round(one / bound, 3)
+    vec["numba_threads"] = numba.get_num_threads()
+    vec.update(one)
     vec["target_ratio_to_bare_sweep"] = 0.5
     out["vector"] = vec
     if ppo_steps > 0:
