@@ -33,6 +33,7 @@ import numpy as np
 
 from agents import files
 from agents.inference import predict_rows
+from agents.model_folder import load_trained, read_meta
 from baselines import CONTROLLERS, MTFC_BASES, ControllerContext, env_options, make_controller
 from baselines.mpc import ModelPredictiveControl, MpcParams
 from baselines.oracle import OracleParams, plan_task
@@ -366,11 +367,9 @@ def callable_policy(spec: str) -> Policy:
 
 
 def model_policy(path: Path, name: str) -> Policy:
-    """The policy ``name`` of the model folder ``path`` (:func:`agents.training.load_trained`): the
+    """The policy ``name`` of the model folder ``path`` (:func:`agents.model_folder.load_trained`): the
     actor of the first registered kind that takes its ``meta.json`` (:attr:`AgentKind.model_actor`),
     else the model acting on the env's observation (:class:`PpoActor`, its spaces checked against the env's)."""
-    from agents.training import load_trained, read_meta
-
     model, normalize, options = load_trained(path)
     meta = read_meta(path)
     for kind in agent_kinds().values():

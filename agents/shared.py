@@ -22,6 +22,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from agents import seeds as seed_ranges
 from agents.inference import predict_rows
+from agents.model_folder import load_trained
 from agents.training import check_run, evaluation_options, fit, preset_settings
 from ramp_env.actions import OccupancySetpoint
 from ramp_env.parallel_env import RampMeteringParallelEnv
@@ -160,8 +161,6 @@ def mismatch(path: str | Path, task: str) -> str | None:
     """Why the shared model in ``path`` cannot act on ``task`` (its face refuses the task, or the
     task's local view has other entries than the model's), or None."""
     import json
-
-    from agents.training import load_trained
 
     model, _, options = load_trained(path)
     try:

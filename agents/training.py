@@ -1,4 +1,5 @@
-"""PPO training (stable-baselines3) on the batched SB3 VecEnv, and loading of trained models.
+"""PPO training (stable-baselines3) on the batched SB3 VecEnv, into a model folder (loaded by
+:mod:`agents.model_folder`).
 
 A trained model folder holds ``model.zip`` (the PPO policy), ``vecnormalize.pkl`` (observation
 statistics) and ``meta.json`` (scenario, env options, preset, timesteps, seed, wall time), plus
@@ -29,12 +30,10 @@ import json
 import shutil
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from agents import files, seeds as seed_ranges
-from ramp_env.suite import AGENT_OPTIONS
+from agents.model_folder import ALGORITHMS, TRAIN_ENV_OPTIONS, algorithm_class
 
 if TYPE_CHECKING:
     from agents.residual import ResidualSpec
@@ -53,25 +52,8 @@ PRESETS: dict[str, dict[str, Any]] = {
                          "learning_rate": 1e-4, "use_sde": True, "sde_sample_freq": -1,
                          "policy_kwargs": {"log_std_init": -1.0}}},
 }
-#: Env options of training (and thus of evaluating the trained model).
-TRAIN_ENV_OPTIONS: dict[str, Any] = {"observation": "default", "action": "normalized"}
-
 
 SELECTIONS = ("best", "last")
-#: The algorithms of :func:`fit`: name -> (module, class, policy, default policy_kwargs);
-#: ``recurrent-ppo`` (sb3-contrib) adds an LSTM to the actor and the critic, for partial
-#: observability (faulty detectors, incidents); 32 units, not sb3-contrib's 256: about 5x faster
-#: on 2 cores, for an observation of 56 entries.
-ALGORITHMS = {"ppo": ("stable_baselines3", "PPO", "MlpPolicy", {}),
-              "recurrent-ppo": ("sb3_contrib", "RecurrentPPO", "MlpLstmPolicy", {"lstm_hidden_size": 32})}
-
-
-def algorithm_class(algo: str):
-    """The SB3 class of ``algo`` (:data:`ALGORITHMS`); ValueError naming the valid ones."""
-    if algo not in ALGORITHMS:
-        raise ValueError(f"algo: unknown value {algo!r}; valid: {list(ALGORITHMS)}")
-    module, cls = ALGORITHMS[algo][:2]
-    return getattr(importlib.import_module(module), cls)
 
 
 def train(scenario: str = "nominal", timesteps: int = 2_000_000, preset: str = "fast", out_dir: str | Path = "runs/ppo",
@@ -79,11 +61,11 @@ def train(scenario: str = "nominal", timesteps: int = 2_000_000, preset: str = "
           env_options: dict[str, Any] | None = None, ppo_overrides: dict[str, Any] | None = None, verbose: int = 0,
           select: str = "best", command: str | None = None, algo: str = "ppo", residual: "ResidualSpec | None" = None,
           actor_warmup_steps: int = 0, resume: bool = False) -> Path:
-    """Train PPO (or another of :data:`ALGORITHMS`) on ``scenario``; returns the output folder (see
-    the module docstring).
+    """Train PPO (or another of :data:`~agents.model_folder.ALGORITHMS`) on ``scenario``; returns the
+    output folder (see the module docstring).
 
-    ``env_options`` and ``ppo_overrides`` replace entries of :data:`TRAIN_ENV_OPTIONS` and of the
-    preset (its ``env`` and ``ppo``); ``select``: ship the ``best`` validation checkpoint or the
+    ``env_options`` and ``ppo_overrides`` replace entries of
+    :data:`~agents.model_folder.TRAIN_ENV_OPTIONS` and of the preset (its ``env`` and ``ppo``); ``select``: ship the ``best`` validation checkpoint or the
     ``last`` model; ``command``: the command line, kept in ``meta.json``; ``residual``: train a
     correction to a classical controller's greens (:mod:`agents.residual`; the env action is then
     ``seconds``), kept in ``meta.json`` as ``residual``; ``actor_warmup_steps``, ``resume``: see :func:`fit`.
@@ -159,9 +141,10 @@ def fit(venv, eval_env, eval_episodes: int, ppo_kwargs: dict[str, Any], out_dir:
         timesteps: int, seed: int = 0, eval_every_steps: int = 100_000, progress_bar: bool = True, verbose: int = 0,
         select: str = "best", reward_scale: float = 0.1, algo: str = "ppo", actor_warmup_steps: int = 0,
         resume: bool = False, days_drawn_before: int = 0) -> Path:
-    """PPO (``algo``: one of :data:`ALGORITHMS`) on the SB3 VecEnv ``venv`` (observations and rewards normalised), validated every
-    ``eval_every_steps`` on ``eval_env`` (``eval_episodes`` episodes, one per row); writes the
-    model folder (module docstring) with ``meta`` and the run's facts in ``meta.json``.
+    """PPO (``algo``: one of :data:`~agents.model_folder.ALGORITHMS`) on the SB3 VecEnv ``venv`` (observations and
+    rewards normalised), validated every ``eval_every_steps`` on ``eval_env`` (``eval_episodes``
+    episodes, one per row); writes the model folder (module docstring) with ``meta`` and the run's
+    facts in ``meta.json``.
     ``actor_warmup_steps``: for the first this many steps only the critic learns (the actor's
     parameters frozen), so that a residual agent's value function knows its base controller's
     returns before the policy moves. ``resume``: continue the unfinished run in ``out_dir`` from its
@@ -291,57 +274,3 @@ def fit(venv, eval_env, eval_episodes: int, ppo_kwargs: dict[str, Any], out_dir:
 
 def _has_progress_bar() -> bool:
     return importlib.util.find_spec("tqdm") is not None and importlib.util.find_spec("rich") is not None
-
-
-#: The keys of a model folder's ``meta.json`` that loading reads, with their types; ``train``
-#: writes them and more (docs/training.md, "Model folders").
-META_KEYS: dict[str, type | tuple[type, ...]] = {"env_options": dict, "algo": str, "face": str, "residual": dict,
-                                                 "observation_scope": str, "timesteps": int, "wall_time_s": (int, float)}
-
-
-def read_meta(path: str | Path) -> dict[str, Any]:
-    """A model folder's ``meta.json``, checked (each error names the file and the field), or, where
-    the folder has none (a model saved by your own SB3 code), the defaults: the training env options
-    :data:`TRAIN_ENV_OPTIONS` and ``algo`` ``"ppo"``."""
-    file = Path(path) / "meta.json"
-    if not file.is_file():
-        return {"env_options": dict(TRAIN_ENV_OPTIONS), "algo": "ppo"}
-    try:
-        meta = json.loads(file.read_text())
-    except json.JSONDecodeError as err:
-        raise ValueError(f"{file}: not JSON ({err})") from None
-    if not isinstance(meta, dict):
-        raise ValueError(f"{file}: a JSON object is expected, got {type(meta).__name__}")
-    if "env_options" not in meta:
-        raise ValueError(f"{file}: 'env_options' (the env options the model was trained with, an object) is missing")
-    for key, kind in META_KEYS.items():
-        if key in meta and not isinstance(meta[key], kind) or isinstance(meta.get(key), bool):
-            raise ValueError(f"{file}: {key!r} must be a {getattr(kind, '__name__', 'number')}, got {meta[key]!r}")
-    if meta.get("algo", "ppo") not in ALGORITHMS:
-        raise ValueError(f"{file}: 'algo' {meta['algo']!r} is not one of {list(ALGORITHMS)}")
-    if meta.get("face", "per-ramp") != "per-ramp":
-        raise ValueError(f"{file}: 'face' {meta['face']!r}: the only face a model folder names is 'per-ramp'")
-    return meta
-
-
-def load_trained(path: str | Path) -> tuple[Any, Callable[[np.ndarray], np.ndarray], dict[str, Any]]:
-    """(model, observation normaliser, agent-side env options) of a model folder: ``model.zip``
-    (required), ``vecnormalize.pkl`` (observation statistics; without it observations go in as the
-    env gives them) and ``meta.json`` (:func:`read_meta`)."""
-    import pickle
-
-    path = Path(path)
-    if not (path / "model.zip").is_file():
-        raise ValueError(f"{path} is not a model folder: model.zip is missing")
-    meta = read_meta(path)
-    model = algorithm_class(meta.get("algo", "ppo")).load(path / "model.zip", device="cpu")
-    normalize: Callable[[np.ndarray], np.ndarray] = lambda obs: obs  # noqa: E731
-    if (path / "vecnormalize.pkl").is_file():
-        with open(path / "vecnormalize.pkl", "rb") as fh:
-            normalize = pickle.load(fh).normalize_obs  # the VecNormalize statistics (SB3 pickles them without the venv)
-    options = dict(meta["env_options"])
-    # training-only: the reward; and the traffic (scenario, plant, demand scale, sensors: every option
-    # but the agent-side ones), which is the evaluation's choice
-    for key in ("reward_baseline", "congestion_penalty", "storage_penalty"):
-        options.pop(key, None)
-    return model, normalize, {k: v for k, v in options.items() if k in AGENT_OPTIONS}

@@ -9,8 +9,9 @@ import pytest
 
 from agents import cli
 from agents.evaluation import evaluate, markdown_table, mean_ci, resolve_policy, summarize, t_quantile_975, write_results
+from agents.model_folder import load_trained
 from agents.seeds import TEST, TRAIN, VALIDATION, parse_seeds
-from agents.training import load_trained, train
+from agents.training import train
 from conftest import load_script
 
 

@@ -93,6 +93,24 @@ def test_the_harness_and_the_protocol_know_our_agents_only_by_the_registry():
         assert not named, f"{module} names {named}: look them up in the registry (agents.evaluation.agent_kinds)"
 
 
+def _reached(graph: dict[str, set[str]], module: str) -> set[str]:
+    """The modules ``module`` imports, directly or through others."""
+    seen: set[str] = set()
+    todo = [module]
+    while todo:
+        for n in graph[todo.pop()] - seen:
+            seen.add(n)
+            todo.append(n)
+    return seen
+
+
+def test_the_harness_and_the_protocol_never_reach_our_training_code():
+    graph = _module_imports("agents")
+    assert "agents.training" in _reached(graph, "agents.shipped_agents")  # the check sees our agents' training
+    for module in ("agents.evaluation", *_protocol_modules(graph)):
+        assert "agents.training" not in _reached(graph, module), f"{module} reaches agents.training"
+
+
 def test_the_protocol_package_imports_the_harness_and_none_of_our_agents():
     graph = _module_imports("agents")
     protocol = _protocol_modules(graph)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from agents.inference import actor_chain, predict_rows
+from agents.model_folder import load_trained
 from agents.shipped_agents import MODELS_DIR
-from agents.training import load_trained
 
 MODELS = sorted(p.name for p in MODELS_DIR.iterdir() if (p / "model.zip").is_file())
 

@@ -157,7 +157,7 @@ def test_your_own_submission_reaches_the_leaderboard_beside_the_shipped_rows(tmp
 
 
 def test_the_model_folder_page_names_every_key_loading_reads():
-    from agents.training import META_KEYS
+    from agents.model_folder import META_KEYS
 
     page = (Path(__file__).resolve().parents[1] / "docs" / "training.md").read_text()
     for key in META_KEYS:

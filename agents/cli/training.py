@@ -11,7 +11,7 @@ from typing import Any
 
 from agents.cli.common import (AddParser, checked_run_options, command_line, messages, no_progress_option,
                                non_negative_int, positive_int, run_options)
-from agents.training import ALGORITHMS
+from agents.model_folder import ALGORITHMS
 from ramp_env.plants import PLANTS
 
 
