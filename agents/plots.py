@@ -411,7 +411,7 @@ def learning_curve_figures(res: Path, out: Path, references: Sequence[str]) -> l
             tts[r["policy"]][index[(r.get("task", r["scenario"]), r["seed"])]] = r["tts"]
         curves = {}
         for label, (npz, meta) in logs.items():
-            if "tasks" in meta:  # one episode per agent, task by task, day by day (agents.shared.task_envs)
+            if "tasks" in meta:  # one episode per agent, task by task, day by day (agents.shared_policy.task_envs)
                 n_ramps = {t: len(EnvConfig(**get_task(t).env_options()).network_and_scenario()[0].ramp_names)
                            for t in key[1]}
                 day_of = np.array([index[(t, d)] for t in key[1] for d in days for _ in range(n_ramps[t])])

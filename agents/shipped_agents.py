@@ -1,6 +1,6 @@
 """This project's own agents as registered policies (:func:`agents.evaluation.register`), each run
 from its shipped model under :data:`MODELS_DIR`: ``ppo`` (one model per task, the references' warm
-start), ``ppo-shared`` (one model at every ramp of any task: :mod:`agents.shared`), ``recurrent-ppo``
+start), ``ppo-shared`` (one model at every ramp of any task: :mod:`agents.shared_policy`), ``recurrent-ppo``
 (per task, an LSTM policy) and ``ppo-residual`` (per task, a correction to a classical controller:
 :mod:`agents.residual`), in that order in every list of names. The harness imports this module at
 its first look-up of a name (:data:`agents.evaluation.OWN_AGENTS`); the models' code loads only when
@@ -68,17 +68,17 @@ def shared_actor(model: Any, normalize: Callable[[np.ndarray], np.ndarray], meta
     """The actor of a shared per-ramp model (``face: per-ramp`` in its ``meta.json``), or None."""
     if meta.get("face") != "per-ramp":
         return None
-    from agents.shared import SharedActor, face_of
+    from agents.shared_policy import SharedActor, face_of
 
     return lambda venv, seeds: SharedActor(model, normalize, venv, face_of(meta))
 
 
 def shared_unavailable(scenario: str, task: str | None) -> str | None:
-    """Why the shared model does not run on ``task`` (:func:`agents.shared.mismatch`), or None (no
+    """Why the shared model does not run on ``task`` (:func:`agents.shared_policy.mismatch`), or None (no
     task, or no shipped model to ask)."""
     if task is None or not (SHARED_FOLDER / "model.zip").is_file():
         return None
-    from agents.shared import mismatch
+    from agents.shared_policy import mismatch
 
     why = mismatch(SHARED_FOLDER, task)
     return None if why is None else f"ppo-shared does not run on {why}"

@@ -1,6 +1,6 @@
-"""The shared per-ramp policy (agents.shared): its SB3 VecEnv over the PettingZoo face, its actor on
-the harness's vector env, a tiny training run that acts zero-shot on another motorway; and the
-recurrent algorithm through the same harness."""
+"""The shared per-ramp policy (agents.shared_policy): its SB3 VecEnv over the PettingZoo face, its
+actor on the harness's vector env, a tiny training run that acts zero-shot on another motorway; and
+the recurrent algorithm through the same harness."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from agents.evaluation import Policy, resolve_policy, run_task
-from agents.shared import FACE, PerRampVecEnv, SharedActor, task_envs, train_shared
+from agents.shared_policy import FACE, PerRampVecEnv, SharedActor, task_envs, train_shared
 from agents.training import train
 from ramp_env.parallel_env import RampMeteringParallelEnv
 from ramp_env.suite import get_task

@@ -122,7 +122,7 @@ def add_train_shared(add_parser: AddParser) -> None:
 
 def cmd_train_shared(args: argparse.Namespace) -> int:
     """Run ``train-shared``."""
-    from agents.shared import train_shared
+    from agents.shared_policy import train_shared
     from ramp_env.suite import task_names
 
     out = train_shared(task_names(args.tasks), args.timesteps, args.out, copies=args.copies, seed=args.seed,
