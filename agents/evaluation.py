@@ -1,6 +1,6 @@
 """The benchmark harness: policies x scenarios (or suite tasks) x seeds -> run records -> summary tables.
 
-Policies are controller names (:data:`baselines.CONTROLLERS`), the model-based references ``mpc``
+Policies are controller names (:data:`baselines.CONTROLLERS`), the model-based planners ``mpc``
 (causal, privileged: it reads the simulator state) and ``oracle`` (the best plan found in hindsight, not an optimum: it knows
 the day in advance, non-causal), the registered agents (:func:`register`, :func:`agent_kinds`:
 this project's are in :mod:`agents.shipped_agents`), an outside method (``PKG.MODULE:FACTORY``:
@@ -46,12 +46,13 @@ from ramp_env.vector_env import RampMeteringVectorEnv
 
 #: Metrics summarised in tables, with their units.
 METRICS = {"tts": "veh h", "ttd": "veh km", "mean_speed": "km/h", "max_queue": "veh", "time_above_storage": "h"}
-REFERENCE = "no-metering"
+#: The baseline every gain is relative to (paired over the same days).
+BASELINE = "no-metering"
 #: The classical (causal, field-measurement) controllers the oracle warm-starts from; the tuned
 #: ones where their parameters ship for the env's traffic context (its task).
 CLASSICAL = ("no-metering", "fixed-time", "alinea-critical", "alinea", "pi-alinea", "ip", "hero", *TUNED)
-#: The model-based references, and the names every policy list accepts.
-REFERENCES = ("mpc", "oracle")
+#: The model-based planners, names every policy list accepts.
+PLANNERS = ("mpc", "oracle")
 #: The classical controllers with speed limits (env option vsl), warm starts of the oracle with vsl.
 MTFC_CONTROLLERS = tuple(f"{b}+mtfc" for b in MTFC_BASES)
 
@@ -246,7 +247,7 @@ def register(kind: AgentKind) -> AgentKind:
     every list of names; returns ``kind``. An outside method registers from its own code (the
     harness imports nothing of it; the command line knows the shipped names and, with no
     registration, ``PKG.MODULE:FACTORY``: :func:`callable_policy`). ValueError where the name is
-    taken (a controller, a reference, a kind registered before) or holds ``:`` (a factory's spec)."""
+    taken (a controller, a planner, a kind registered before) or holds ``:`` (a factory's spec)."""
     taken = policy_names()
     if kind.name in taken or ":" in kind.name:
         raise ValueError(f"register: the policy name {kind.name!r} is taken or holds ':'; taken: {list(taken)}")
@@ -262,8 +263,8 @@ def agent_kinds() -> dict[str, AgentKind]:
 
 
 def policy_names() -> tuple[str, ...]:
-    """Every policy name :func:`resolve_policy` knows: the controllers, the references and the registered agents."""
-    return (*CONTROLLERS, *REFERENCES, *agent_kinds())
+    """Every policy name :func:`resolve_policy` knows: the controllers, the planners and the registered agents."""
+    return (*CONTROLLERS, *PLANNERS, *agent_kinds())
 
 
 def resolve_policy(name: str, scenario: str, task: str | None = None) -> Policy:
@@ -624,10 +625,10 @@ def _group(record: dict) -> tuple[str | None, str]:
     return record.get("task"), record["scenario"]
 
 
-def summarize(records: Sequence[dict], reference: str = REFERENCE) -> list[dict]:
+def summarize(records: Sequence[dict], baseline: str = BASELINE) -> list[dict]:
     """Per (task, scenario, policy): n, mean and 95 % CI of :data:`METRICS`; the paired TTS difference to
-    ``reference`` on the same seeds (absolute and % of the reference's mean); and, where the
-    ``oracle`` ran, the share of the oracle's gain, (TTS_ref - TTS_policy) / (TTS_ref - TTS_oracle)
+    ``baseline`` on the same seeds (absolute and % of the baseline's mean); and, where the
+    ``oracle`` ran, the share of the oracle's gain, (TTS_base - TTS_policy) / (TTS_base - TTS_oracle)
     on the seeds all three ran."""
     rows = []
     tasks = list(TASKS)
@@ -644,23 +645,23 @@ def summarize(records: Sequence[dict], reference: str = REFERENCE) -> list[dict]
         for m in METRICS:
             row[m], row[f"{m}_ci95"] = mean_ci([r[m] for r in runs])
         has = {r["policy"] for r in records if _group(r) == (task, scenario)}
-        if policy != reference and reference in has:
-            d, ci, _, ref_mean = paired_difference(records, scenario, policy, reference, task=task)
-            row.update({"tts_diff_vs_ref": d, "tts_diff_vs_ref_ci95": ci, "tts_diff_vs_ref_pct": 100.0 * d / ref_mean})
+        if policy != baseline and baseline in has:
+            d, ci, _, base_mean = paired_difference(records, scenario, policy, baseline, task=task)
+            row.update({"tts_diff_vs_ref": d, "tts_diff_vs_ref_ci95": ci, "tts_diff_vs_ref_pct": 100.0 * d / base_mean})
             if "oracle" in has:
-                row["share_of_oracle_gain"] = share_of_oracle_gain(records, scenario, policy, reference, task=task)
+                row["share_of_oracle_gain"] = share_of_oracle_gain(records, scenario, policy, baseline, task=task)
         rows.append(row)
     return rows
 
 
-def share_of_oracle_gain(records: Sequence[dict], scenario: str, policy: str, reference: str,
+def share_of_oracle_gain(records: Sequence[dict], scenario: str, policy: str, baseline: str,
                          task: str | None = None) -> float:
     by = {(r["policy"], r["seed"]): r["tts"] for r in records if _group(r) == (task, scenario)}
-    seeds = sorted({s for (p, s) in by if p == policy} & {s for (p, s) in by if p == reference}
+    seeds = sorted({s for (p, s) in by if p == policy} & {s for (p, s) in by if p == baseline}
                    & {s for (p, s) in by if p == "oracle"})
-    ref = np.mean([by[(reference, s)] for s in seeds])
-    gain_oracle = ref - np.mean([by[("oracle", s)] for s in seeds])
-    gain = ref - np.mean([by[(policy, s)] for s in seeds])
+    base = np.mean([by[(baseline, s)] for s in seeds])
+    gain_oracle = base - np.mean([by[("oracle", s)] for s in seeds])
+    gain = base - np.mean([by[(policy, s)] for s in seeds])
     return float(gain / gain_oracle) if gain_oracle > 0 else float("nan")
 
 
@@ -670,7 +671,7 @@ def _order(policy: str) -> tuple[int, str]:
 
 
 # ------------------------------------------------------------------ outputs
-#: How the tables mark the model-based references.
+#: How the tables mark the model-based planners.
 MARKS = {"mpc": "‡", "oracle": "†"}
 FOOTNOTES = {"‡": ("‡ mpc: causal, privileged (reads the simulator state; forecasts demand from detector flows and ramp "
                    "arrivals; knows an incident only once it has started)."),
@@ -682,15 +683,15 @@ def _pm(mean: float, ci: float, fmt: str = ".0f") -> str:
     return f"{mean:{fmt}} ± {ci:{fmt.lstrip('+')}}" if math.isfinite(ci) else f"{mean:{fmt}}"
 
 
-def markdown_table(summary: Sequence[dict], reference: str = REFERENCE) -> str:
+def markdown_table(summary: Sequence[dict], baseline: str = BASELINE) -> str:
     """The summary as a Markdown table (mean +/- 95 % CI across days; the paired TTS *gain* over
-    ``reference``, reference minus policy, positive = less time spent; the share of the oracle's
-    gain where the oracle ran), with footnotes for the references. The records keep the
-    difference (``tts_diff_vs_ref``, policy minus reference); only the table flips its sign."""
+    ``baseline``, baseline minus policy, positive = less time spent; the share of the oracle's
+    gain where the oracle ran), with footnotes for the planners. The records keep the
+    difference (``tts_diff_vs_ref``, policy minus baseline); only the table flips its sign."""
     share = any("share_of_oracle_gain" in r for r in summary)
     by_task = any("task" in r for r in summary)
     head = (("| task " if by_task else "") + "| scenario | policy | n | TTS (veh h) | TTD (veh km) | mean speed (km/h) | "
-            f"max queue (veh) | time above storage (h) | TTS gain vs {reference} (veh h) | TTS gain % |"
+            f"max queue (veh) | time above storage (h) | TTS gain vs {baseline} (veh h) | TTS gain % |"
             + (" share of oracle's gain |" if share else ""))
     lines = [head, "|" + "---|" * (10 + share + by_task)]
     marks = set()
@@ -707,7 +708,7 @@ def markdown_table(summary: Sequence[dict], reference: str = REFERENCE) -> str:
             line += f" {r['share_of_oracle_gain']:.2f} |" if "share_of_oracle_gain" in r else " — |"
         lines.append(line)
     notes = [FOOTNOTES[m] for m in sorted(marks) if m]
-    notes.append(f"TTS gain: paired over the same days, {reference} minus policy, positive = less time spent; ± 95 % CI across days.")
+    notes.append(f"TTS gain: paired over the same days, {baseline} minus policy, positive = less time spent; ± 95 % CI across days.")
     return "\n".join(lines) + "\n\n" + "\n".join(notes) + "\n"
 
 

@@ -376,7 +376,7 @@ def learning_curve_figures(res: Path, out: Path, references: Sequence[str]) -> l
     no task; or set of tasks, for a shared per-ramp run) of the training runs under ``res``:
     validation TTS paired with dark signals' on the same days, with the ``references`` on those
     days as levels."""
-    from agents.evaluation import REFERENCE, evaluate, run_task
+    from agents.evaluation import BASELINE, evaluate, run_task
     from ramp_env.suite import get_task, task_of
     from ramp_env.task import EnvConfig
 
@@ -398,7 +398,7 @@ def learning_curve_figures(res: Path, out: Path, references: Sequence[str]) -> l
     paths = []
     for key, logs in runs.items():
         days = list(key[-1])
-        policies = [REFERENCE, *(p for p in references if p != REFERENCE)]
+        policies = [BASELINE, *(p for p in references if p != BASELINE)]
         if key[0] == "scenario":
             records = evaluate(policies, [key[1]], days, env_overrides={"plant": key[2]})
             cells = [(key[1], d) for d in days]
@@ -418,7 +418,7 @@ def learning_curve_figures(res: Path, out: Path, references: Sequence[str]) -> l
             else:
                 day_of = np.arange(len(cells))
             curves[label] = (npz, day_of)
-        levels = {p: v for p, v in tts.items() if p != REFERENCE and p in references}
+        levels = {p: v for p, v in tts.items() if p != BASELINE and p in references}
         if key[0] == "scenario":
             stem = Path(key[1]).stem
             name = f"learning_curves_{stem}.png" if key[2] == "ctm" else f"learning_curves_{stem}_{key[2]}.png"
@@ -428,5 +428,5 @@ def learning_curve_figures(res: Path, out: Path, references: Sequence[str]) -> l
         else:
             name, where = "learning_curves_shared.png", f"Shared per-ramp PPO on {', '.join(key[1])}"
         title = f"{where}: validation days {days[0]}-{days[-1]}" if days else where
-        paths.append(plot_learning_curves(curves, EnvConfig().reward_scale, out / name, tts[REFERENCE], levels, title))
+        paths.append(plot_learning_curves(curves, EnvConfig().reward_scale, out / name, tts[BASELINE], levels, title))
     return paths

@@ -13,7 +13,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from agents.evaluation import REFERENCE, share_of_oracle_gain, mean_ci, paired_difference, resolve_policy, run_policy
+from agents.evaluation import BASELINE, share_of_oracle_gain, mean_ci, paired_difference, resolve_policy, run_policy
 from ramp_env.task import EnvConfig
 from ramp_env.sizing import critical_merge
 
@@ -25,7 +25,7 @@ def run_map(scenario: str, scales: Sequence[float], policies: Sequence[str], see
             env_overrides: dict[str, Any] | None = None) -> tuple[list[dict], list[dict]]:
     """(records with ``demand_scale`` and ``peak_ratio``, one summary row per scale and policy:
     :func:`map_rows`); ``env_overrides``: env options for every run (e.g. a ``network`` file)."""
-    policies = list(dict.fromkeys([REFERENCE, *policies]))
+    policies = list(dict.fromkeys([BASELINE, *policies]))
     records = []
     for scale in scales:
         options = {**(env_overrides or {}), "demand_scale": float(scale)}
@@ -52,9 +52,9 @@ def map_rows(records: Sequence[dict], scenario: str) -> list[dict]:
         recs = [r for r in records if r["demand_scale"] == scale]
         key, first = recs[0]["scenario"], recs[0]
         for name in policies:
-            if name == REFERENCE:
+            if name == BASELINE:
                 continue
-            d, ci, _, ref = paired_difference(recs, key, name, REFERENCE)
+            d, ci, _, ref = paired_difference(recs, key, name, BASELINE)
             queue, queue_ci = mean_ci([r["max_queue"] for r in recs if r["policy"] == name])
             row = {"scenario": scenario, "demand_scale": float(scale), "peak_ratio": first["peak_ratio"],
                    "merge": first["merge"], "policy": name, "n": sum(r["policy"] == name for r in recs),
@@ -62,7 +62,7 @@ def map_rows(records: Sequence[dict], scenario: str) -> list[dict]:
                    "max_queue": queue, "max_queue_ci95": queue_ci,
                    "time_above_storage": float(np.mean([r["time_above_storage"] for r in recs if r["policy"] == name]))}
             if "oracle" in policies:
-                row["share_of_oracle_gain"] = share_of_oracle_gain(recs, key, name, REFERENCE)
+                row["share_of_oracle_gain"] = share_of_oracle_gain(recs, key, name, BASELINE)
             rows.append(row)
     return rows
 

@@ -84,7 +84,7 @@ def main() -> None:
             recs, tr = run_policy(resolve_policy(name, scen), scen, seeds, trace=True)
             records += recs
             traces[(scen, name)] = tr
-    summary = summarize(records, reference="alinea")
+    summary = summarize(records, baseline="alinea")
 
     lines = [
         "# The paper's claims against this model",
@@ -96,7 +96,7 @@ def main() -> None:
         "(the paper's data are confidential), so only qualitative agreement can be expected. Plant: stochastic "
         "breakdown (ramp-env 0.2); `lane-drop` is S2 at 2 lanes 07:30-08:30, `lane-drop-all` all morning.",
         "",
-        markdown_table(summary, reference="alinea"),
+        markdown_table(summary, baseline="alinea"),
         VERDICT_RULE,
         "",
         "## Claims",
