@@ -160,7 +160,7 @@ def simulator_report(seconds: float) -> dict:
 def oracle_report(days: int = 4, scenario: str = "nominal") -> dict:
     """Wall seconds per day of the oracle at its default budget, ``days`` test days in one batch
     (warm starts included), and its mean gain over no metering on them."""
-    from agents.evaluation import OracleActor
+    from agents.actors import OracleActor
     from ramp_env.vector_env import RampMeteringVectorEnv
 
     seeds = list(range(days))

@@ -21,7 +21,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from agents.evaluation import Policy
+from agents.rollout import Policy
 from baselines import ControllerContext, Measurements, make_controller
 from agents.protocol.stochastic_plan import cases, plan_days
 from agents.seeds import TRAIN, format_seeds

@@ -211,8 +211,8 @@ VSL_COMPARISONS = {
 def vsl_suite_table() -> str:
     """Paired TTS differences (veh·h, mean ± 95 % CI across the shared test days) of the speed-limit
     comparisons :data:`VSL_COMPARISONS`, from the shipped references."""
-    from agents.evaluation import mean_ci
     from agents.protocol.references import load, shipped_tasks
+    from agents.statistics import mean_ci
 
     shipped = set(shipped_tasks())
     rows = []
@@ -282,14 +282,14 @@ AGENT_TARGET_SCORE, AGENT_TARGET_CHANGE_PCT = 0.7, -3.0
 
 
 def agents_table() -> str:
-    """Per task: the best shipped agent (the registered ones, :func:`agents.evaluation.agent_kinds`;
+    """Per task: the best shipped agent (the registered ones, :func:`agents.registry.agent_kinds`;
     by score, by ΔTTS on a do-no-harm task), the best causal classical controller
     on the same test days, the paired TTS change of the agent against it (%, 95 % CI) and whether
     the agents' bar is met, from the shipped references and submissions."""
-    from agents.evaluation import agent_kinds
     from agents.protocol.references import load, shipped_tasks
     from agents.protocol.leaderboard import shipped_records
     from agents.protocol.score import best_classical, by_policy, cell, paired_change_pct, score_records, training_note
+    from agents.registry import agent_kinds
 
     rows = []
     for name in shipped_tasks():

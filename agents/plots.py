@@ -376,7 +376,8 @@ def learning_curve_figures(res: Path, out: Path, references: Sequence[str]) -> l
     no task; or set of tasks, for a shared per-ramp run) of the training runs under ``res``:
     validation TTS paired with dark signals' on the same days, with the ``references`` on those
     days as levels."""
-    from agents.evaluation import BASELINE, evaluate, run_task
+    from agents.evaluation import evaluate, run_task
+    from agents.statistics import BASELINE
     from ramp_env.suite import get_task, task_of
     from ramp_env.task import EnvConfig
 

@@ -13,7 +13,9 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from agents.evaluation import BASELINE, share_of_oracle_gain, mean_ci, paired_difference, resolve_policy, run_policy
+from agents.registry import resolve_policy
+from agents.rollout import run_policy
+from agents.statistics import BASELINE, mean_ci, paired_difference, share_of_oracle_gain
 from ramp_env.task import EnvConfig
 from ramp_env.sizing import critical_merge
 

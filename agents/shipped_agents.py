@@ -1,9 +1,9 @@
-"""This project's own agents as registered policies (:func:`agents.evaluation.register`), each run
+"""This project's own agents as registered policies (:func:`agents.registry.register`), each run
 from its shipped model under :data:`MODELS_DIR`: ``ppo`` (one model per task, the references' warm
-start), ``ppo-shared`` (one model at every ramp of any task: :mod:`agents.shared_policy`), ``recurrent-ppo``
-(per task, an LSTM policy) and ``ppo-residual`` (per task, a correction to a classical controller:
-:mod:`agents.residual`), in that order in every list of names. The harness imports this module at
-its first look-up of a name (:data:`agents.evaluation.OWN_AGENTS`); the models' code loads only when
+start), ``ppo-shared`` (one model at every ramp of any task: :mod:`agents.shared_policy`),
+``recurrent-ppo`` (per task, an LSTM policy) and ``ppo-residual`` (per task, a correction to a
+classical controller: :mod:`agents.residual`), in that order in every list of names. The harness imports this module at
+its first look-up of a name (:data:`agents.registry.OWN_AGENTS`); the models' code loads only when
 a policy is built."""
 
 from __future__ import annotations
@@ -13,7 +13,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from agents.evaluation import ActorBuild, AgentKind, ModelActor, Policy, model_policy, register
+from agents.registry import AgentKind, ModelActor, model_policy, register
+from agents.rollout import ActorBuild, Policy
 
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 #: The folder under :data:`MODELS_DIR` of a task's shipped models where it is not the task's name.

@@ -2,7 +2,7 @@
 a cluster, writing the same records as :func:`agents.evaluation.evaluate`.
 
 Requires the ``ray`` extra (imported here only). One task is one (policy, scenario, demand scale)
-over all the grid's seeds, the batch :func:`agents.evaluation.run_policy` runs serially too, so
+over all the grid's seeds, the batch :func:`agents.rollout.run_policy` runs serially too, so
 the records are identical to the serial harness's (the batched references, ``mpc`` and
 ``oracle``, plan all the batch's days together). ``ray.init(num_cpus=...)`` starts a local Ray;
 ``address`` joins a running cluster (``ray start --head`` on the head node, then
@@ -25,7 +25,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from agents.evaluation import resolve_policy, run_policy
+from agents.registry import resolve_policy
+from agents.rollout import run_policy
 from agents.seeds import parse_seeds
 
 

@@ -3,7 +3,7 @@ context: a suite task (``--task heavy``) or a built-in scenario on a plant (``--
 
 Objective: the mean TTS (veh h) of the controller over the first ``days`` validation days
 (seeds 100, 101, ...; never a test day), the same days for every trial, all of them in one
-vector env (:func:`agents.evaluation.run_policy`). Search: the paper's (or the module's stated)
+vector env (:func:`agents.rollout.run_policy`). Search: the paper's (or the module's stated)
 values first, then CMA-ES (:class:`baselines.cmaes.BatchedCMAES`, seeded) in the unit box of the
 knobs (:data:`baselines.tuned.TUNABLE`) until ``trials`` evaluations are spent; the best trial
 wins, so the tuned controller is never worse than the default on the tuning days. The result,
@@ -71,13 +71,13 @@ def objective(policy: str, env_options: Mapping[str, Any], seeds: Sequence[int],
     if bad:
         raise ValueError(f"tuning may use validation days only ({seed_ranges.VALIDATION.start}-"
                          f"{seed_ranges.VALIDATION.stop - 1}); got {bad}")
-    from agents import evaluation
+    from agents import actors, rollout
     from baselines.tuned import TUNABLE
 
     params = TUNABLE[policy].params(values)
     options = dict(env_options)
-    records, _ = evaluation.run_policy(evaluation.controller_policy(f"{policy}-tuned", params=params),
-                                       options.pop("scenario", "nominal"), list(seeds), env_overrides=options)
+    records, _ = rollout.run_policy(actors.controller_policy(f"{policy}-tuned", params=params),
+                                    options.pop("scenario", "nominal"), list(seeds), env_overrides=options)
     return float(np.mean([r["tts"] for r in records]))
 
 

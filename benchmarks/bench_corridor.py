@@ -16,8 +16,8 @@ import time
 
 import gymnasium as gym
 
+from agents.actors import OracleActor
 from agents.bench import single_vs_reference, vector_steps_per_s
-from agents.evaluation import OracleActor
 from ramp_env.suite import get_task
 from ramp_env.vector_env import RampMeteringVectorEnv
 

@@ -18,9 +18,10 @@ from pathlib import Path
 import numpy as np
 
 from agents.distill import DistillParams, distilled_policy, train
-from agents.evaluation import mean_ci, run_task
+from agents.evaluation import run_task
 from agents.protocol.stochastic_plan import cases
 from agents.seeds import parse_seeds
+from agents.statistics import mean_ci
 
 ROOT = Path(__file__).resolve().parents[1]
 STUDY = ROOT / "docs" / "protocol_study.json"

@@ -17,7 +17,9 @@ import sys
 import time
 from pathlib import Path
 
-from agents.evaluation import MpcActor, OracleActor, Policy, resolve_policy, run_policy
+from agents.actors import MpcActor, OracleActor
+from agents.registry import resolve_policy
+from agents.rollout import Policy, run_policy
 from baselines.mpc import MpcParams
 from baselines.oracle import OracleParams
 

@@ -32,9 +32,10 @@ from pathlib import Path
 import numpy as np
 
 from agents import files
-from agents.evaluation import agent_kinds, run_task
+from agents.evaluation import run_task
 from agents.protocol.score import bootstrap_ci
 from agents.protocol.stochastic_plan import cases, plan_days, replay_on_draws, warm_policies
+from agents.registry import agent_kinds
 from agents.seeds import format_seeds, parse_seeds
 from ramp_env.suite import TASKS, get_task
 

@@ -33,11 +33,11 @@ from pathlib import Path
 import numpy as np
 
 from agents import files
-from agents.evaluation import t_quantile_975
 from agents.protocol.references import task_policy
 from agents.protocol.score import bootstrap_ci
 from agents.protocol.stochastic_plan import PLAN_DRAWS, SEARCH, STOCHASTIC_PLAN, compute, load, warm_policies
 from agents.seeds import format_seeds, parse_seeds
+from agents.statistics import t_quantile_975
 from ramp_env.suite import DO_NO_HARM_LIMIT_PCT, DO_NO_HARM_ROOM_PCT, TASKS, get_task
 
 DARK = "no-metering"

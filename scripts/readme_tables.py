@@ -51,7 +51,7 @@ POLICIES: dict[str, tuple[str, ...]] = {
     "score-v2": LEARNERS,  # run on score 2's grid (the controllers' records ship with its references)
     "score-v2-aggregate": LEARNERS,
 }
-#: How the tables mark the references (as agents.evaluation.MARKS) and name the Godunov-trained agent on METANET.
+#: How the tables mark the references (as agents.results.MARKS) and name the Godunov-trained agent on METANET.
 MARKS = {"mpc": "‡", "oracle": "†"}
 METANET_NAMES = {"ppo": "ppo (trained on CTM)", METANET_AGENT: "ppo (trained on METANET)"}
 
@@ -118,7 +118,8 @@ def against_best_classical(out: Path, learned: tuple[str, ...], names: dict[str,
     (chosen on these days, which favours it), and each learned policy's paired TTS gain over it (veh h, 95 % CI across
     days) with the days it wins."""
     sys.path.insert(0, str(ROOT))
-    from agents.evaluation import CLASSICAL, paired_difference
+    from agents.actors import CLASSICAL
+    from agents.statistics import paired_difference
 
     records = read(out / "runs.json")["records"]
     lines = []

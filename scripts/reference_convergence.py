@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from agents import seeds as seed_ranges  # noqa: E402
-from agents.evaluation import plan_of  # noqa: E402
+from agents.actors import plan_of  # noqa: E402
 from agents.evaluation import run_task  # noqa: E402
 from agents.protocol.references import SETUP, best_known_plan, replay_policy, shipped_policies, task_policy  # noqa: E402
 from baselines.oracle import OracleParams  # noqa: E402

@@ -45,9 +45,10 @@ LOOSE = {"ppo": 1e-2, "mpc": 1e-2, "oracle": 1e-2}
 
 
 def compute() -> dict[str, dict[str, float]]:
-    """``plant/scenario/policy/seed`` -> the run's :data:`FIELDS`, from agents.evaluation's records."""
+    """``plant/scenario/policy/seed`` -> the run's :data:`FIELDS`, from agents.rollout's records."""
     sys.path.insert(0, str(ROOT))
-    from agents.evaluation import resolve_policy, run_policy
+    from agents.registry import resolve_policy
+    from agents.rollout import run_policy
 
     values = {}
     for plant, scenario, policies, seeds in CASES:

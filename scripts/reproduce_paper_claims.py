@@ -17,8 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.evaluation import markdown_table, mean_ci, paired_difference, resolve_policy, run_policy, summarize
+from agents.registry import resolve_policy
+from agents.results import markdown_table
+from agents.rollout import run_policy
 from agents.seeds import parse_seeds
+from agents.statistics import mean_ci, paired_difference, summarize
 from ramp_env.network import paper_network
 
 CONTROLLERS = ["no-metering", "fixed-time", "alinea-critical", "alinea", "pi-alinea", "ip"]

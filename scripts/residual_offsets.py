@@ -16,8 +16,9 @@ import json
 
 import numpy as np
 
-from agents.evaluation import Policy, run_task
+from agents.evaluation import run_task
 from agents.residual import BASE_ACTION, ResidualActor, ResidualSpec
+from agents.rollout import Policy
 
 
 class ConstantCorrection:

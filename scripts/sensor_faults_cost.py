@@ -14,8 +14,10 @@ import argparse
 
 import numpy as np
 
-from agents.evaluation import mean_ci, resolve_policy, run_policy
+from agents.registry import resolve_policy
+from agents.rollout import run_policy
 from agents.seeds import parse_seeds
+from agents.statistics import mean_ci
 from ramp_env.suite import get_task
 
 

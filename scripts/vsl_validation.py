@@ -9,8 +9,10 @@ import argparse
 import json
 import time
 
-from agents.evaluation import paired_difference, resolve_policy, run_policy
+from agents.registry import resolve_policy
+from agents.rollout import run_policy
 from agents.seeds import parse_seeds
+from agents.statistics import paired_difference
 
 #: label: (policy, vsl)
 RUNS = {"no-metering": ("no-metering", False), "alinea": ("alinea", False), "hero": ("hero", False),

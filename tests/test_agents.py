@@ -8,9 +8,12 @@ import numpy as np
 import pytest
 
 from agents import cli
-from agents.evaluation import evaluate, markdown_table, mean_ci, resolve_policy, summarize, t_quantile_975, write_results
+from agents.evaluation import evaluate
 from agents.model_folder import load_trained
+from agents.registry import resolve_policy
+from agents.results import markdown_table, write_results
 from agents.seeds import TEST, TRAIN, VALIDATION, parse_seeds
+from agents.statistics import mean_ci, summarize, t_quantile_975
 from agents.training import train
 from conftest import load_script
 
@@ -205,7 +208,8 @@ def test_training_interrupted_by_sigint_keeps_scorable_folders_and_resumes_to_th
     import sys
     import time
 
-    from agents.evaluation import resolve_policy, run_task
+    from agents.evaluation import run_task
+    from agents.registry import resolve_policy
 
     out = tmp_path / "run"
     argv = [sys.executable, "-m", "agents.cli", "train", "--task", "nominal", "--preset", "fast", "--timesteps", "57600",

@@ -11,8 +11,10 @@ from pathlib import Path
 import pytest
 
 from agents import cli
-from agents.evaluation import evaluate, markdown_table, summarize
+from agents.evaluation import evaluate
+from agents.results import markdown_table
 from agents.seeds import format_seeds, parse_seeds
+from agents.statistics import summarize
 from ramp_env.env import RampMeteringEnv
 from ramp_env.network import load_network
 

@@ -13,7 +13,7 @@ from conftest import load_script
 from gymnasium.utils.env_checker import check_env
 
 import ramp_env  # noqa: F401  (registers the ids)
-from agents.evaluation import CLASSICAL
+from agents.actors import CLASSICAL
 from baselines.tuned import INFORMED_TUNED
 from baselines import ControllerContext, Hero, make_controller
 from baselines.mpc import ModelPredictiveControl, MpcParams

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
+from agents.actors import ControllerActor
 from agents.distill import DistillParams, Features, Student, StudentActor, rollout, teacher_plans
-from agents.evaluation import ControllerActor
 from ramp_env.suite import get_task
 from ramp_env.vector_env import RampMeteringVectorEnv
 

@@ -68,9 +68,11 @@ OWN_AGENT_MODULES = {"agents.shared_policy", "agents.residual", "agents.shipped_
 OWN_AGENT_NAMES = ("ppo-shared", "recurrent-ppo", "ppo-residual")
 
 
-#: The protocol package, and the modules of agents/ besides it that it may import: the package's root and the harness.
+#: The protocol package, and the modules of agents/ besides it that it may import: the package's root and the
+#: harness (its rollout, actors, policy registry, runs by name, statistics, outputs, seeds, files).
 PROTOCOL = "agents.protocol"
-HARNESS = {"agents", "agents.evaluation", "agents.seeds", "agents.files"}
+HARNESS = {"agents", "agents.rollout", "agents.actors", "agents.registry", "agents.evaluation", "agents.statistics",
+           "agents.results", "agents.seeds", "agents.files"}
 
 
 def _protocol_modules(graph: dict[str, set[str]]) -> list[str]:
@@ -86,11 +88,12 @@ def _source(module: str) -> Path:
 
 def test_the_harness_and_the_protocol_know_our_agents_only_by_the_registry():
     graph = _module_imports("agents")
-    for module in ("agents.evaluation", *_protocol_modules(graph)):
+    assert HARNESS <= set(graph)  # every harness module is one
+    for module in (*sorted(HARNESS), *_protocol_modules(graph)):
         assert not graph[module] & OWN_AGENT_MODULES, f"{module} imports {sorted(graph[module] & OWN_AGENT_MODULES)}"
         code = _source(module).read_text()
         named = [n for n in OWN_AGENT_NAMES if f'"{n}"' in code or f"'{n}'" in code]
-        assert not named, f"{module} names {named}: look them up in the registry (agents.evaluation.agent_kinds)"
+        assert not named, f"{module} names {named}: look them up in the registry (agents.registry.agent_kinds)"
 
 
 def _reached(graph: dict[str, set[str]], module: str) -> set[str]:
@@ -107,7 +110,7 @@ def _reached(graph: dict[str, set[str]], module: str) -> set[str]:
 def test_the_harness_and_the_protocol_never_reach_our_training_code():
     graph = _module_imports("agents")
     assert "agents.training" in _reached(graph, "agents.shipped_agents")  # the check sees our agents' training
-    for module in ("agents.evaluation", *_protocol_modules(graph)):
+    for module in (*sorted(HARNESS), *_protocol_modules(graph)):
         assert "agents.training" not in _reached(graph, module), f"{module} reaches agents.training"
 
 

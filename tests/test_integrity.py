@@ -13,10 +13,11 @@ import numpy as np
 import pytest
 
 from agents import cli, files, tuning
-from agents.evaluation import Policy, run_task
+from agents.evaluation import run_task
 from agents.protocol import references
 from agents.protocol.leaderboard import SUBMISSIONS_DIR, check_submission, leaderboard_rows, load_submission, submitted
 from agents.protocol.references import REFERENCE, ReferenceSetup, load, shipped_tasks
+from agents.rollout import Policy
 from agents.shipped_agents import MODELS_DIR
 from baselines.oracle import OracleParams
 from baselines.tuned import PARAMS_DIR

@@ -97,7 +97,8 @@ def test_hegyi_benchmark_as_shipped_gives_the_published_no_control_tts():
     reproduction of Hegyi (2004, Section 6.1.2) reports (FilippoAiraldi/mpcrl-for-ramp-metering,
     papers/hegyi2004model/data/no_ctrl.pkl; 1490.7 here); the gap comes from demands held per 40 s
     cycle here, the 8 s internal step (Hegyi's 10 s: 1490.6) and where the sum starts and ends."""
-    from agents.evaluation import resolve_policy, run_policy
+    from agents.registry import resolve_policy
+    from agents.rollout import run_policy
 
     record = run_policy(resolve_policy("no-metering", "hegyi2005"), "hegyi2005", [0], env_overrides={"plant": "metanet"})[0][0]
     assert record["tts"] == pytest.approx(1491.3, rel=0.005)

@@ -13,9 +13,11 @@ from pathlib import Path
 import pytest
 
 from agents import cli
-from agents.evaluation import MethodView, Policy, resolve_policy, run_task
+from agents.evaluation import run_task
 from agents.protocol.references import load
 from agents.protocol.score import run_scores
+from agents.registry import MethodView, resolve_policy
+from agents.rollout import Policy
 from conftest import doc_block
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -169,7 +171,8 @@ def test_a_registered_name_runs_like_a_shipped_one():
     """docs/getting_started.md's registration, in a fresh interpreter (a name is the process's):
     the score runs it under its name with the factory's numbers; a taken name is refused."""
     checks = """
-from agents.evaluation import policy_names, run_task
+from agents.evaluation import run_task
+from agents.registry import policy_names
 assert policy_names()[-1] == "my-feedback" and not skipped
 assert {r["policy"] for r in records} == {"my-feedback"}
 assert {r["seed"]: r["tts"] for r in records} == {r["seed"]: r["tts"] for r in run_task(SPEC, "nominal", [r["seed"] for r in records])[0]}

@@ -9,8 +9,10 @@ import json
 import numpy as np
 import pytest
 
-from agents.evaluation import Policy, resolve_policy, run_task
+from agents.evaluation import run_task
+from agents.registry import resolve_policy
 from agents.residual import ResidualActor, ResidualCore, ResidualSpec, ResidualVecEnv
+from agents.rollout import Policy
 from agents.training import train
 from baselines import ControllerContext
 from ramp_env.sb3_vec_env import RampMeteringVecEnv

@@ -10,7 +10,9 @@ import json
 import numpy as np
 import pytest
 
-from agents.evaluation import Policy, resolve_policy, run_task
+from agents.evaluation import run_task
+from agents.registry import resolve_policy
+from agents.rollout import Policy
 from agents.shared_policy import FACE, PerRampVecEnv, SharedActor, task_envs, train_shared
 from agents.training import train
 from ramp_env.parallel_env import RampMeteringParallelEnv

@@ -11,13 +11,18 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import agents.evaluation as ev
+import agents.rollout
 import agents.tuning as tuning
 import baselines.tuned as tuned
 import baselines.oracle as oracle
 from agents import seeds as seed_ranges
+from agents.actors import CLASSICAL
 from agents.cli import main
-from agents.evaluation import resolve_policy, run_policy, run_task, summarize
+from agents.evaluation import run_task
+from agents.registry import resolve_policy
+from agents.results import markdown_table
+from agents.rollout import run_policy
+from agents.statistics import summarize
 from baselines import ControllerContext, make_controller
 from ramp_env.suite import AGENT_OPTIONS, TASKS, context_key, get_task, task_names, task_of, tasks_markdown
 from ramp_env.task import EnvConfig
@@ -100,7 +105,7 @@ def test_summaries_keep_tasks_apart_even_on_one_scenario():
                                                              ("heavy", "alinea")]
     heavy_ref = np.mean([r["tts"] for r in recs if r.get("task") == "heavy" and r["policy"] == "no-metering"])
     assert rows[2]["tts_diff_vs_ref_pct"] == pytest.approx(100 * (rows[2]["tts"] - heavy_ref) / heavy_ref)
-    table = ev.markdown_table(rows)
+    table = markdown_table(rows)
     assert table.startswith("| task | scenario | policy |") and "| heavy | nominal | alinea |" in table
     assert "| — | nominal | no-metering |" in table
 
@@ -144,7 +149,7 @@ def test_tuned_parameters_for_heavy_are_its_own(monkeypatch):
     monkeypatch.setattr(oracle, "plan_days", fake_plan)
     with pytest.raises(Planned):
         run_task("oracle", "heavy", [100])
-    assert starts[-1] == set(ev.CLASSICAL) - set(tuned.INFORMED_TUNED)
+    assert starts[-1] == set(CLASSICAL) - set(tuned.INFORMED_TUNED)
 
 
 def test_tuning_a_task_reads_validation_days_only_and_writes_its_file(tmp_path, monkeypatch):
@@ -156,7 +161,7 @@ def test_tuning_a_task_reads_validation_days_only_and_writes_its_file(tmp_path, 
         assert scenario == "nominal" and env_overrides == {"demand_scale": 0.9}
         return [{"tts": 900.0 + np.random.default_rng(len(seen)).random()} for _ in seeds], None
 
-    monkeypatch.setattr(ev, "run_policy", fake_run)
+    monkeypatch.setattr(agents.rollout, "run_policy", fake_run)
     assert main(["tune", "--task", "light", "--policy", "ip", "--trials", "7", "--days", "50", "--no-progress",
                  "--out", str(tmp_path / "out"), "--update-shipped"]) == 0
     data = json.loads((tmp_path / "light-ip.json").read_text())

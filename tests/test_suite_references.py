@@ -15,11 +15,12 @@ import ramp_env
 from ramp_env import diagrams
 
 from agents import cli
-from agents.evaluation import agent_kinds, run_task
+from agents.evaluation import run_task
 from agents.protocol.leaderboard import REPLAY_RTOL, leaderboard_rows, load_submission, submitted
 from agents.protocol.references import (DARK, REFERENCE, RTOL_ELSEWHERE, fingerprint, fingerprint_mismatch, load, machine,
                                merge_best, replay_reference, shipped_policies, shipped_tasks, task_policy)
 from agents.protocol.score import aggregate, aggregate_markdown, bootstrap_ci, markdown, resolve_on, run_scores, score_records, task_score
+from agents.registry import agent_kinds
 from agents.shipped_agents import SHARED_FOLDER
 from baselines.cmaes import BatchedCMAES, reflect
 from ramp_env.suite import DO_NO_HARM_ROOM_PCT, TASKS, get_task

@@ -9,12 +9,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import agents.evaluation
+import agents.rollout
 import agents.tuning as tuning
 import baselines.tuned as tuned
 from agents import seeds as seed_ranges
+from agents.actors import CLASSICAL
 from agents.cli import main
-from agents.evaluation import run_policy, resolve_policy
+from agents.registry import resolve_policy
+from agents.rollout import run_policy
 from baselines import CONTROLLERS, ControllerContext, make_controller
 from baselines.tuned import TUNABLE, TUNED, INFORMED_TUNED, tunable_policies
 from ramp_env.suite import context_key
@@ -38,7 +40,7 @@ def test_tuning_never_reads_a_test_seed(params_dir, monkeypatch):
         seen.extend(seeds)
         return [{"tts": 1000.0 + np.random.default_rng(len(seen)).random()} for _ in seeds], None
 
-    monkeypatch.setattr(agents.evaluation, "run_policy", fake_run)
+    monkeypatch.setattr(agents.rollout, "run_policy", fake_run)
     for policy in tunable_policies():
         tuning.tune(policy, {"scenario": "nominal", "plant": "ctm"}, trials=8, days=100)
     with pytest.raises(ValueError, match="reads the weather"):
@@ -118,7 +120,6 @@ class _Planned(Exception):
 
 @pytest.mark.slow
 def test_oracle_warm_starts_from_every_classical_controller_and_the_tuned_ones_where_they_ship(monkeypatch):
-    import agents.evaluation as ev
     import baselines.oracle as oracle
 
     starts: list[set] = []
@@ -130,9 +131,9 @@ def test_oracle_warm_starts_from_every_classical_controller_and_the_tuned_ones_w
     monkeypatch.setattr(oracle, "plan_days", fake_plan)
     with pytest.raises(_Planned):
         run_policy(resolve_policy("oracle", "nominal"), "nominal", [100])
-    assert starts[-1] == set(ev.CLASSICAL) - set(INFORMED_TUNED) and "mpc" not in starts[-1]
+    assert starts[-1] == set(CLASSICAL) - set(INFORMED_TUNED) and "mpc" not in starts[-1]
     assert {"hero", *TUNED} - set(INFORMED_TUNED) <= starts[-1]
     with pytest.raises(_Planned):  # a custom motorway: no tuned parameters ship for it
         run_policy(resolve_policy("oracle", "x"), str(EXAMPLE / "scenario.toml"), [100],
                    env_overrides={"network": str(EXAMPLE / "network.toml")})
-    assert starts[-1] == set(ev.CLASSICAL) - set(TUNED)
+    assert starts[-1] == set(CLASSICAL) - set(TUNED)

@@ -319,8 +319,10 @@ def test_the_oracle_with_limits_is_never_worse_than_its_warm_starts_and_replays_
 
 @pytest.mark.slow
 def test_the_oracle_with_vsl_warm_starts_from_mtfc_and_from_the_metering_only_optimum(monkeypatch):
-    import agents.evaluation as ev
     import baselines.oracle as oracle
+    from agents.actors import CLASSICAL
+    from agents.registry import resolve_policy
+    from agents.rollout import run_policy
     from baselines.oracle import OracleResult
 
     calls: list[tuple[set, bool]] = []
@@ -338,9 +340,9 @@ def test_the_oracle_with_vsl_warm_starts_from_mtfc_and_from_the_metering_only_op
 
     monkeypatch.setattr(oracle, "plan_days", fake_plan)
     with pytest.raises(Planned):
-        ev.run_policy(ev.resolve_policy("oracle", "nominal"), "nominal", [100], env_overrides={"vsl": True})
+        run_policy(resolve_policy("oracle", "nominal"), "nominal", [100], env_overrides={"vsl": True})
     (first, lim1), (second, lim2) = calls
-    assert not lim1 and lim2 and first == (set(ev.CLASSICAL) - set(INFORMED_TUNED)) | {"alinea+mtfc", "hero+mtfc"}
+    assert not lim1 and lim2 and first == (set(CLASSICAL) - set(INFORMED_TUNED)) | {"alinea+mtfc", "hero+mtfc"}
     assert second == first | {"oracle (metering)"}
 
 

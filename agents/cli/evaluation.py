@@ -31,7 +31,8 @@ def _report_options(p: argparse.ArgumentParser, json_help: str) -> None:
 
 def _report(records: list[dict], args: argparse.Namespace) -> int:
     """Print the records as JSON (``--json``) or the summary table, and write them to ``--out``."""
-    from agents.evaluation import markdown_table, summarize, write_results
+    from agents.results import markdown_table, write_results
+    from agents.statistics import summarize
 
     if args.json:
         print(json.dumps(records))
@@ -71,9 +72,10 @@ def add_compare(add_parser: AddParser) -> None:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     """Run ``compare``."""
-    from agents.evaluation import (check_scenario, markdown_table, run_all, save_traces, summarize, without_unavailable,
-                                   write_results)
+    from agents.evaluation import check_scenario, run_all, without_unavailable
     from agents.plots import plot_comparison, write_day_figures
+    from agents.results import markdown_table, save_traces, write_results
+    from agents.statistics import summarize
     from ramp_env.suite import task_names
 
     seeds = seed_ranges.parse_seeds(args.seeds)
@@ -187,9 +189,10 @@ def add_map(add_parser: AddParser) -> None:
 
 def cmd_map(args: argparse.Namespace) -> int:
     """Run ``map``."""
-    from agents.evaluation import check_scenario, write_results
+    from agents.evaluation import check_scenario
     from agents.plots import PLANT_TITLES, plot_regime_map
     from agents.regime_map import map_table, run_map
+    from agents.results import write_results
 
     seeds = seed_ranges.parse_seeds(args.seeds)
     overrides = task_options(args)
@@ -228,7 +231,10 @@ def add_simulate(add_parser: AddParser) -> None:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Run ``simulate``."""
-    from agents.evaluation import check_scenario, controller_policy, resolve_policy, run_policy
+    from agents.actors import controller_policy
+    from agents.evaluation import check_scenario
+    from agents.registry import resolve_policy
+    from agents.rollout import run_policy
     from baselines import FixedTimeParams
 
     overrides = {**task_options(args, capacity_drop=args.capacity_drop, breakdown=args.breakdown),

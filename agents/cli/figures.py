@@ -26,8 +26,8 @@ def add_plot(add_parser: AddParser) -> None:
 
 def cmd_plot(args: argparse.Namespace) -> int:
     """Run ``plot``."""
-    from agents.evaluation import load_traces
     from agents.plots import learning_curve_figures, plot_comparison, write_day_figures
+    from agents.results import load_traces
 
     res, out = Path(args.results), Path(args.out)
     written = []

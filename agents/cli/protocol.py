@@ -130,7 +130,7 @@ def _scores(run_scores: Callable[..., tuple[list[dict], list[dict], list[str]]],
     """The rows, records and skipped runs of ``run_scores`` (score 1's or 2's, with ``where`` its
     references), each skipped run named on stderr, and their ``markdown`` table, written with the
     records to ``--out`` if given; ValueError if no policy runs on the tasks."""
-    from agents.evaluation import write_results
+    from agents.results import write_results
 
     rows, records, skipped = run_scores(policies, tasks, progress=messages(not (args.json or args.no_progress)), **where)
     for why in skipped:

@@ -16,11 +16,12 @@ references, the same two files a task, and the frozen protocol ``protocol.json``
 ``data/submissions/`` (``<policy>.json``: the shipped agents' submissions).
 
 The tasks are the env's (:mod:`ramp_env.suite`). The protocol depends on the env, the baselines and
-the harness (:mod:`agents.evaluation`, :mod:`agents.seeds`, :mod:`agents.files`), never on our
-agents (:mod:`agents.training`, :mod:`agents.shared_policy`, :mod:`agents.residual`, :mod:`agents.distill`,
-:mod:`agents.shipped_agents`, the models in ``agents/models/``): it runs them by name through the
-harness's policy registry (:func:`agents.evaluation.agent_kinds`), as it would any outside method
-(tests/test_imports.py checks it).
+the harness (:mod:`agents.rollout`, :mod:`agents.actors`, :mod:`agents.registry`,
+:mod:`agents.evaluation`, :mod:`agents.statistics`, :mod:`agents.results`, :mod:`agents.seeds`,
+:mod:`agents.files`), never on our agents (:mod:`agents.training`, :mod:`agents.shared_policy`,
+:mod:`agents.residual`, :mod:`agents.distill`, :mod:`agents.shipped_agents`, the models in
+``agents/models/``): it runs them by name through the harness's policy registry
+(:func:`agents.registry.agent_kinds`), as it would any outside method (tests/test_imports.py checks it).
 """
 
 from pathlib import Path

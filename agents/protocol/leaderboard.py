@@ -25,10 +25,11 @@ import numpy as np
 
 import ramp_env
 from agents import files
-from agents.evaluation import agent_kinds, run_task
+from agents.evaluation import run_task
 from agents.protocol import DATA_DIR
 from agents.protocol.references import REFERENCES_DIR, load, load_or_none
 from agents.protocol.score import resolve_on, score_records
+from agents.registry import agent_kinds
 from ramp_env.provenance import machine
 from ramp_env.suite import FILE_TASKS, TASKS, get_task
 
@@ -51,7 +52,7 @@ RECORD_KEYS: dict[str, type | tuple[type, ...]] = {"policy": str, "task": str, "
 
 def submittable() -> list[str]:
     """The registered agents whose records ship as submissions: those that are not warm starts of
-    the references (:attr:`agents.evaluation.AgentKind.warm_start`)."""
+    the references (:attr:`agents.registry.AgentKind.warm_start`)."""
     return [name for name, kind in agent_kinds().items() if not kind.warm_start]
 
 
@@ -91,8 +92,9 @@ def check_name(name: str) -> None:
     none of the names the shipped references' and submissions' rows already carry."""
     import re
 
-    from agents.evaluation import CLASSICAL, MTFC_CONTROLLERS, policy_names
+    from agents.actors import CLASSICAL, MTFC_CONTROLLERS
     from agents.protocol.references import REFERENCE
+    from agents.registry import policy_names
 
     taken = {*policy_names(), *CLASSICAL, *MTFC_CONTROLLERS, REFERENCE}
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}", name):

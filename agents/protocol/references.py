@@ -35,9 +35,11 @@ import numpy as np
 
 import ramp_env
 from agents import files, seeds as seed_ranges
-from agents.evaluation import (CLASSICAL, MTFC_CONTROLLERS, PLAN_KEYS, Policy, ReplayActor, agent_kinds, plan_of,
-                               resolve_policy, run_policy, run_task)
+from agents.actors import CLASSICAL, MTFC_CONTROLLERS, PLAN_KEYS, ReplayActor, plan_of
+from agents.evaluation import run_task
 from agents.protocol import DATA_DIR
+from agents.registry import agent_kinds, resolve_policy
+from agents.rollout import Policy, run_policy
 from baselines.oracle import OracleParams, plan_task
 from baselines.tuned import TUNED, is_available
 from ramp_env.provenance import machine
@@ -165,10 +167,10 @@ def task_policy(name: str, task: Task) -> Policy:
 
 def shipped_policies(task: Task) -> list[str]:
     """Every shipped causal policy of ``task``, the fixed warm-start set of its reference: the
-    classical controllers (:data:`agents.evaluation.CLASSICAL`, the tuned ones where their
+    classical controllers (:data:`agents.actors.CLASSICAL`, the tuned ones where their
     parameters ship for the task's traffic context, :func:`ramp_env.suite.context_key`; with speed
     limits also the ``+mtfc`` ones), ``mpc``, and the registered agents that warm-start the references
-    (:attr:`agents.evaluation.AgentKind.warm_start`: ``ppo``) where they run on the task."""
+    (:attr:`agents.registry.AgentKind.warm_start`: ``ppo``) where they run on the task."""
     context = context_key(EnvConfig(**task.env_options()))
     names = [p for p in CLASSICAL if p not in TUNED or is_available(p.removesuffix("-tuned"), context)]
     if task.options.get("vsl"):

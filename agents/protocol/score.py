@@ -24,8 +24,10 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from agents.evaluation import CLASSICAL, MTFC_CONTROLLERS, agent_kinds, run_task
+from agents.actors import CLASSICAL, MTFC_CONTROLLERS
+from agents.evaluation import run_task
 from agents.protocol.references import DARK, REFERENCE, REFERENCES_DIR, SETUP, load, task_policy
+from agents.registry import agent_kinds
 from ramp_env.suite import DO_NO_HARM_LIMIT_PCT, DO_NO_HARM_ROOM_PCT, get_task
 from ramp_env.vector_env import RampMeteringVectorEnv
 
@@ -103,7 +105,7 @@ def score_records(records: Sequence[dict], data: dict, policies: Sequence[str]) 
 
 def resolve_on(name: str, task) -> tuple[object | None, str | None]:
     """``name`` as a policy on ``task``, or None and why it does not run there (a registered agent
-    that says so, :attr:`agents.evaluation.AgentKind.unavailable`, or fails to build there, e.g. no
+    that says so, :attr:`agents.registry.AgentKind.unavailable`, or fails to build there, e.g. no
     model ships for the task; a speed-limit controller on a task without speed limits); unknown
     names raise ValueError."""
     kind = agent_kinds().get(name)
@@ -156,7 +158,7 @@ def run_scores(policies: Sequence[str], tasks: Sequence[str], progress: Callable
 
 
 def best_classical(records: Sequence[dict], days: Sequence[int]) -> str:
-    """The causal classical controller (:data:`agents.evaluation.CLASSICAL`, tuned and ``+mtfc`` ones
+    """The causal classical controller (:data:`agents.actors.CLASSICAL`, tuned and ``+mtfc`` ones
     included) of lowest mean TTS over ``days`` among ``records``."""
     names = [p for p in dict.fromkeys(r["policy"] for r in records) if p in CLASSICAL or p in MTFC_CONTROLLERS]
     return min(names, key=lambda p: by_policy(records, p, days).mean())
@@ -220,7 +222,7 @@ def markdown(rows: Sequence[dict], cis_apart: bool = False) -> str:
 
 def training_note(policy: str, tasks: Sequence[str]) -> str:
     """Steps and wall time (this project's 2-core machine) of the shipped models behind a registered
-    agent on ``tasks`` (their folders: :attr:`agents.evaluation.AgentKind.model_folder`; one per task,
+    agent on ``tasks`` (their folders: :attr:`agents.registry.AgentKind.model_folder`; one per task,
     or one for all), naming the tasks whose shipped checkpoint is from the critic-only warm-up (its
     actor untrained: ``actor_warmup_steps``); "" for the others."""
     kind = agent_kinds().get(policy)

@@ -22,9 +22,11 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from agents import files
-from agents.evaluation import CLASSICAL, MTFC_CONTROLLERS, PLAN_KEYS, Policy, ReplayActor, plan_of, run_task
+from agents.actors import CLASSICAL, MTFC_CONTROLLERS, PLAN_KEYS, ReplayActor, plan_of
+from agents.evaluation import run_task
 from agents.protocol import DATA_DIR
 from agents.protocol.references import canonical, fingerprint, fingerprint_mismatch, task_options
+from agents.rollout import Policy
 from baselines.oracle import OracleParams, OracleResult, plan_task
 from baselines.tuned import TUNED, is_available
 from ramp_env.provenance import machine
@@ -52,7 +54,7 @@ def cases(days: Sequence[int], draws: Sequence[int]) -> tuple[list[int], list[in
 
 def warm_policies(task: Task) -> list[str]:
     """The classical controllers whose realised schedules warm-start the plan on ``task``: those of
-    :data:`agents.evaluation.CLASSICAL` whose parameters ship for its traffic context, and with
+    :data:`agents.actors.CLASSICAL` whose parameters ship for its traffic context, and with
     speed limits the ``+mtfc`` ones."""
     context = context_key(EnvConfig(**task.env_options()))
     names = [p for p in CLASSICAL if p not in TUNED or is_available(p.removesuffix("-tuned"), context)]
@@ -62,7 +64,7 @@ def warm_policies(task: Task) -> list[str]:
 def plan_days(task: Task, days: Sequence[int], search: OracleParams = SEARCH, plan_draws: Sequence[int] = PLAN_DRAWS,
               scenario_overrides: Mapping[str, Any] | None = None,
               optimizer: str = "cmaes") -> tuple[dict[str, np.ndarray], OracleResult]:
-    """The stochastic plans of ``days`` of ``task``: (plan :data:`agents.evaluation.PLAN_KEYS` ->
+    """The stochastic plans of ``days`` of ``task``: (plan :data:`agents.actors.PLAN_KEYS` ->
     (days, cycles, ...), the search's result). A day's plan does not depend on the other days
     searched with it (per-day search streams, batch-independent controllers). ``scenario_overrides``:
     the reset option ``scenario`` of every run (warm starts and search), None: the task as it is;

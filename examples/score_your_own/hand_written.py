@@ -2,7 +2,7 @@
 
     ramp-env score --policy examples/score_your_own/hand_written.py:make --tasks nominal,heavy
 
-``make(view)`` gets what a method may know of the env (``agents.evaluation.MethodView``: the
+``make(view)`` gets what a method may know of the env (``agents.registry.MethodView``: the
 spaces, the observation entries, the static road) and returns an actor: ``act(observations,
 infos)`` gives every ramp's green for every day of the batch, ``reset(seeds)`` starts the days.
 ``make.env_options`` asks for the agent-side options it needs (greens in seconds, not [-1, 1]).

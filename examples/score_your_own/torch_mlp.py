@@ -38,5 +38,5 @@ class TorchActor:
 
 
 def make(view) -> TorchActor:
-    """The factory ``ramp-env score --policy FILE:make`` calls with the task's view (agents.evaluation.MethodView)."""
+    """The factory ``ramp-env score --policy FILE:make`` calls with the task's view (agents.registry.MethodView)."""
     return TorchActor(view, os.environ.get("RAMP_ENV_TORCH_WEIGHTS"))
