@@ -115,26 +115,3 @@ def without_untuned(policies: Sequence[str], runs: Sequence[dict[str, Any]]) -> 
     return [p for p in policies if p not in missing], [
         f"no tuned parameters ship for {missing} on these runs (`ramp-env tune` makes them for the suite's tasks and "
         "the built-in scenarios); comparing without them"]
-
-
-def without_unavailable(policies: Sequence[str], runs: Sequence[tuple[str | None, dict[str, Any]]]
-                        ) -> tuple[list[str], list[str]]:
-    """``policies`` less the unavailable tuned ones (:func:`without_untuned`) and ``ppo`` unless a
-    model ships for every run (``runs``: (task or None, env options with the scenario)), and the
-    notes on those left out."""
-    policies, notes = without_untuned(policies, [options for _, options in runs])
-    if "ppo" not in policies:
-        return policies, notes
-    if any(options.get("network") for _, options in runs):
-        why = "the shipped PPO models are for the paper's motorway"
-    else:
-        missing = []
-        for task, options in runs:
-            try:
-                resolve_policy("ppo", options["scenario"], task=task)
-            except ValueError:
-                missing.append(task or options["scenario"])
-        if not missing:
-            return policies, notes
-        why = f"no shipped PPO model for {missing}"
-    return [p for p in policies if p != "ppo"], [*notes, f"{why}; comparing without 'ppo'"]

@@ -7,6 +7,7 @@ import json
 import math
 import sys
 from pathlib import Path
+from typing import Any, Sequence
 
 from agents import seeds as seed_ranges
 from agents.cli.common import (SCENARIO_HELP, AddParser, checked_run_options, fraction, green_s, messages,
@@ -72,7 +73,7 @@ def add_compare(add_parser: AddParser) -> None:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     """Run ``compare``."""
-    from agents.evaluation import check_scenario, run_all, without_unavailable
+    from agents.evaluation import check_scenario, run_all
     from agents.plots import plot_comparison, write_day_figures
     from agents.results import markdown_table, save_traces, write_results
     from agents.statistics import summarize
@@ -109,6 +110,32 @@ def cmd_compare(args: argparse.Namespace) -> int:
     print(markdown_table(summary))
     print(f"wrote {', '.join(str(p) for p in paths.values())}, {out / 'traces.npz'} and {len(plots)} figures", file=sys.stderr)
     return 0
+
+
+def without_unavailable(policies: Sequence[str], runs: Sequence[tuple[str | None, dict[str, Any]]]
+                        ) -> tuple[list[str], list[str]]:
+    """``compare``'s ``policies`` less the unavailable tuned ones (:func:`agents.evaluation.without_untuned`)
+    and ``ppo`` unless a model ships for every run (``runs``: (task or None, env options with the
+    scenario)), and the notes on those left out."""
+    from agents.evaluation import without_untuned
+    from agents.registry import resolve_policy
+
+    policies, notes = without_untuned(policies, [options for _, options in runs])
+    if "ppo" not in policies:
+        return policies, notes
+    if any(options.get("network") for _, options in runs):
+        why = "the shipped PPO models are for the paper's motorway"
+    else:
+        missing = []
+        for task, options in runs:
+            try:
+                resolve_policy("ppo", options["scenario"], task=task)
+            except ValueError:
+                missing.append(task or options["scenario"])
+        if not missing:
+            return policies, notes
+        why = f"no shipped PPO model for {missing}"
+    return [p for p in policies if p != "ppo"], [*notes, f"{why}; comparing without 'ppo'"]
 
 
 def add_evaluate(add_parser: AddParser) -> None:
