@@ -12,7 +12,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from agents.inference import predict_rows
-from agents.rollout import Policy, run_policy
+from agents.rollout import Policy, RunSpec, run_policy
 from baselines import MTFC_BASES, ControllerContext, env_options, make_controller
 from baselines.mpc import ModelPredictiveControl, MpcParams
 from baselines.oracle import OracleParams, plan_task
@@ -106,7 +106,7 @@ class OracleActor:
         for name in (*CLASSICAL, *(MTFC_CONTROLLERS if task.speed_limits is not None else ())):
             if name in TUNED and not is_available(name.removesuffix("-tuned"), ctx.context):
                 continue
-            _, trace = run_policy(controller_policy(name), options["scenario"], seeds, trace=True, env_overrides=options)
+            _, trace = run_policy(controller_policy(name), RunSpec(options), seeds, trace=True)
             warm[name] = np.swapaxes(trace["green_s"], 0, 1)
             if "speed_limit_kmh" in trace:
                 warm_limits[name] = np.swapaxes(trace["speed_limit_kmh"], 0, 1)

@@ -21,9 +21,12 @@ import json
 import math
 import textwrap
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Mapping, Sequence
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from agents.rollout import RunSpec
 
 #: Line colours per policy, fixed so that every figure uses the same.
 COLOURS = {"no-metering": "black", "fixed-time": "tab:gray", "alinea-critical": "tab:olive", "alinea": "tab:blue",
@@ -353,19 +356,18 @@ def _save(fig, path: Path, tight: bool = True) -> Path:
 
 # ------------------------------------------------------------------ the figures of runs
 def write_day_figures(traces: Mapping[tuple[str, str], dict[str, np.ndarray]], seeds: Sequence[int], day: int,
-                      options: Mapping[str, dict[str, Any]], out: Path) -> list[Path]:
+                      specs: Mapping[str, RunSpec], out: Path) -> list[Path]:
     """The per-day figures (:func:`plot_day`) into ``out/figures`` of every run label of ``traces``
-    (keyed by (label, policy); a label is a scenario or a task; ``options``: each label's env
-    options, its scenario included), its policies overlaid; ValueError if ``day`` is not run."""
-    from ramp_env.suite import TASKS
+    (keyed by (label, policy); a label is a scenario or a task; ``specs``: each label's run), its
+    policies overlaid; ValueError if ``day`` is not run."""
     from ramp_env.task import EnvConfig
 
     if day not in seeds:
         raise ValueError(f"--day {day} is not among the seeds run ({seeds[0]}..{seeds[-1]})")
     paths = []
     for label in dict.fromkeys(s for s, _ in traces):
-        net, scenario = EnvConfig(**options[label]).network_and_scenario()
-        name = label if label in TASKS and options[label] == TASKS[label].env_options() else scenario.name
+        net, scenario = EnvConfig(**specs[label].options).network_and_scenario()
+        name = label if specs[label].task is not None else scenario.name
         chosen = {Path(p).name: tr for (s, p), tr in traces.items() if s == label}
         paths += plot_day(chosen, seeds.index(day), day, name, net, out / "figures", f"{name}_day{day}")
     return paths
@@ -377,6 +379,7 @@ def learning_curve_figures(res: Path, out: Path, references: Sequence[str]) -> l
     validation TTS paired with dark signals' on the same days, with the ``references`` on those
     days as levels."""
     from agents.evaluation import evaluate, run_task
+    from agents.rollout import RunSpec
     from agents.statistics import BASELINE
     from ramp_env.suite import get_task, task_of
     from ramp_env.task import EnvConfig
@@ -401,7 +404,7 @@ def learning_curve_figures(res: Path, out: Path, references: Sequence[str]) -> l
         days = list(key[-1])
         policies = [BASELINE, *(p for p in references if p != BASELINE)]
         if key[0] == "scenario":
-            records = evaluate(policies, [key[1]], days, env_overrides={"plant": key[2]})
+            records = evaluate(policies, [RunSpec.of_scenario(key[1], plant=key[2])], days)
             cells = [(key[1], d) for d in days]
         else:
             records = [r for t in key[1] for p in policies for r in run_task(p, t, days)[0]]

@@ -9,12 +9,12 @@ and, as the x axis, the critical merge's 15-min peak demand / capacity on the no
 
 from __future__ import annotations
 
-from typing import Any, Callable, Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
 from agents.registry import resolve_policy
-from agents.rollout import run_policy
+from agents.rollout import RunSpec, run_policy
 from agents.statistics import BASELINE, mean_ci, paired_difference, share_of_oracle_gain
 from ramp_env.task import EnvConfig
 from ramp_env.sizing import critical_merge
@@ -22,21 +22,21 @@ from ramp_env.sizing import critical_merge
 DEFAULT_SCALES = (0.8, 0.9, 0.95, 1.0, 1.05, 1.1, 1.2)
 
 
-def run_map(scenario: str, scales: Sequence[float], policies: Sequence[str], seeds: Sequence[int],
-            progress: Callable[[str], None] | None = None,
-            env_overrides: dict[str, Any] | None = None) -> tuple[list[dict], list[dict]]:
-    """(records with ``demand_scale`` and ``peak_ratio``, one summary row per scale and policy:
-    :func:`map_rows`); ``env_overrides``: env options for every run (e.g. a ``network`` file)."""
+def run_map(spec: RunSpec, scales: Sequence[float], policies: Sequence[str], seeds: Sequence[int],
+            progress: Callable[[str], None] | None = None) -> tuple[list[dict], list[dict]]:
+    """The run ``spec`` (a scenario with env options, e.g. a ``network`` file) at each demand scale:
+    (records with ``demand_scale`` and ``peak_ratio``, one summary row per scale and policy:
+    :func:`map_rows`)."""
     policies = list(dict.fromkeys([BASELINE, *policies]))
-    records = []
+    scenario, records = spec.scenario, []
     for scale in scales:
-        options = {**(env_overrides or {}), "demand_scale": float(scale)}
-        net, scen = EnvConfig(scenario=scenario, **options).network_and_scenario()
+        scaled = RunSpec({**spec.options, "demand_scale": float(scale)})  # a scaled task is no suite task
+        net, scen = EnvConfig(**scaled.options).network_and_scenario()
         merge = critical_merge(net, scen)
         for name in policies:
             if progress:
                 progress(f"{name} on {scenario} x {scale:g}")
-            runs, _ = run_policy(resolve_policy(name, scenario), scenario, seeds, env_overrides=options)
+            runs, _ = run_policy(resolve_policy(name, scenario), scaled, seeds)
             for r in runs:
                 r.update(scenario=f"{scenario}@{scale:g}", demand_scale=float(scale), peak_ratio=merge.peak15_ratio,
                          merge=merge.segment)

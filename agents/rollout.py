@@ -13,12 +13,14 @@ ramps), ``excess`` (veh h of queue above storage), ``throughput`` (veh), ``break
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from ramp_env.suite import ACTUATOR_OPTIONS, AGENT_OPTIONS, get_task, task_of
+from ramp_env.dynamics import Simulator
+from ramp_env.suite import ACTUATOR_OPTIONS, AGENT_OPTIONS, Task, get_task, task_of
+from ramp_env.task import EnvConfig
 from ramp_env.vector_env import RampMeteringVectorEnv
 
 #: What builds a policy's actor for a vector env whose episodes were just reset: ``build(venv, seeds)``.
@@ -54,23 +56,85 @@ TRACE_KEYS = ("time_h", "occupancy_pct", "flow_vehph", "speed_kmh", "green_s", "
               "ramp_demand_vehph", "ramp_flow_vehph", "override", "tts")
 
 
-def run_policy(policy: Policy, scenario: str, seeds: Sequence[int], trace: bool = False,
-               env_overrides: dict[str, Any] | None = None, task: str | None = None,
-               draws: Sequence[int] | None = None,
-               scenario_overrides: Mapping[str, Any] | None = None) -> tuple[list[dict], dict[str, np.ndarray] | None]:
-    """Run ``policy`` on ``scenario`` for every seed in one vector env; returns (records, traces).
+@dataclass(frozen=True)
+class RunSpec:
+    """What a run drives, passed as one from the command line down to the env: the env ``options``
+    (``scenario`` among them: a built-in scenario's name or a scenario file), the suite ``task`` they
+    are (its name goes into the records, and the options are checked to be the task's; None: a run on
+    a scenario), and ``scenario_overrides``, the reset option ``scenario`` (fields of the scenario
+    replaced in every episode, e.g. ``{"variation": {"noise_source": "luck"}}``; None: as it is)."""
+
+    options: Mapping[str, Any] = field(default_factory=lambda: {"scenario": "nominal"})
+    task: str | None = None
+    scenario_overrides: Mapping[str, Any] | None = None
+
+    @classmethod
+    def of_task(cls, task: Task | str, scenario_overrides: Mapping[str, Any] | None = None,
+                **agent_options: Any) -> "RunSpec":
+        """The suite ``task`` (a :class:`~ramp_env.suite.Task` or its name) with agent-side env
+        options on top (a traffic option that changes the task raises ValueError)."""
+        task = get_task(task) if isinstance(task, str) else task
+        return cls(task.env_options(**agent_options), task.name, scenario_overrides)
+
+    @classmethod
+    def of_scenario(cls, scenario: str = "nominal", **options: Any) -> "RunSpec":
+        """A run on ``scenario`` (a built-in name or a scenario file) with env ``options``."""
+        return cls({**options, "scenario": scenario})
+
+    @classmethod
+    def given(cls, task: str | None, given: Mapping[str, Any]) -> "RunSpec":
+        """The run a command asks for: the suite ``task``'s options with the ``given`` ones (None = not
+        given) on top, ValueError where one contradicts the task's; without a task, the given options
+        on the nominal scenario."""
+        given = {k: v for k, v in given.items() if v is not None}
+        if task is None:
+            return cls.of_scenario(**given)
+        found, default = get_task(task), EnvConfig()
+        for key, value in given.items():
+            theirs = found.options.get(key, getattr(default, key))
+            if value != theirs:
+                flag = "--" + key.replace("_", "-")
+                raise ValueError(f"{flag} {value} contradicts task {found.name!r}, which runs {key}={theirs!r}: drop "
+                                 f"{flag} or pick another task")
+        return cls(found.env_options(**given), found.name)
+
+    @property
+    def scenario(self) -> Any:
+        """The scenario the options run (a name or a file)."""
+        return self.options.get("scenario", "nominal")
+
+    @property
+    def label(self) -> str:
+        """The task's name, else the scenario's."""
+        return self.task or str(self.scenario)
+
+    def with_options(self, **options: Any) -> "RunSpec":
+        """The same run with more env ``options`` (e.g. a demand scale of a sweep)."""
+        return replace(self, options={**self.options, **options})
+
+    def checked(self) -> "RunSpec":
+        """Fail fast, with the loaders' messages, where the scenario or the network does not load or
+        fit (ramps, lane changes, horizon, CFL); returns the spec."""
+        cfg = EnvConfig(**self.options)
+        net, scen = cfg.network_and_scenario()
+        Simulator(net, scen, cfg.sim_config(), n=1)
+        return self
+
+
+def run_policy(policy: Policy, spec: RunSpec, seeds: Sequence[int], trace: bool = False,
+               draws: Sequence[int] | None = None) -> tuple[list[dict], dict[str, np.ndarray] | None]:
+    """Run ``policy`` on the run ``spec`` for every seed in one vector env; returns (records, traces).
 
     ``draws``: one luck draw per seed (the env's reset option ``draw``: the cases are (day, draw)
     pairs, and each record holds its ``draw``); None: every seed's own stream, records without a draw.
-    ``scenario_overrides``: the reset option ``scenario`` (fields of the scenario replaced for every
-    episode, e.g. ``{"variation": {"noise_source": "luck"}}``), None: the scenario as it is.
 
     ``trace``: also return per-cycle series, arrays (cycles, seeds, ...) of :data:`TRACE_KEYS`, the
     cell occupancies and, for controllers with one, the setpoints (for the paper's figures).
-    ``task``: the suite task these options run, recorded in each record (ValueError if the env
-    options, the policy's included, run another traffic context).
+    The spec's task is recorded in each record (ValueError if the env options, the policy's
+    included, run another traffic context).
     """
-    options = {**(env_overrides or {}), **policy.env_options, "scenario": scenario}
+    task, scenario, scenario_overrides = spec.task, spec.scenario, spec.scenario_overrides
+    options = {**spec.options, **policy.env_options}
     venv = RampMeteringVectorEnv(len(seeds), **options)
     if task is not None and getattr(task_of(venv.config), "name", None) != task:
         raise ValueError(f"task {task!r}: the env options {options} (policy {policy.name!r}'s included) are not "

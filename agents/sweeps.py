@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from agents.registry import resolve_policy
-from agents.rollout import run_policy
+from agents.rollout import RunSpec, run_policy
 from agents.seeds import parse_seeds
 
 
@@ -68,7 +68,7 @@ def _job(scenario: str, policy: str, scale: float, seeds: Sequence[int], overrid
     options = dict(overrides)
     if scale != 1.0:
         options["demand_scale"] = scale
-    records, _ = run_policy(resolve_policy(policy, scenario), scenario, list(seeds), env_overrides=options)
+    records, _ = run_policy(resolve_policy(policy, scenario), RunSpec.of_scenario(scenario, **options), list(seeds))
     if scale != 1.0:
         for r in records:
             r["demand_scale"] = scale

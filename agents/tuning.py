@@ -75,9 +75,8 @@ def objective(policy: str, env_options: Mapping[str, Any], seeds: Sequence[int],
     from baselines.tuned import TUNABLE
 
     params = TUNABLE[policy].params(values)
-    options = dict(env_options)
     records, _ = rollout.run_policy(actors.controller_policy(f"{policy}-tuned", params=params),
-                                    options.pop("scenario", "nominal"), list(seeds), env_overrides=options)
+                                    rollout.RunSpec(dict(env_options)), list(seeds))
     return float(np.mean([r["tts"] for r in records]))
 
 

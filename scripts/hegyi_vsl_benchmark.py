@@ -19,7 +19,7 @@ from pathlib import Path
 
 from agents.actors import MpcActor, OracleActor
 from agents.registry import resolve_policy
-from agents.rollout import Policy, run_policy
+from agents.rollout import Policy, RunSpec, run_policy
 from baselines.mpc import MpcParams
 from baselines.oracle import OracleParams
 
@@ -62,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     for label in args.runs or RUNS:
         name, vsl = RUNS[label]
         t0 = time.perf_counter()
-        rec = run_policy(policy(name), "hegyi2005", [0], env_overrides={"plant": "metanet", "vsl": vsl})[0][0]
+        rec = run_policy(policy(name), RunSpec.of_scenario("hegyi2005", plant="metanet", vsl=vsl), [0])[0][0]
         rows.append({"run": label, "tts_vehh": round(rec["tts"], 2), "max_queue_veh": round(rec["max_queue"], 1),
                      "wall_s": round(time.perf_counter() - t0, 1)})
         print(json.dumps(rows[-1]), flush=True)

@@ -48,12 +48,12 @@ def compute() -> dict[str, dict[str, float]]:
     """``plant/scenario/policy/seed`` -> the run's :data:`FIELDS`, from agents.rollout's records."""
     sys.path.insert(0, str(ROOT))
     from agents.registry import resolve_policy
-    from agents.rollout import run_policy
+    from agents.rollout import RunSpec, run_policy
 
     values = {}
     for plant, scenario, policies, seeds in CASES:
         for name in policies:
-            records, _ = run_policy(resolve_policy(name, scenario), scenario, list(seeds), env_overrides={"plant": plant})
+            records, _ = run_policy(resolve_policy(name, scenario), RunSpec.of_scenario(scenario, plant=plant), list(seeds))
             for r in records:
                 values[f"{plant}/{scenario}/{name}/{r['seed']}"] = {k: float(r[k]) for k in FIELDS}
     return values

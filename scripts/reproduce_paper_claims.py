@@ -19,7 +19,7 @@ import numpy as np
 
 from agents.registry import resolve_policy
 from agents.results import markdown_table
-from agents.rollout import run_policy
+from agents.rollout import RunSpec, run_policy
 from agents.seeds import parse_seeds
 from agents.statistics import mean_ci, paired_difference, summarize
 from ramp_env.network import paper_network
@@ -84,7 +84,7 @@ def main() -> None:
     records, traces = [], {}
     for scen in SCENARIOS:
         for name in CONTROLLERS:
-            recs, tr = run_policy(resolve_policy(name, scen), scen, seeds, trace=True)
+            recs, tr = run_policy(resolve_policy(name, scen), RunSpec.of_scenario(scen), seeds, trace=True)
             records += recs
             traces[(scen, name)] = tr
     summary = summarize(records, baseline="alinea")

@@ -15,7 +15,7 @@ import argparse
 import numpy as np
 
 from agents.registry import resolve_policy
-from agents.rollout import run_policy
+from agents.rollout import RunSpec, run_policy
 from agents.seeds import parse_seeds
 from agents.statistics import mean_ci
 from ramp_env.suite import get_task
@@ -40,7 +40,7 @@ def main() -> None:
         tts[name] = {}
         for key, task in tasks.items():
             options = {k: v for k, v in task.options.items() if k != "scenario"}
-            records, _ = run_policy(resolve_policy(name, task.scenario), task.scenario, seeds, env_overrides=options)
+            records, _ = run_policy(resolve_policy(name, task.scenario), RunSpec(options), seeds)
             tts[name][key] = np.array([r["tts"] for r in records])
     dark = tts.get("no-metering")
     print(f"Days {args.seeds} (n = {len(seeds)}); mean ± 95 % CI across days, paired on the same days.\n")

@@ -10,7 +10,7 @@ import json
 import time
 
 from agents.registry import resolve_policy
-from agents.rollout import run_policy
+from agents.rollout import RunSpec, run_policy
 from agents.seeds import parse_seeds
 from agents.statistics import paired_difference
 
@@ -35,7 +35,7 @@ def main() -> None:
         for label in args.policies.split(","):
             name, vsl = RUNS[label]
             t0 = time.perf_counter()
-            recs, _ = run_policy(resolve_policy(name, scenario), scenario, seeds, env_overrides={"vsl": vsl})
+            recs, _ = run_policy(resolve_policy(name, scenario), RunSpec.of_scenario(scenario, vsl=vsl), seeds)
             for r in recs:
                 r["policy"] = label
             records += recs

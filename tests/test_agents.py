@@ -12,6 +12,7 @@ from agents.evaluation import evaluate
 from agents.model_folder import load_trained
 from agents.registry import resolve_policy
 from agents.results import markdown_table, write_results
+from agents.rollout import RunSpec
 from agents.seeds import TEST, TRAIN, VALIDATION, parse_seeds
 from agents.statistics import mean_ci, summarize, t_quantile_975
 from agents.training import train
@@ -46,7 +47,7 @@ def test_tiny_training_run_writes_a_loadable_model(tiny_model):
 
 
 def test_harness_on_two_seeds_and_the_same_numbers_everywhere(tmp_path, tiny_model):
-    records = evaluate(["no-metering", "alinea", str(tiny_model)], ["nominal"], [0, 1])
+    records = evaluate(["no-metering", "alinea", str(tiny_model)], [RunSpec.of_scenario("nominal")], [0, 1])
     assert len(records) == 6 and {r["seed"] for r in records} == {0, 1}
     summary = summarize(records)
     alinea = [r for r in records if r["policy"] == "alinea"]
@@ -174,7 +175,7 @@ def test_cli_bad_input_is_one_clear_line_and_nonzero(argv, message, capsys):
 
 
 def test_summary_markdown_lists_every_policy():
-    records = evaluate(["no-metering", "alinea"], ["nominal"], [3])
+    records = evaluate(["no-metering", "alinea"], [RunSpec.of_scenario("nominal")], [3])
     table = markdown_table(summarize(records))
     assert "| nominal | no-metering | 1 |" in table and "| nominal | alinea | 1 |" in table
 

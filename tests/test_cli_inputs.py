@@ -13,6 +13,7 @@ import pytest
 from agents import cli
 from agents.evaluation import evaluate
 from agents.results import markdown_table
+from agents.rollout import RunSpec
 from agents.seeds import format_seeds, parse_seeds
 from agents.statistics import summarize
 from ramp_env.env import RampMeteringEnv
@@ -73,7 +74,7 @@ def test_the_env_keeps_the_network_files_cell_length(tmp_path):
 
 
 def test_a_single_seed_prints_no_nan():
-    table = markdown_table(summarize(evaluate(["no-metering", "alinea"], ["nominal"], [4])))
+    table = markdown_table(summarize(evaluate(["no-metering", "alinea"], [RunSpec.of_scenario("nominal")], [4])))
     assert "nan" not in table and "| nominal | alinea | 1 |" in table
 
 

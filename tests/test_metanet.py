@@ -98,9 +98,9 @@ def test_hegyi_benchmark_as_shipped_gives_the_published_no_control_tts():
     papers/hegyi2004model/data/no_ctrl.pkl; 1490.7 here); the gap comes from demands held per 40 s
     cycle here, the 8 s internal step (Hegyi's 10 s: 1490.6) and where the sum starts and ends."""
     from agents.registry import resolve_policy
-    from agents.rollout import run_policy
+    from agents.rollout import RunSpec, run_policy
 
-    record = run_policy(resolve_policy("no-metering", "hegyi2005"), "hegyi2005", [0], env_overrides={"plant": "metanet"})[0][0]
+    record = run_policy(resolve_policy("no-metering", "hegyi2005"), RunSpec.of_scenario("hegyi2005", plant="metanet"), [0])[0][0]
     assert record["tts"] == pytest.approx(1491.3, rel=0.005)
     sim = hegyi_sim(metering=False)  # Hegyi's own 10 s step and parameters
     while not sim.done[0]:

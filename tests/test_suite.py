@@ -21,7 +21,7 @@ from agents.cli import main
 from agents.evaluation import run_task
 from agents.registry import resolve_policy
 from agents.results import markdown_table
-from agents.rollout import run_policy
+from agents.rollout import RunSpec, run_policy
 from agents.statistics import summarize
 from baselines import ControllerContext, make_controller
 from ramp_env.suite import AGENT_OPTIONS, TASKS, context_key, get_task, task_names, task_of, tasks_markdown
@@ -69,7 +69,7 @@ def test_evaluate_by_task_runs_its_options_and_records_its_name(capsys):
     assert "task" not in nominal[0]  # run by scenario
     # heavy is nominal x 1.1: the same day with more vehicles
     assert heavy[0]["throughput"] > nominal[0]["throughput"] and heavy[0]["tts"] > nominal[0]["tts"]
-    by_options, _ = run_policy(resolve_policy("no-metering", "nominal"), "nominal", [0], env_overrides={"demand_scale": 1.1})
+    by_options, _ = run_policy(resolve_policy("no-metering", "nominal"), RunSpec.of_scenario("nominal", demand_scale=1.1), [0])
     assert by_options[0]["tts"] == heavy[0]["tts"] == run_task("no-metering", "heavy", [0])[0][0]["tts"]
 
 
@@ -99,7 +99,7 @@ def test_conflicting_options_are_reported_with_the_flag(capsys):
 
 def test_summaries_keep_tasks_apart_even_on_one_scenario():
     recs = run_task("no-metering", "heavy", [0, 1])[0] + run_task("alinea", "heavy", [0, 1])[0]
-    recs += run_policy(resolve_policy("no-metering", "nominal"), "nominal", [0, 1])[0]
+    recs += run_policy(resolve_policy("no-metering", "nominal"), RunSpec.of_scenario("nominal"), [0, 1])[0]
     rows = summarize(recs)
     assert [(r.get("task"), r["policy"]) for r in rows] == [(None, "no-metering"), ("heavy", "no-metering"),
                                                              ("heavy", "alinea")]
@@ -156,9 +156,9 @@ def test_tuning_a_task_reads_validation_days_only_and_writes_its_file(tmp_path, 
     monkeypatch.setattr(tuned, "PARAMS_DIR", tmp_path)
     seen: list[tuple[int, ...]] = []
 
-    def fake_run(policy, scenario, seeds, trace=False, env_overrides=None):
+    def fake_run(policy, spec, seeds, trace=False, draws=None):
         seen.append(tuple(seeds))
-        assert scenario == "nominal" and env_overrides == {"demand_scale": 0.9}
+        assert dict(spec.options) == {"scenario": "nominal", "demand_scale": 0.9}
         return [{"tts": 900.0 + np.random.default_rng(len(seen)).random()} for _ in seeds], None
 
     monkeypatch.setattr(agents.rollout, "run_policy", fake_run)

@@ -16,7 +16,7 @@ from agents import seeds as seed_ranges
 from agents.actors import CLASSICAL
 from agents.cli import main
 from agents.registry import resolve_policy
-from agents.rollout import run_policy
+from agents.rollout import RunSpec, run_policy
 from baselines import CONTROLLERS, ControllerContext, make_controller
 from baselines.tuned import TUNABLE, TUNED, INFORMED_TUNED, tunable_policies
 from ramp_env.suite import context_key
@@ -36,7 +36,7 @@ def params_dir(tmp_path, monkeypatch):
 def test_tuning_never_reads_a_test_seed(params_dir, monkeypatch):
     seen: list[int] = []
 
-    def fake_run(policy, scenario, seeds, trace=False, env_overrides=None):
+    def fake_run(policy, spec, seeds, trace=False, draws=None):
         seen.extend(seeds)
         return [{"tts": 1000.0 + np.random.default_rng(len(seen)).random()} for _ in seeds], None
 
@@ -73,7 +73,7 @@ def test_tune_writes_the_file_the_tuned_policy_reads(params_dir, tmp_path):
     ctrl = make_controller("alinea-tuned", ControllerContext.from_env(venv))
     assert ctrl.params.setpoint_fraction == pytest.approx(data["params"]["setpoint_fraction"])
     assert ctrl.adaptive is None
-    recs, _ = run_policy(resolve_policy("alinea-tuned", "nominal"), "nominal", [100, 101, 102])
+    recs, _ = run_policy(resolve_policy("alinea-tuned", "nominal"), RunSpec.of_scenario("nominal"), [100, 101, 102])
     assert np.mean([r["tts"] for r in recs]) == pytest.approx(data["objective_tuned_vehh"], abs=0.006)
 
 
@@ -130,10 +130,10 @@ def test_oracle_warm_starts_from_every_classical_controller_and_the_tuned_ones_w
 
     monkeypatch.setattr(oracle, "plan_days", fake_plan)
     with pytest.raises(_Planned):
-        run_policy(resolve_policy("oracle", "nominal"), "nominal", [100])
+        run_policy(resolve_policy("oracle", "nominal"), RunSpec.of_scenario("nominal"), [100])
     assert starts[-1] == set(CLASSICAL) - set(INFORMED_TUNED) and "mpc" not in starts[-1]
     assert {"hero", *TUNED} - set(INFORMED_TUNED) <= starts[-1]
     with pytest.raises(_Planned):  # a custom motorway: no tuned parameters ship for it
-        run_policy(resolve_policy("oracle", "x"), str(EXAMPLE / "scenario.toml"), [100],
-                   env_overrides={"network": str(EXAMPLE / "network.toml")})
+        run_policy(resolve_policy("oracle", "x"),
+                   RunSpec.of_scenario(str(EXAMPLE / "scenario.toml"), network=str(EXAMPLE / "network.toml")), [100])
     assert starts[-1] == set(CLASSICAL) - set(TUNED)

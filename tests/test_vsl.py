@@ -322,7 +322,7 @@ def test_the_oracle_with_vsl_warm_starts_from_mtfc_and_from_the_metering_only_op
     import baselines.oracle as oracle
     from agents.actors import CLASSICAL
     from agents.registry import resolve_policy
-    from agents.rollout import run_policy
+    from agents.rollout import RunSpec, run_policy
     from baselines.oracle import OracleResult
 
     calls: list[tuple[set, bool]] = []
@@ -340,7 +340,7 @@ def test_the_oracle_with_vsl_warm_starts_from_mtfc_and_from_the_metering_only_op
 
     monkeypatch.setattr(oracle, "plan_days", fake_plan)
     with pytest.raises(Planned):
-        run_policy(resolve_policy("oracle", "nominal"), "nominal", [100], env_overrides={"vsl": True})
+        run_policy(resolve_policy("oracle", "nominal"), RunSpec.of_scenario("nominal", vsl=True), [100])
     (first, lim1), (second, lim2) = calls
     assert not lim1 and lim2 and first == (set(CLASSICAL) - set(INFORMED_TUNED)) | {"alinea+mtfc", "hero+mtfc"}
     assert second == first | {"oracle (metering)"}

@@ -6,10 +6,13 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 from ramp_env.plants import PLANTS
 from ramp_env.signals import SIGNAL
+
+if TYPE_CHECKING:
+    from agents.rollout import RunSpec
 
 #: ``add_parser`` of the subcommands' action: a command group's ``add_*`` functions take it.
 AddParser = Callable[..., argparse.ArgumentParser]
@@ -126,23 +129,14 @@ def plant_options(args: argparse.Namespace) -> dict[str, Any]:
     return out
 
 
-def task_options(args: argparse.Namespace, name: str | None = None, **explicit: Any) -> dict[str, Any]:
-    """The env options of a run (:func:`agents.evaluation.run_env_options`): those of the task ``name``
-    (default: ``--task``, if given) with ``--scenario``, ``--network``, ``--plant`` and ``explicit``
-    (None = not given) on top."""
-    from agents.evaluation import run_env_options
+def run_spec(args: argparse.Namespace, name: str | None = None, **explicit: Any) -> RunSpec:
+    """The run a command asks for (:meth:`agents.rollout.RunSpec.given`): the task ``name`` (default:
+    ``--task``, if given) with ``--scenario``, ``--network``, ``--plant`` and ``explicit`` (None = not
+    given) on top."""
+    from agents.rollout import RunSpec
 
     given = {"scenario": getattr(args, "scenario", None), **plant_options(args), **explicit}
-    return run_env_options(name if name is not None else getattr(args, "task", None), given)
-
-
-def checked_run_options(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
-    """The scenario of a one-run command's :func:`task_options`, checked
-    (:func:`agents.evaluation.check_scenario`), and its other env options."""
-    from agents.evaluation import check_scenario
-
-    overrides = task_options(args)
-    return check_scenario(overrides.pop("scenario"), overrides), overrides
+    return RunSpec.given(name if name is not None else getattr(args, "task", None), given)
 
 
 def command_line(args: argparse.Namespace) -> str:

@@ -7,14 +7,17 @@ import json
 import math
 import sys
 from pathlib import Path
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Sequence
 
 from agents import seeds as seed_ranges
-from agents.cli.common import (SCENARIO_HELP, AddParser, checked_run_options, fraction, green_s, messages,
-                               no_progress_option, non_negative_int, plant_options, positive_int, progress_bar,
-                               road_options, run_options, task_option, task_options)
+from agents.cli.common import (SCENARIO_HELP, AddParser, fraction, green_s, messages, no_progress_option,
+                               non_negative_int, plant_options, positive_int, progress_bar, road_options, run_options,
+                               run_spec, task_option)
 from ramp_env.plants.ctm import BREAKDOWN_MODELS, CtmParams
 from ramp_env.signals import SIGNAL
+
+if TYPE_CHECKING:
+    from agents.rollout import RunSpec
 
 SCENARIOS = ("nominal", "lane-drop")
 DEFAULT_COMPARE_POLICIES = ("no-metering", "fixed-time", "alinea-critical", "alinea", "pi-alinea", "ip", "hero",
@@ -73,7 +76,8 @@ def add_compare(add_parser: AddParser) -> None:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     """Run ``compare``."""
-    from agents.evaluation import check_scenario, run_all
+    from agents.evaluation import run_all
+    from agents.rollout import RunSpec
     from agents.plots import plot_comparison, write_day_figures
     from agents.results import markdown_table, save_traces, write_results
     from agents.statistics import summarize
@@ -83,18 +87,17 @@ def cmd_compare(args: argparse.Namespace) -> int:
     if args.tasks is not None:
         if args.scenarios is not None:
             raise ValueError("--tasks and --scenarios: give one of them (a task names its scenario)")
-        runs = [(name, task_options(args, name)) for name in task_names(args.tasks)]
+        runs = [run_spec(args, name) for name in task_names(args.tasks)]
     else:
-        runs = [(None, {**plant_options(args), "scenario": s}) for s in (args.scenarios or ",".join(SCENARIOS)).split(",")]
-    split = [(task, options["scenario"], {k: v for k, v in options.items() if k != "scenario"}) for task, options in runs]
-    for _, scenario, overrides in split:
-        check_scenario(scenario, overrides)
+        runs = [RunSpec.of_scenario(s, **plant_options(args)) for s in (args.scenarios or ",".join(SCENARIOS)).split(",")]
+    for spec in runs:
+        spec.checked()
     policies, notes = without_unavailable(args.policies.split(","), runs)
     for note in notes:
         print(f"ramp-env: note: {note}", file=sys.stderr)
     records, traces = [], {}
-    for task, scenario, overrides in split:
-        recs, trs = run_all(policies, [scenario], seeds, True, overrides, task, progress_bar("runs", not args.no_progress))
+    for spec in runs:
+        recs, trs = run_all(policies, [spec], seeds, True, progress_bar("runs", not args.no_progress))
         records += recs
         traces.update(trs)
     summary = summarize(records)
@@ -105,33 +108,31 @@ def cmd_compare(args: argparse.Namespace) -> int:
     shown = {k: v for k, v in traces.items() if Path(k[1]).name in figure_policies or k[1] in figure_policies}
     plots = [plot_comparison(summary, out / "comparison.png", days=args.seeds,
                              plant=args.plant or ("" if args.tasks else "ctm"))]
-    labels = {task or options["scenario"]: options for task, options in runs}
-    plots += write_day_figures(shown, seeds, seeds[0] if args.day is None else args.day, labels, out)
+    plots += write_day_figures(shown, seeds, seeds[0] if args.day is None else args.day,
+                               {spec.label: spec for spec in runs}, out)
     print(markdown_table(summary))
     print(f"wrote {', '.join(str(p) for p in paths.values())}, {out / 'traces.npz'} and {len(plots)} figures", file=sys.stderr)
     return 0
 
 
-def without_unavailable(policies: Sequence[str], runs: Sequence[tuple[str | None, dict[str, Any]]]
-                        ) -> tuple[list[str], list[str]]:
+def without_unavailable(policies: Sequence[str], runs: Sequence[RunSpec]) -> tuple[list[str], list[str]]:
     """``compare``'s ``policies`` less the unavailable tuned ones (:func:`agents.evaluation.without_untuned`)
-    and ``ppo`` unless a model ships for every run (``runs``: (task or None, env options with the
-    scenario)), and the notes on those left out."""
+    and ``ppo`` unless a model ships for every run in ``runs``, and the notes on those left out."""
     from agents.evaluation import without_untuned
     from agents.registry import resolve_policy
 
-    policies, notes = without_untuned(policies, [options for _, options in runs])
+    policies, notes = without_untuned(policies, runs)
     if "ppo" not in policies:
         return policies, notes
-    if any(options.get("network") for _, options in runs):
+    if any(spec.options.get("network") for spec in runs):
         why = "the shipped PPO models are for the paper's motorway"
     else:
         missing = []
-        for task, options in runs:
+        for spec in runs:
             try:
-                resolve_policy("ppo", options["scenario"], task=task)
+                resolve_policy("ppo", spec.scenario, task=spec.task)
             except ValueError:
-                missing.append(task or options["scenario"])
+                missing.append(spec.label)
         if not missing:
             return policies, notes
         why = f"no shipped PPO model for {missing}"
@@ -154,8 +155,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     from agents.evaluation import run_all
 
     seeds = seed_ranges.parse_seeds(args.seeds)
-    scenario, overrides = checked_run_options(args)
-    records, _ = run_all(args.policy.split(","), [scenario], seeds, False, overrides, args.task,
+    records, _ = run_all(args.policy.split(","), [run_spec(args).checked()], seeds, False,
                          progress_bar("runs", not (args.json or args.no_progress)))
     return _report(records, args)
 
@@ -178,7 +178,7 @@ def add_sweep(add_parser: AddParser) -> None:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run ``sweep``."""
-    from agents.evaluation import check_scenario
+    from agents.rollout import RunSpec
     from agents.sweeps import Grid, grid_from_toml, run_ray, run_serial
 
     if args.grid:
@@ -190,7 +190,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                     tuple(seed_ranges.parse_seeds(args.seeds)),
                     tuple(_demand_scales(args.demand_scales, "--demand-scales")), plant_options(args))
     for scen in grid.scenarios:
-        check_scenario(scen, grid.env_overrides)
+        RunSpec.of_scenario(scen, **grid.env_overrides).checked()
     if args.serial:
         records = run_serial(grid)
     else:
@@ -216,25 +216,23 @@ def add_map(add_parser: AddParser) -> None:
 
 def cmd_map(args: argparse.Namespace) -> int:
     """Run ``map``."""
-    from agents.evaluation import check_scenario
     from agents.plots import PLANT_TITLES, plot_regime_map
     from agents.regime_map import map_table, run_map
     from agents.results import write_results
 
     seeds = seed_ranges.parse_seeds(args.seeds)
-    overrides = task_options(args)
-    if args.task is not None and "demand_scale" in overrides:
+    spec = run_spec(args)
+    if args.task is not None and "demand_scale" in spec.options:
         raise ValueError(f"--task {args.task} sets a demand scale; the map sweeps the demand scale itself (--scales): "
                          "map a task without one")
-    scenario = check_scenario(overrides.pop("scenario"), overrides)
+    spec.checked()
     scales = _demand_scales(args.scales, "--scales")
     policies = [p for p in args.policies.split(",") if p]
-    records, rows = run_map(scenario, scales, policies, seeds, env_overrides=overrides,
-                            progress=messages(not args.no_progress))
+    records, rows = run_map(spec, scales, policies, seeds, progress=messages(not args.no_progress))
     out = Path(args.out)
     paths = write_results(records, rows, out, markdown=map_table(rows))
     plot_regime_map(rows, out / "map.png",
-                    f"Where metering pays: {Path(scenario).stem}, {PLANT_TITLES[overrides.get('plant', 'ctm')]}, "
+                    f"Where metering pays: {Path(spec.scenario).stem}, {PLANT_TITLES[spec.options.get('plant', 'ctm')]}, "
                     f"days {args.seeds}")
     print(map_table(rows))
     print(f"wrote {', '.join(str(p) for p in paths.values())}, {out / 'map.png'}", file=sys.stderr)
@@ -259,21 +257,19 @@ def add_simulate(add_parser: AddParser) -> None:
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Run ``simulate``."""
     from agents.actors import controller_policy
-    from agents.evaluation import check_scenario
     from agents.registry import resolve_policy
     from agents.rollout import run_policy
     from baselines import FixedTimeParams
 
-    overrides = {**task_options(args, capacity_drop=args.capacity_drop, breakdown=args.breakdown),
-                 "demand_variation": args.seed is not None}
-    scenario = check_scenario(overrides.pop("scenario"), overrides)
+    spec = run_spec(args, capacity_drop=args.capacity_drop, breakdown=args.breakdown)
+    spec = spec.with_options(demand_variation=args.seed is not None).checked()
     if args.green is not None:
         if args.policy not in (None, "fixed-time"):
             raise ValueError(f"--green sets a fixed-time green; it cannot go with --policy {args.policy}")
         policy = controller_policy("fixed-time", params=FixedTimeParams(args.green))
     else:
-        policy = resolve_policy(args.policy or "no-metering", scenario, task=args.task)
-    record = run_policy(policy, scenario, [args.seed or 0], env_overrides=overrides, task=args.task)[0][0]
+        policy = resolve_policy(args.policy or "no-metering", spec.scenario, task=spec.task)
+    record = run_policy(policy, spec, [args.seed or 0])[0][0]
     record["seed"] = args.seed  # None: the nominal day
     print(json.dumps(record, indent=2))
     return 0

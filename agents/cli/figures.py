@@ -8,7 +8,7 @@ from pathlib import Path
 
 from agents import seeds as seed_ranges
 from agents.cli.common import (AddParser, network_option, non_negative_int, plant_option, plant_options,
-                               positive_float, scenario_option, task_option, task_options)
+                               positive_float, run_spec, scenario_option, task_option)
 
 
 def add_plot(add_parser: AddParser) -> None:
@@ -28,6 +28,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     """Run ``plot``."""
     from agents.plots import learning_curve_figures, plot_comparison, write_day_figures
     from agents.results import load_traces
+    from agents.rollout import RunSpec
 
     res, out = Path(args.results), Path(args.out)
     written = []
@@ -40,9 +41,9 @@ def cmd_plot(args: argparse.Namespace) -> int:
             traces = load_traces(res / "traces.npz")
             seeds = sorted({r["seed"] for r in records})
             tasks = {r["task"] for r in records if r.get("task")}
-            labels = {label: task_options(args, label) if label in tasks else {**plant_options(args), "scenario": label}
-                      for label, _ in traces}
-            written += write_day_figures(traces, seeds, seeds[0] if args.day is None else args.day, labels, out)
+            specs = {label: run_spec(args, label) if label in tasks else RunSpec.of_scenario(label, **plant_options(args))
+                     for label, _ in traces}
+            written += write_day_figures(traces, seeds, seeds[0] if args.day is None else args.day, specs, out)
     written += learning_curve_figures(res, out, [p for p in args.references.split(",") if p])
     if not written:
         raise ValueError(f"{res}: no runs.json (from compare/evaluate --out) or eval/evaluations.npz (from train) found")
@@ -82,7 +83,7 @@ def cmd_card(args: argparse.Namespace) -> int:
     """Run ``card``."""
     from agents.card import jsonable, markdown, measure
 
-    options = task_options(args)
+    options = run_spec(args).options
     extra = sorted(set(options) - {"scenario", "plant", "network"})
     if extra:
         raise ValueError(f"--task {args.task}: the plant card measures a scenario on a plant and network, not the "

@@ -9,8 +9,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from agents.cli.common import (AddParser, checked_run_options, command_line, messages, no_progress_option,
-                               non_negative_int, positive_int, run_options)
+from agents.cli.common import (AddParser, command_line, messages, no_progress_option, non_negative_int, positive_int,
+                               run_options, run_spec)
 from agents.model_folder import ALGORITHMS
 from ramp_env.plants import PLANTS
 
@@ -81,8 +81,9 @@ def cmd_train(args: argparse.Namespace) -> int:
     """Run ``train``."""
     from agents.training import train
 
-    scenario, overrides = checked_run_options(args)
-    env_options = dict(overrides)  # only what was asked for (and the task's): the rest comes from the preset
+    spec = run_spec(args).checked()
+    # only what was asked for (and the task's): the rest comes from the preset
+    env_options = {k: v for k, v in spec.options.items() if k != "scenario"}
     if args.action is not None:
         env_options["action"] = json.loads(args.action) if args.action.startswith("{") else args.action
     for key, value in (("observation", args.observation), ("history_cycles", args.history),
@@ -96,7 +97,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         if args.action is not None:
             raise ValueError("--residual and --action: a residual agent's env action is the greens (seconds)")
         residual = ResidualSpec(args.residual, args.max_correction)
-    out = train(scenario, args.timesteps, args.preset, args.out, seed=args.seed, eval_every_steps=args.eval_every,
+    out = train(spec.scenario, args.timesteps, args.preset, args.out, seed=args.seed, eval_every_steps=args.eval_every,
                 progress_bar=not args.no_progress, env_options=env_options, command=command_line(args),
                 algo=args.algo, residual=residual, ppo_overrides=_ppo_overrides(args.ppo),
                 actor_warmup_steps=args.actor_warmup, resume=args.resume)

@@ -39,7 +39,7 @@ from agents.actors import CLASSICAL, MTFC_CONTROLLERS, PLAN_KEYS, ReplayActor, p
 from agents.evaluation import run_task
 from agents.protocol import DATA_DIR
 from agents.registry import agent_kinds, resolve_policy
-from agents.rollout import Policy, run_policy
+from agents.rollout import Policy, RunSpec, run_policy
 from baselines.oracle import OracleParams, plan_task
 from baselines.tuned import TUNED, is_available
 from ramp_env.provenance import machine
@@ -140,7 +140,7 @@ def fingerprint(task: Task) -> dict[str, Any]:
     network, scenario = cfg.network_and_scenario()
     if scenario.network is not None:  # the file's content is hashed as `network`; its absolute path varies by checkout
         scenario = dataclasses.replace(scenario, network=Path(scenario.network).name)
-    records, _ = run_policy(resolve_policy(DARK, task.scenario), task.scenario, [0], env_overrides=task.env_options())
+    records, _ = run_policy(resolve_policy(DARK, task.scenario), RunSpec(task.env_options()), [0])
     parts = {"ramp_env": ramp_env.__version__, "options": _sha(task_options(task)), "network": _sha(network),
              "scenario": _sha(scenario), "plant": _sha(cfg.sim_config())}
     return {**parts, "sha": hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:16],
