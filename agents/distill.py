@@ -25,7 +25,7 @@ from agents.rollout import Policy
 from baselines import ControllerContext, Measurements, make_controller
 from agents.protocol.stochastic_plan import cases, plan_days
 from agents.seeds import TRAIN, format_seeds
-from ramp_env.suite import Task, get_task
+from ramp_env.suite import SuiteTask, get_task
 from ramp_env.vector_env import RampMeteringVectorEnv
 
 #: The student's env options: the rich observation, and greens in seconds as its action.
@@ -195,7 +195,7 @@ class StudentActor:
         return self.student.greens(*self.inputs(obs, info))
 
 
-def teacher_plans(task: Task, days: Sequence[int], folder: Path, chunk: int = 8) -> np.ndarray:
+def teacher_plans(task: SuiteTask, days: Sequence[int], folder: Path, chunk: int = 8) -> np.ndarray:
     """The stochastic plans' greens (days, cycles, ramps) s of training ``days``, computed in chunks
     of ``chunk`` days into ``folder`` (resumable: a chunk on disk is read, not recomputed)."""
     bad = [d for d in days if d not in TRAIN]
@@ -215,7 +215,7 @@ def teacher_plans(task: Task, days: Sequence[int], folder: Path, chunk: int = 8)
     return np.concatenate(out)
 
 
-def rollout(task: Task, plans: np.ndarray, days: Sequence[int], draws: Sequence[int], params: DistillParams,
+def rollout(task: SuiteTask, plans: np.ndarray, days: Sequence[int], draws: Sequence[int], params: DistillParams,
             student: Student | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Runs (day, draw) cases with the teacher's greens (``student`` None) or the student's; returns
     the student's inputs at every cycle (features, base greens (s) or None) and the teacher's green

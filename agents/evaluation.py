@@ -14,14 +14,14 @@ import numpy as np
 from agents.registry import resolve_policy
 from agents.rollout import Policy, RunSpec, run_policy
 from baselines.tuned import TUNED, is_available
-from ramp_env.suite import Task, context_key
+from ramp_env.suite import SuiteTask, context_key
 from ramp_env.task import EnvConfig
 
 
-def run_task(policy: Policy | str, task: Task | str, seeds: Sequence[int], trace: bool = False,
+def run_task(policy: Policy | str, task: SuiteTask | str, seeds: Sequence[int], trace: bool = False,
              env_overrides: dict[str, Any] | None = None, draws: Sequence[int] | None = None,
              scenario_overrides: Mapping[str, Any] | None = None) -> tuple[list[dict], dict[str, np.ndarray] | None]:
-    """:func:`~agents.rollout.run_policy` on a suite ``task`` (a :class:`~ramp_env.suite.Task` or its
+    """:func:`~agents.rollout.run_policy` on a suite ``task`` (a :class:`~ramp_env.suite.SuiteTask` or its
     name; :meth:`RunSpec.of_task <agents.rollout.RunSpec.of_task>` with ``env_overrides`` and
     ``scenario_overrides``); ``policy``: a :class:`~agents.rollout.Policy` or a name (a registered
     agent's name finds its model for the task)."""

@@ -19,7 +19,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from ramp_env.dynamics import Simulator
-from ramp_env.suite import ACTUATOR_OPTIONS, AGENT_OPTIONS, Task, get_task, task_of
+from ramp_env.suite import ACTUATOR_OPTIONS, AGENT_OPTIONS, SuiteTask, get_task, task_of
 from ramp_env.task import EnvConfig
 from ramp_env.vector_env import RampMeteringVectorEnv
 
@@ -69,9 +69,9 @@ class RunSpec:
     scenario_overrides: Mapping[str, Any] | None = None
 
     @classmethod
-    def of_task(cls, task: Task | str, scenario_overrides: Mapping[str, Any] | None = None,
+    def of_task(cls, task: SuiteTask | str, scenario_overrides: Mapping[str, Any] | None = None,
                 **agent_options: Any) -> "RunSpec":
-        """The suite ``task`` (a :class:`~ramp_env.suite.Task` or its name) with agent-side env
+        """The suite ``task`` (a :class:`~ramp_env.suite.SuiteTask` or its name) with agent-side env
         options on top (a traffic option that changes the task raises ValueError)."""
         task = get_task(task) if isinstance(task, str) else task
         return cls(task.env_options(**agent_options), task.name, scenario_overrides)

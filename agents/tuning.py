@@ -83,7 +83,7 @@ def objective(policy: str, env_options: Mapping[str, Any], seeds: Sequence[int],
 def tune(policy: str, env_options: Mapping[str, Any], trials: int = DEFAULT_TRIALS, days: int = DEFAULT_DAYS,
          seed: int = 0, progress: Callable[[str], None] | None = None, task: str | None = None) -> dict:
     """Tune ``policy`` (a key of :data:`baselines.tuned.TUNABLE`) on the env ``env_options`` (a
-    task's :meth:`~ramp_env.suite.Task.env_options`, or ``{"scenario": ..., "plant": ...}``; ``task``
+    task's :meth:`~ramp_env.suite.SuiteTask.env_options`, or ``{"scenario": ..., "plant": ...}``; ``task``
     names the task, for the record); returns the parameter file's content (:func:`store` writes it)."""
     from baselines.cmaes import BatchedCMAES
     from baselines.tuned import TUNABLE

@@ -1,6 +1,6 @@
 """The benchmark suite: named tasks, each a registered Gymnasium id and a bundle of env options.
 
-A :class:`Task` is what every command and face runs by name (``gym.make(task.env_id)``, the CLI's
+A :class:`SuiteTask` is what every command and face runs by name (``gym.make(task.env_id)``, the CLI's
 ``--task``): its env options (scenario, plant, network, demand scale, sensors, ...), what it tests,
 the rule it was sized by (demand/capacity arithmetic, never a controller's result; designed on
 validation days 100-149 only) and how it is scored. A task with room is scored as a share of its
@@ -31,10 +31,11 @@ AGENT_OPTIONS = frozenset({"observation", "history_cycles", "action", "metering"
 
 
 @dataclass(frozen=True)
-class Task:
+class SuiteTask:
     """One suite task: ``name`` (the CLI's ``--task``), its Gymnasium ``env_id``, its env ``options``
     (:class:`ramp_env.task.EnvConfig` fields), what it ``tests`` and its ``sizing`` rule (one line
-    each), and whether it is a ``do_no_harm`` task (scored by TTS change vs dark signals, %)."""
+    each), and whether it is a ``do_no_harm`` task (scored by TTS change vs dark signals, %). Not
+    :class:`ramp_env.task.MeteringTask`, the env's core (spaces, actions, reward) every face shares."""
 
     name: str
     env_id: str
@@ -65,72 +66,72 @@ class Task:
 
 
 #: The tasks by name, in the order tables list them.
-TASKS: dict[str, Task] = {t.name: t for t in (
-    Task("nominal", "ramp_env/RampMetering-v2", {"scenario": "nominal"},
+TASKS: dict[str, SuiteTask] = {t.name: t for t in (
+    SuiteTask("nominal", "ramp_env/RampMetering-v2", {"scenario": "nominal"},
          "coordinated metering of a recurrent morning peak (the paper's motorway, Godunov plant)",
          "critical merge S4 at a 15-min peak of 1.05-1.10 x capacity, its excess fitting upstream storage "
          "(data/scenario_nominal.toml)"),
-    Task("nominal-metanet", "ramp_env/RampMeteringMetanet-v2", {"scenario": "nominal", "plant": "metanet"},
+    SuiteTask("nominal-metanet", "ramp_env/RampMeteringMetanet-v2", {"scenario": "nominal", "plant": "metanet"},
          "the same day on the second-order METANET plant (transfer across plants)",
          "as nominal (the same demand; METANET fitted to the same field targets)"),
-    Task("lane-drop", "ramp_env/RampMeteringLaneDrop-v2", {"scenario": "lane-drop"},
+    SuiteTask("lane-drop", "ramp_env/RampMeteringLaneDrop-v2", {"scenario": "lane-drop"},
          "the paper's sudden change, S2 at 2 lanes 07:30-08:30, a bottleneck upstream of every metered merge",
          "nominal demand; the lane drop's arrivals exceed its 2-lane capacity with no ramp upstream but R1",
          do_no_harm=True),
-    Task("heavy", "ramp_env/RampMeteringHeavy-v2", {"scenario": "nominal", "demand_scale": 1.1},
+    SuiteTask("heavy", "ramp_env/RampMeteringHeavy-v2", {"scenario": "nominal", "demand_scale": 1.1},
          "a heavier peak than storage can absorb (queue management against mainline gains)",
          "nominal x 1.1: S4's 15-min peak at 1.16 x capacity, 1159 veh above 0.95 x capacity against 400 veh of "
          "usable storage upstream (scripts/size_scenarios.py --demand-scale 1.1)"),
-    Task("light", "ramp_env/RampMeteringLight-v2", {"scenario": "nominal", "demand_scale": 0.9},
+    SuiteTask("light", "ramp_env/RampMeteringLight-v2", {"scenario": "nominal", "demand_scale": 0.9},
          "a day light enough that metering should stay out of the way",
          "nominal x 0.9: S4's 15-min peak at 0.95 x capacity, 7 min above 0.95 x capacity "
          "(scripts/size_scenarios.py --demand-scale 0.9)", do_no_harm=True),
-    Task("incident", "ramp_env/RampMeteringIncident-v2", {"scenario": "incident"},
+    SuiteTask("incident", "ramp_env/RampMeteringIncident-v2", {"scenario": "incident"},
          "one random incident a day (segment, start, lognormal duration, HCM 2010 Exh. 10-17 capacity left), "
          "seen only through the detectors",
          "nominal demand; any segment S1-S7; starts 06:30-09:00: from 06:30 the arrivals everywhere exceed what one "
          "blocked lane leaves (0.49 C), and a median incident starting at 09:00 clears by 10:00 "
          "(data/scenario_incident.toml)"),
-    Task("rain", "ramp_env/RampMeteringRain-v2", {"scenario": "rain"},
+    SuiteTask("rain", "ramp_env/RampMeteringRain-v2", {"scenario": "rain"},
          "the nominal day with a morning rain spell (HCM 2010 Exh. 10-15 capacity loss by intensity, 5 % free-flow "
          "speed), forecast in the morning and shown to the controller, its start and length off the forecast",
          "nominal demand; forecast starts 06:30-08:30 so that a median 60-min spell overlaps S4's peak; a median heavy "
          "spell at 07:30 queues 838 veh at S4 (D/D/1, no metering) against 400 veh of usable storage "
          "(data/scenario_rain.toml)"),
-    Task("snow", "ramp_env/RampMeteringSnow-v2", {"scenario": "snow"},
+    SuiteTask("snow", "ramp_env/RampMeteringSnow-v2", {"scenario": "snow"},
          "the nominal day with a morning snowfall (HCM 2010 Exh. 10-15 snow rows: 4-22 % of capacity; free-flow speed "
          "up to 13 %, Agarwal et al. 2005), forecast in the morning and shown to the controller, its start and length off "
          "the forecast",
          "nominal demand; forecast starts 06:30-08:30 so that a median 60-min spell overlaps S4's peak; a median spell at "
          "07:30 queues 310-1322 veh at S4 by class (D/D/1, no metering) against 400 veh of usable storage "
          "(data/scenario_snow.toml)"),
-    Task("calendar", "ramp_env/RampMeteringCalendar-v2", {"scenario": "calendar"},
+    SuiteTask("calendar", "ramp_env/RampMeteringCalendar-v2", {"scenario": "calendar"},
          "the nominal day as a workday, a holiday (demand x 0.85) or a day with a planned event (1400 veh in the hour "
          "before its published start), the day's type and the event's start shown to the controller from 06:00",
          "nominal demand; the event's 1400 veh bring S4's mean demand over the hour before the latest start (08:30-09:30) "
          "from 0.81 to 1.05 x capacity, the nominal peak's level; holidays at 0.90 x capacity (data/scenario_calendar.toml)"),
-    Task("roadworks", "ramp_env/RampMeteringRoadworks-v2", {"scenario": "roadworks"},
+    SuiteTask("roadworks", "ramp_env/RampMeteringRoadworks-v2", {"scenario": "roadworks"},
          "the nominal day with an overnight one-lane closure (HCM 2010 short-term work zone, 1600 pc/h per open lane) "
          "on a segment S1-S7, its published pick-up (06:15-07:00) shown to the controller, lifted late by a random overrun",
          "nominal demand; a closure lifted at 06:37 queues 470-520 veh on S4-S6, one lifted at 07:00 up to 1120 veh "
          "that meets the peak (D/D/1, no metering) against 400 veh of usable storage (data/scenario_roadworks.toml)"),
-    Task("sensor-faults", "ramp_env/RampMeteringSensorFaults-v2",
+    SuiteTask("sensor-faults", "ramp_env/RampMeteringSensorFaults-v2",
          {"scenario": "nominal", "sensor_faults": True, "sensor_noise": 0.05},
          "the nominal day seen through faulty detectors: mainline stations drop out (held, flagged) or stick "
          "(unflagged), plus 5 % relative noise (ramp_env.sensor_faults, docs/tasks_sensor_faults.md)",
          "nominal demand; 22 % of station-cycles faulty, PeMS District 11's share of samples not good "
          "(Chen, Kwon & Varaiya, PeMS report, 2001-02 data), 19 % dropout / 3 % stuck"),
-    Task("corridor", "ramp_env/RampMeteringCorridor-v2", {"scenario": "corridor"},
+    SuiteTask("corridor", "ramp_env/RampMeteringCorridor-v2", {"scenario": "corridor"},
          "coordination at scale: a generated 32 km motorway, 10 metered on-ramps, 9 off-ramps, three bottlenecks "
          "(one agent per ramp in the PettingZoo face)",
          "nominal's rule merge by merge (scripts/make_corridor.py): M3, M6, M9 at a 15-min peak of 1.06 x capacity, "
          "each one's excess above 0.95 x capacity (437, 389, 370 veh) within its 3-ramp cluster's 480 veh of usable "
          "storage; the other merges at 0.85-0.93"),
-    Task("nominal-vsl", "ramp_env/RampMeteringVsl-v2", {"scenario": "nominal", "vsl": True},
+    SuiteTask("nominal-vsl", "ramp_env/RampMeteringVsl-v2", {"scenario": "nominal", "vsl": True},
          "the nominal day with variable speed limits beside the ramp signals (gantries over S1's last 1.5 km and S3)",
          "as nominal; the gantries are the application areas upstream of the S2 lane drop and the S4 merge "
          "(data/paper_network.toml)"),
-    Task("lane-drop-vsl", "ramp_env/RampMeteringLaneDropVsl-v2", {"scenario": "lane-drop", "vsl": True},
+    SuiteTask("lane-drop-vsl", "ramp_env/RampMeteringLaneDropVsl-v2", {"scenario": "lane-drop", "vsl": True},
          "the S2 incident with speed limits upstream of it: a lever where the ramps alone have no authority",
          "as lane-drop; gantry G1 over S1's last 1.5 km, upstream of the lane drop (mainstream flow control, "
          "Carlson et al. 2011)"),
@@ -139,7 +140,7 @@ TASKS: dict[str, Task] = {t.name: t for t in (
 
 #: The tasks read from task files in this process (:func:`load_task_file`), by name: found by
 #: name like the suite's, never among :data:`TASKS` (``all`` is the suite).
-FILE_TASKS: dict[str, Task] = {}
+FILE_TASKS: dict[str, SuiteTask] = {}
 #: A task file's keys (TOML), with what each holds; ``[options]`` holds env options
 #: (:class:`ramp_env.task.EnvConfig` fields), paths relative to the task file.
 TASK_FILE_KEYS = {
@@ -154,7 +155,7 @@ TASK_FILE_KEYS = {
 }
 
 
-def get_task(name: str) -> Task:
+def get_task(name: str) -> SuiteTask:
     """The task called ``name`` (a suite task, or one read from a task file), or read from the task
     file ``name`` (a path ending in ``.toml``: :func:`load_task_file`); ValueError listing the valid names."""
     if name in TASKS:
@@ -166,7 +167,7 @@ def get_task(name: str) -> Task:
     raise ValueError(f"task: unknown task {name!r}; valid: {list(TASKS)}, or a task file (.toml)")
 
 
-def load_task_file(path: str | Path) -> Task:
+def load_task_file(path: str | Path) -> SuiteTask:
     """Read, check and register (:data:`FILE_TASKS`) the task file ``path`` (TOML,
     :data:`TASK_FILE_KEYS`); its scenario and network paths are taken from the file's folder.
     ValueError naming the file and the key at fault."""
@@ -207,7 +208,7 @@ def load_task_file(path: str | Path) -> Task:
     bad = sorted(set(options) & AGENT_OPTIONS)
     if bad:
         raise ValueError(f"{path}: [options] {bad}: what the agent sees, does or is paid is the agent's choice, not the task's")
-    task = Task(name, "ramp_env/RampMetering-v2", options, data.get("tests", ""), data.get("sizing", ""),
+    task = SuiteTask(name, "ramp_env/RampMetering-v2", options, data.get("tests", ""), data.get("sizing", ""),
                 data.get("do_no_harm", False), source=path.resolve(),
                 params_dir=(path.parent / data["params"]).resolve() if "params" in data else None)
     FILE_TASKS[name] = task
@@ -231,7 +232,7 @@ def traffic_options(config: Any) -> dict[str, Any]:
     return _traffic({f.name: getattr(config, f.name) for f in fields(config)}, config)
 
 
-def task_of(config: Any) -> Task | None:
+def task_of(config: Any) -> SuiteTask | None:
     """The suite task ``config`` (an :class:`ramp_env.task.EnvConfig`) runs: the one whose options
     equal its traffic options (:func:`traffic_options`; agent-side options may differ), or None."""
     mine = traffic_options(config)

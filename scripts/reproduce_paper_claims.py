@@ -1,4 +1,4 @@
-"""Run every reference controller on both scenarios over test seeds and confront the paper's claims.
+"""Run every classical controller on both scenarios over test seeds and confront the paper's claims.
 
     python scripts/reproduce_paper_claims.py [--seeds 0-19] [--out results/paper_claims.md]
     python scripts/reproduce_paper_claims.py --seeds 0-19 --out docs/paper_claims.md   # the shipped page

@@ -43,7 +43,7 @@ from agents.rollout import Policy, RunSpec, run_policy
 from baselines.oracle import OracleParams, plan_task
 from baselines.tuned import TUNED, is_available
 from ramp_env.provenance import machine
-from ramp_env.suite import TASKS, Task, context_key, get_task
+from ramp_env.suite import TASKS, SuiteTask, context_key, get_task
 from ramp_env.task import EnvConfig
 from ramp_env.vector_env import RampMeteringVectorEnv
 
@@ -123,14 +123,14 @@ def _sha(obj: Any) -> str:
     return hashlib.sha256(json.dumps(canonical(obj), sort_keys=True).encode()).hexdigest()[:16]
 
 
-def task_options(task: Task) -> dict[str, Any]:
+def task_options(task: SuiteTask) -> dict[str, Any]:
     """``task``'s env options with its scenario and network files by name: their content is hashed
     apart (``network``, ``scenario``), and where they lie differs by checkout."""
     return {k: Path(v).name if k in ("scenario", "network") and str(v).endswith(".toml") else v
             for k, v in task.env_options().items()}
 
 
-def fingerprint(task: Task) -> dict[str, Any]:
+def fingerprint(task: SuiteTask) -> dict[str, Any]:
     """What a task's references depend on: the ramp-env version, hashes of the task's env options,
     of its network and scenario (their definitions: files' values, laws and samples, not a fit's
     last bits) and of its plant configuration, with ``sha`` over them; beside it, not hashed,
@@ -160,12 +160,12 @@ def fingerprint_mismatch(stored: dict[str, Any], now: dict[str, Any]) -> str | N
 
 
 # ------------------------------------------------------------------ the policies
-def task_policy(name: str, task: Task) -> Policy:
+def task_policy(name: str, task: SuiteTask) -> Policy:
     """``name`` as a policy on ``task`` (``ppo``: the model shipped for the task; ValueError where none ships)."""
     return resolve_policy(name, task.scenario, task=task.name)
 
 
-def shipped_policies(task: Task) -> list[str]:
+def shipped_policies(task: SuiteTask) -> list[str]:
     """Every shipped causal policy of ``task``, the fixed warm-start set of its reference: the
     classical controllers (:data:`agents.actors.CLASSICAL`, the tuned ones where their
     parameters ship for the task's traffic context, :func:`ramp_env.suite.context_key`; with speed
@@ -186,7 +186,7 @@ def replay_policy(plan: dict[str, np.ndarray], name: str = REFERENCE) -> Policy:
 
 
 # ------------------------------------------------------------------ computing
-def best_known_plan(task: Task, days: Sequence[int], warm: dict[str, np.ndarray], params: OracleParams,
+def best_known_plan(task: SuiteTask, days: Sequence[int], warm: dict[str, np.ndarray], params: OracleParams,
                     warm_limits: dict[str, np.ndarray] | None = None):
     """The search's best plan (:class:`baselines.oracle.OracleResult`) of ``days`` of ``task`` from
     the realised greens ``warm`` (name -> (days, cycles, ramps) s) and, with speed limits, the
@@ -196,7 +196,7 @@ def best_known_plan(task: Task, days: Sequence[int], warm: dict[str, np.ndarray]
     return plan_task(venv.task, warm, params, day_keys=list(days), warm_limits=warm_limits)
 
 
-def compute_task(task: Task, days: Sequence[int], setup: ReferenceSetup = SETUP,
+def compute_task(task: SuiteTask, days: Sequence[int], setup: ReferenceSetup = SETUP,
                  progress: Callable[[str], None] | None = None) -> tuple[dict, dict[str, np.ndarray]]:
     """Every shipped policy's records on ``days`` of ``task``, the best known plan and its record;
     returns (the data file's content, the plan :data:`PLAN_KEYS` -> (days, cycles, ...))."""
@@ -382,7 +382,7 @@ def compute(names: Sequence[str], days: Sequence[int], setup: ReferenceSetup | N
     return written
 
 
-def _checkpointed(task: Task, day: int, setup: ReferenceSetup, folder: Path, say: Callable[[str], None]) -> bool:
+def _checkpointed(task: SuiteTask, day: int, setup: ReferenceSetup, folder: Path, say: Callable[[str], None]) -> bool:
     """Whether day ``day`` of ``task`` lies in its checkpoint folder, of the same fingerprint, search and policies."""
     found = load_or_none(f"day-{day}", folder)
     if found is not None and found[0]["search"] == dataclasses.asdict(setup.search) and \

@@ -30,7 +30,7 @@ from agents.rollout import Policy
 from baselines.oracle import OracleParams, OracleResult, plan_task
 from baselines.tuned import TUNED, is_available
 from ramp_env.provenance import machine
-from ramp_env.suite import TASKS, Task, context_key, get_task
+from ramp_env.suite import TASKS, SuiteTask, context_key, get_task
 from ramp_env.task import EnvConfig
 from ramp_env.vector_env import RampMeteringVectorEnv
 
@@ -52,7 +52,7 @@ def cases(days: Sequence[int], draws: Sequence[int]) -> tuple[list[int], list[in
     return [int(d) for d in days for _ in draws], [int(k) for _ in days for k in draws]
 
 
-def warm_policies(task: Task) -> list[str]:
+def warm_policies(task: SuiteTask) -> list[str]:
     """The classical controllers whose realised schedules warm-start the plan on ``task``: those of
     :data:`agents.actors.CLASSICAL` whose parameters ship for its traffic context, and with
     speed limits the ``+mtfc`` ones."""
@@ -61,7 +61,7 @@ def warm_policies(task: Task) -> list[str]:
     return names + (list(MTFC_CONTROLLERS) if task.options.get("vsl") else [])
 
 
-def plan_days(task: Task, days: Sequence[int], search: OracleParams = SEARCH, plan_draws: Sequence[int] = PLAN_DRAWS,
+def plan_days(task: SuiteTask, days: Sequence[int], search: OracleParams = SEARCH, plan_draws: Sequence[int] = PLAN_DRAWS,
               scenario_overrides: Mapping[str, Any] | None = None,
               optimizer: str = "cmaes") -> tuple[dict[str, np.ndarray], OracleResult]:
     """The stochastic plans of ``days`` of ``task``: (plan :data:`agents.actors.PLAN_KEYS` ->
@@ -94,7 +94,7 @@ def replay_on_draws(plan: dict[str, np.ndarray], n_draws: int, name: str = STOCH
     return Policy(name, {}, lambda venv, seeds: ReplayActor(venv, per_case), privileged=True, causal=False)
 
 
-def compute_day(task: Task, day: int, draws: Sequence[int], extra: Sequence[str] = (),
+def compute_day(task: SuiteTask, day: int, draws: Sequence[int], extra: Sequence[str] = (),
                 search: OracleParams = SEARCH, plan_draws: Sequence[int] = PLAN_DRAWS
                 ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """Day ``day`` of ``task`` on the test ``draws``: the stochastic plan, and the records of it,
