@@ -126,7 +126,7 @@ class ModelPredictiveControl:
         last = k[rows] - 1
         origin = out.flow_vehph[rows, 0] - out.ramp_flow_vehph[rows][:, self.head_ramps].sum(axis=1)
         self.measured[rows, last, 0] = np.maximum(origin, 0.0)
-        self.measured[rows, last, 1:] = out.demand_vehph[rows]
+        self.measured[rows, last, 1:] = out.ramp_demand_vehph[rows]
 
     def forecast(self, i: int) -> np.ndarray:
         """Demand (veh/h) of scenario ``i`` from now to the end of the day (cycles, streams)."""

@@ -300,7 +300,7 @@ class Simulator:
             o.flow_vehph[idx, g] = seg.lanes * seg.diagram.flow(occ)
         o.queue_veh[idx] = self.queue[idx]
         o.origin_queue_veh[idx] = self.origin_queue[idx]
-        o.demand_vehph[idx] = self.demand_days[idx, 0, 1:]
+        o.ramp_demand_vehph[idx] = self.demand_days[idx, 0, 1:]
         o.ramp_flow_vehph[idx] = self.demand_days[idx, 0, 1:]  # free flow, empty queues: the ramps carry their demand
 
     def free_flow_state(self, demand_vehph: np.ndarray, lanes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

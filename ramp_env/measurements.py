@@ -106,7 +106,7 @@ def _read(args, rows):  # pragma: no cover - compiled by numba
     m, src = args.items
     o = src.out
     for dst, a in ((m.occupancy_pct, o.occupancy_pct), (m.speed_kmh, o.speed_kmh), (m.flow_vehph, o.flow_vehph),
-                   (m.demand_vehph, o.demand_vehph), (m.ramp_flow_vehph, o.ramp_flow_vehph), (m.queue_veh, src.queue),
+                   (m.demand_vehph, o.ramp_demand_vehph), (m.ramp_flow_vehph, o.ramp_flow_vehph), (m.queue_veh, src.queue),
                    (m.green_s, o.green_s), (m.cell_occupancy_pct, o.cell_occupancy_pct)):
         _copy_rows(dst, a, rows)
     _copy_rows(m.override, o.override, rows)

@@ -83,7 +83,7 @@ class CycleOutput:
 
     The kernel reads them by name (:data:`CycleArrays`). Per segment (detector): ``occupancy_pct``,
     ``flow_vehph``, ``speed_kmh``. Per cell: ``cell_occupancy_pct``, ``window_inflow_vehph`` (inflow
-    averaged over the breakdown window). Per ramp: ``demand_vehph`` (arrivals), ``ramp_flow_vehph``
+    averaged over the breakdown window). Per ramp: ``ramp_demand_vehph`` (arrivals), ``ramp_flow_vehph``
     (into the motorway), ``queue_veh`` (end of cycle), ``queue_max_veh``, ``above_storage_s``,
     ``green_s`` (applied), ``override``. ``origin_queue_veh``; ``tts_vehh``: columns [mainline,
     origin queue, ramp 1, ...] (veh h); ``tts_total_vehh`` (their sum); ``ttd_vehkm`` (veh km);
@@ -95,7 +95,7 @@ class CycleOutput:
     speed_kmh: np.ndarray
     cell_occupancy_pct: np.ndarray
     window_inflow_vehph: np.ndarray
-    demand_vehph: np.ndarray
+    ramp_demand_vehph: np.ndarray
     ramp_flow_vehph: np.ndarray
     queue_veh: np.ndarray
     queue_max_veh: np.ndarray

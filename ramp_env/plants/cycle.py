@@ -108,7 +108,7 @@ def end_cycle(s, a, kc, exited, excess_s, tts_origin, acc_r, acc_rho, acc_q, occ
     for r in range(n_ramps):
         arrivals += demand_days[s, kc, 1 + r]
         o.ramp_flow_vehph[s, r] = acc_r[r] / n_sub
-        o.demand_vehph[s, r] = demand_days[s, kc, 1 + r]
+        o.ramp_demand_vehph[s, r] = demand_days[s, kc, 1 + r]
         o.queue_veh[s, r] = queue[s, r]
         kpi.tts_ramps_vehh[s, r] += tts[s, 2 + r]
         kpi.queue_max_veh[s, r] = max(kpi.queue_max_veh[s, r], o.queue_max_veh[s, r])
