@@ -145,7 +145,7 @@ class RampMeteringEnv(gym.Env):
         greens = self.task.greens(action, single=True)  # validates before anything changes
         reward, cost = self.task.step(greens, [self.np_random])
         terminated = bool(self.task.cycle_index[0] >= self.task.horizon)  # task.terminated[0], without an array
-        info = self.task.info_row(0, self.task.measured.tts_vehh[0], cost[0])
+        info = self.task.info_row(0, self.task.measured.tts_total_vehh[0], cost[0])
         if terminated:
             info["kpis"] = self.task.episode_kpis(0)
         return self.task.observations()[0], float(reward[0]), terminated, False, info

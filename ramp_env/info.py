@@ -15,18 +15,14 @@ from typing import Any
 
 import numpy as np
 
-from ramp_env.measurements import MeasurementBlock
+from ramp_env.measurements import FLOATS, MeasurementBlock
 
-#: Entries in info order: (name, "segment" | "ramp" | "scalar").
-ENTRIES = (
-    ("time_h", "scalar"), ("occupancy_pct", "segment"), ("speed_kmh", "segment"), ("flow_vehph", "segment"),
-    ("ramp_demand_vehph", "ramp"), ("ramp_flow_vehph", "ramp"), ("queue_veh", "ramp"), ("queue_m", "ramp"),
-    ("green_s", "ramp"), ("override", "ramp"), ("origin_queue_veh", "scalar"), ("vehicles", "scalar"),
-    ("entered", "scalar"), ("exited", "scalar"),
-)
+_KIND = dict(FLOATS, override="ramp")
 
-#: The measurement each entry shows, where its name differs.
-_FIELD = {"ramp_demand_vehph": "demand_vehph", "entered": "entered_veh", "exited": "exited_veh"}
+#: Entries in info order: (name, "segment" | "ramp" | "scalar"), each the task's measurement of that name.
+ENTRIES = tuple((name, _KIND[name]) for name in (
+    "time_h", "occupancy_pct", "speed_kmh", "flow_vehph", "ramp_demand_vehph", "ramp_flow_vehph", "queue_veh", "queue_m",
+    "green_s", "override", "origin_queue_veh", "vehicles", "entered", "exited"))
 
 
 def _shifted(col: slice | int, lo: int) -> slice | int:
@@ -39,7 +35,7 @@ class InfoBlock:
 
     def __init__(self, measured: MeasurementBlock) -> None:
         self._m = measured
-        cols = {name: measured.columns[_FIELD.get(name, name)] for name, _ in ENTRIES if name != "override"}
+        cols = {name: measured.columns[name] for name, _ in ENTRIES if name != "override"}
         edges = [(c, c + 1) if isinstance(c, int) else (c.start, c.stop) for c in cols.values()]
         lo, hi = min(a for a, _ in edges), max(b for _, b in edges)
         self._span = slice(lo, hi)

@@ -29,12 +29,14 @@ from ramp_env.units import SECONDS_PER_HOUR
 _Sources = namedtuple("_Sources", ("out", "queue", "origin_queue", "rho", "counters", "k", "cell_length_km",
                                    "queue_m_per_veh", "cycle_h", "start_h"))
 
-#: The float arrays in their block's column order, each with its width: per segment, ramp, cell, or one per slot.
-FLOATS = (("occupancy_pct", "segment"), ("speed_kmh", "segment"), ("flow_vehph", "segment"), ("demand_vehph", "ramp"),
-          ("ramp_flow_vehph", "ramp"), ("queue_veh", "ramp"), ("queue_m", "ramp"), ("green_s", "ramp"),
-          ("origin_queue_veh", "slot"), ("vehicles", "slot"), ("entered_veh", "slot"), ("exited_veh", "slot"),
-          ("time_h", "slot"), ("tts_vehh", "slot"), ("ramp_tts_vehh", "ramp"), ("excess_vehh", "slot"),
-          ("cell_occupancy_pct", "cell"))
+#: The float arrays in their block's column order, each with its width: per segment, ramp, cell, or one
+#: per slot (scalar). Named as the info entries (:data:`ramp_env.info.ENTRIES`) and, where the plant's
+#: cycle output holds the same quantity, as its field (:class:`ramp_env.plants.base.CycleOutput`).
+FLOATS = (("occupancy_pct", "segment"), ("speed_kmh", "segment"), ("flow_vehph", "segment"),
+          ("ramp_demand_vehph", "ramp"), ("ramp_flow_vehph", "ramp"), ("queue_veh", "ramp"), ("queue_m", "ramp"),
+          ("green_s", "ramp"), ("origin_queue_veh", "scalar"), ("vehicles", "scalar"), ("entered", "scalar"),
+          ("exited", "scalar"), ("time_h", "scalar"), ("tts_total_vehh", "scalar"), ("ramp_tts_vehh", "ramp"),
+          ("excess_vehh", "scalar"), ("cell_occupancy_pct", "cell"))
 
 
 @dataclass
@@ -44,17 +46,17 @@ class MeasurementBlock:
     occupancy_pct: np.ndarray
     speed_kmh: np.ndarray
     flow_vehph: np.ndarray
-    demand_vehph: np.ndarray
+    ramp_demand_vehph: np.ndarray
     ramp_flow_vehph: np.ndarray
     queue_veh: np.ndarray
     queue_m: np.ndarray
     green_s: np.ndarray
     origin_queue_veh: np.ndarray
     vehicles: np.ndarray
-    entered_veh: np.ndarray
-    exited_veh: np.ndarray
+    entered: np.ndarray
+    exited: np.ndarray
     time_h: np.ndarray
-    tts_vehh: np.ndarray
+    tts_total_vehh: np.ndarray
     ramp_tts_vehh: np.ndarray
     excess_vehh: np.ndarray
     cell_occupancy_pct: np.ndarray
@@ -67,9 +69,9 @@ class MeasurementBlock:
 
     @classmethod
     def empty(cls, n: int, n_seg: int, n_ramps: int, n_cells: int) -> "MeasurementBlock":
-        width = {"segment": n_seg, "ramp": n_ramps, "cell": n_cells, "slot": 1}
+        width = {"segment": n_seg, "ramp": n_ramps, "cell": n_cells, "scalar": 1}
         edges = np.cumsum([0] + [width[kind] for _, kind in FLOATS])
-        columns = {name: int(a) if kind == "slot" else slice(int(a), int(b))
+        columns = {name: int(a) if kind == "scalar" else slice(int(a), int(b))
                    for (name, kind), a, b in zip(FLOATS, edges[:-1], edges[1:])}
         floats = np.zeros((n, int(edges[-1])))
         return cls(**{name: floats[:, c] for name, c in columns.items()}, override=np.zeros((n, n_ramps), dtype=bool),
@@ -106,7 +108,7 @@ def _read(args, rows):  # pragma: no cover - compiled by numba
     m, src = args.items
     o = src.out
     for dst, a in ((m.occupancy_pct, o.occupancy_pct), (m.speed_kmh, o.speed_kmh), (m.flow_vehph, o.flow_vehph),
-                   (m.demand_vehph, o.ramp_demand_vehph), (m.ramp_flow_vehph, o.ramp_flow_vehph), (m.queue_veh, src.queue),
+                   (m.ramp_demand_vehph, o.ramp_demand_vehph), (m.ramp_flow_vehph, o.ramp_flow_vehph), (m.queue_veh, src.queue),
                    (m.green_s, o.green_s), (m.cell_occupancy_pct, o.cell_occupancy_pct)):
         _copy_rows(dst, a, rows)
     _copy_rows(m.override, o.override, rows)
@@ -123,9 +125,9 @@ def _read(args, rows):  # pragma: no cover - compiled by numba
             m.ramp_tts_vehh[i, r] = o.tts_vehh[i, 2 + r]
         m.origin_queue_veh[i] = src.origin_queue[i]
         m.vehicles[i] = vehicles + src.origin_queue[i]
-        m.entered_veh[i] = src.counters[i, 0]
-        m.exited_veh[i] = src.counters[i, 1]
+        m.entered[i] = src.counters[i, 0]
+        m.exited[i] = src.counters[i, 1]
         m.cycle[i] = src.k[i]
         m.time_h[i] = src.k[i] * src.cycle_h + src.start_h
-        m.tts_vehh[i] = o.tts_total_vehh[i]
+        m.tts_total_vehh[i] = o.tts_total_vehh[i]
         m.excess_vehh[i] = o.excess_vehh[i]

@@ -129,7 +129,7 @@ class RichObservation(DefaultObservation):
         super().__init__(task)
         m = task.measured
         self._rich_args = (len(self.segments) + 2 * len(self.ramps) + 1, m.speed_kmh, 1.0 / SPEED_SCALE_KMH, m.flow_vehph,
-                           self.flow_scale, m.demand_vehph, m.ramp_flow_vehph, task.ramp_saturation_vehph)
+                           self.flow_scale, m.ramp_demand_vehph, m.ramp_flow_vehph, task.ramp_saturation_vehph)
 
     def records(self) -> list[ObservationEntry]:
         seg = [ObservationEntry(f, "segment", s) for f in (SPEED, FLOW) for s in self.segments]

@@ -137,7 +137,7 @@ class RampMeteringParallelEnv(ParallelEnv):
         greens = self.task.greens(joint, single=True)  # validates before anything changes
         reward, cost = self.task.step(greens, [self._np_random])
         terminated = bool(self.task.terminated[0])
-        info = self.task.info_row(0, self.task.measured.tts_vehh[0], cost[0])
+        info = self.task.info_row(0, self.task.measured.tts_total_vehh[0], cost[0])
         if terminated:
             info["kpis"] = self.task.episode_kpis(0)
         rewards = self._rewards(float(reward[0]))

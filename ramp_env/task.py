@@ -504,7 +504,7 @@ class MeteringTask:
         for reading in self.readings.values():
             reading.step(np.arange(self.n)[rows], self.sim.time_of_day_h())
         cost = m.excess_vehh.copy()
-        reward = m.tts_vehh * self._neg_reward_scale
+        reward = m.tts_total_vehh * self._neg_reward_scale
         if self.shadow is not None:
             reward += self.shadow.step(self._dark, active).tts_total_vehh * self.config.reward_scale
         if self.config.storage_penalty > 0.0:
@@ -521,7 +521,7 @@ class MeteringTask:
 
     def cycle_tts(self, active: np.ndarray | None = None) -> np.ndarray:
         """TTS (veh h) of the last cycle per slot (0 where not ``active``)."""
-        tts = self.measured.tts_vehh.copy()
+        tts = self.measured.tts_total_vehh.copy()
         return tts if active is None else np.where(active, tts, 0.0)
 
     def episode_kpis(self, i: int) -> dict:
