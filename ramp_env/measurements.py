@@ -22,12 +22,13 @@ import numpy as np
 from numba import njit
 
 from ramp_env.bundle import bundle
+from ramp_env.plants.base import CycleArrays
 from ramp_env.units import SECONDS_PER_HOUR
 
-#: What the block is read from: the simulator's outputs and state, each cell's length (km), each
-#: ramp's queue length per vehicle (m), the cycle (h) and the scenario's start (h).
-_Sources = namedtuple("_Sources", ("out", "queue", "origin_queue", "rho", "counters", "k", "cell_length_km",
-                                   "queue_m_per_veh", "cycle_h", "start_h"))
+#: What the block's derived readings are read from: the simulator's outputs and state, each cell's
+#: length (km), each ramp's queue length per vehicle (m), the cycle (h) and the scenario's start (h).
+_Sources = namedtuple("_Sources", ("out", "rho", "counters", "k", "cell_length_km", "queue_m_per_veh", "cycle_h",
+                                   "start_h"))
 
 #: The float arrays in their block's column order, each with its width: per segment, ramp, cell, or one
 #: per slot (scalar). Named as the info entries (:data:`ramp_env.info.ENTRIES`) and, where the plant's
@@ -37,6 +38,12 @@ FLOATS = (("occupancy_pct", "segment"), ("speed_kmh", "segment"), ("flow_vehph",
           ("green_s", "ramp"), ("origin_queue_veh", "scalar"), ("vehicles", "scalar"), ("entered", "scalar"),
           ("exited", "scalar"), ("time_h", "scalar"), ("tts_total_vehh", "scalar"), ("ramp_tts_vehh", "ramp"),
           ("excess_vehh", "scalar"), ("cell_occupancy_pct", "cell"))
+
+#: The float arrays the plant's cycle output holds under the same name, copied as they are (the rest are
+#: derived), in two groups for the compiled read: arrays over (slots, ...), and one value per slot.
+#: ``override`` (the one boolean array) is copied beside them.
+_SHARED = [(name, kind) for name, kind in FLOATS if name in CycleArrays._fields]
+COPIED = (tuple(name for name, kind in _SHARED if kind != "scalar"), tuple(name for name, kind in _SHARED if kind == "scalar"))
 
 
 @dataclass
@@ -80,10 +87,13 @@ class MeasurementBlock:
     def bind(self, sim) -> None:
         """Read from ``sim`` (a :class:`ramp_env.dynamics.Simulator`) from now on."""
         arrays = _Block(*(getattr(self, name) for name in _Block._fields))
+        # pairs (the block's array, the plant's buffer): copies, never views, since the noise and the faults write
+        # into the block and a caller must not reach the simulator's state through it
+        copies = tuple(tuple((getattr(self, name), getattr(sim.out, name)) for name in group) for group in COPIED)
         queue_m_per_veh = np.array([r.queue_length_m(1.0) for r in sim.network.onramps])
-        self._args = bundle((arrays, _Sources(sim.out.arrays(), sim.queue, sim.origin_queue, sim.rho, sim.counters, sim.k,
-                                              sim.network.cell_length_km_array, queue_m_per_veh,
-                                              sim.config.cycle_s / SECONDS_PER_HOUR, float(sim.scenario.start_h))))
+        self._args = bundle((arrays, copies, _Sources(sim.out.arrays(), sim.rho, sim.counters, sim.k,
+                                                      sim.network.cell_length_km_array, queue_m_per_veh,
+                                                      sim.config.cycle_s / SECONDS_PER_HOUR, float(sim.scenario.start_h))))
 
     def read(self, rows: np.ndarray) -> None:
         """Copy the simulator's readings into the rows where ``rows`` (a boolean mask over slots) is True."""
@@ -105,29 +115,26 @@ def _copy_rows(dst, src, rows):  # pragma: no cover - compiled by numba
 def _read(args, rows):  # pragma: no cover - compiled by numba
     """The block's rows where ``rows``, from the simulator (see :meth:`MeasurementBlock.read`); array
     by array, each streamed once."""
-    m, src = args.items
+    m, (arrays, scalars), src = args.items
     o = src.out
-    for dst, a in ((m.occupancy_pct, o.occupancy_pct), (m.speed_kmh, o.speed_kmh), (m.flow_vehph, o.flow_vehph),
-                   (m.ramp_demand_vehph, o.ramp_demand_vehph), (m.ramp_flow_vehph, o.ramp_flow_vehph), (m.queue_veh, src.queue),
-                   (m.green_s, o.green_s), (m.cell_occupancy_pct, o.cell_occupancy_pct)):
+    for dst, a in arrays:
         _copy_rows(dst, a, rows)
     _copy_rows(m.override, o.override, rows)
     nr, nc = m.queue_veh.shape[1], src.rho.shape[1]
     for i in range(rows.shape[0]):
         if not rows[i]:
             continue
+        for dst, a in scalars:
+            dst[i] = a[i]
         vehicles = 0.0
         for j in range(nc):
             vehicles += src.rho[i, j] * src.cell_length_km[j]
         for r in range(nr):
-            vehicles += src.queue[i, r]
-            m.queue_m[i, r] = src.queue[i, r] * src.queue_m_per_veh[r]
+            vehicles += o.queue_veh[i, r]
+            m.queue_m[i, r] = o.queue_veh[i, r] * src.queue_m_per_veh[r]
             m.ramp_tts_vehh[i, r] = o.tts_vehh[i, 2 + r]
-        m.origin_queue_veh[i] = src.origin_queue[i]
-        m.vehicles[i] = vehicles + src.origin_queue[i]
+        m.vehicles[i] = vehicles + o.origin_queue_veh[i]
         m.entered[i] = src.counters[i, 0]
         m.exited[i] = src.counters[i, 1]
         m.cycle[i] = src.k[i]
         m.time_h[i] = src.k[i] * src.cycle_h + src.start_h
-        m.tts_total_vehh[i] = o.tts_total_vehh[i]
-        m.excess_vehh[i] = o.excess_vehh[i]
