@@ -19,7 +19,7 @@ reading as a field controller would.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field, fields
 from typing import Any, Mapping
 
 import numpy as np
@@ -113,21 +113,31 @@ class ControllerContext:
         return ACTION_TYPES[self.action].from_greens(green_s, self.green_min_s, self.green_max_s)
 
 
-def weather_readings(info: Mapping[str, Any]) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """The weather readings of an env info (its ``rain_*`` or ``snow_*`` keys, whichever the scenario
-    has): the capacity share lost in the last cycle (n,) and the forecast spell (n, 3); None without."""
+def _weather_keys(info: Mapping[str, Any]) -> dict[str, str]:
+    """The info keys of the weather fields of :class:`Measurements`: the ``rain_*`` or ``snow_*`` ones,
+    whichever the scenario has ({} without); renamed because one controller field reads either."""
     for p in ("rain", "snow"):
         if f"{p}_forecast" in info:
-            return (np.atleast_1d(np.asarray(info[f"{p}_capacity_loss"], dtype=float)),
-                    np.atleast_2d(np.asarray(info[f"{p}_forecast"], dtype=float)))
-    return None, None
+            return {"weather_capacity_loss": f"{p}_capacity_loss", "weather_forecast": f"{p}_forecast"}
+    return {}
+
+
+def _single(info: Mapping[str, Any]) -> bool:
+    """Whether ``info`` is a single env's (its per-ramp entries 1-D), not a vector env's."""
+    return np.ndim(info["queue_veh"]) == 1
+
+
+#: Metadata of a :class:`Measurements` field whose info key is per segment: read at each ramp's measurement segment.
+_AT_SEGMENT = {"at_segment": True}
 
 
 @dataclass
 class Measurements:
     """One cycle's field measurements per ramp, arrays (n, ramps).
 
-    occupancy_pct and speed_kmh of the measurement segment, queue_veh, demand_vehph (arrivals),
+    Each field is the env's info key of its name (:data:`ramp_env.info.ENTRIES` and the keys of the
+    readings beyond the detectors), rows over sub-envs: occupancy_pct and speed_kmh of the measurement
+    segment, queue_veh, ramp_demand_vehph (arrivals),
     ramp_flow_vehph (into the motorway), green_s (applied in the cycle just measured);
     detector_fault: the measurement segment's fault flag (bool), None without ``sensor_faults``;
     on a scenario with weather (:mod:`ramp_env.operator_info`): ``time_h`` (n,) the time of day
@@ -140,13 +150,13 @@ class Measurements:
     took in the last cycle (0 once lifted); None otherwise.
     """
 
-    occupancy_pct: np.ndarray
-    speed_kmh: np.ndarray
+    occupancy_pct: np.ndarray = field(metadata=_AT_SEGMENT)
+    speed_kmh: np.ndarray = field(metadata=_AT_SEGMENT)
     queue_veh: np.ndarray
-    demand_vehph: np.ndarray
+    ramp_demand_vehph: np.ndarray
     ramp_flow_vehph: np.ndarray
     green_s: np.ndarray
-    detector_fault: np.ndarray | None = None
+    detector_fault: np.ndarray | None = field(default=None, metadata={**_AT_SEGMENT, "dtype": bool})
     time_h: np.ndarray | None = None
     weather_capacity_loss: np.ndarray | None = None
     weather_forecast: np.ndarray | None = None
@@ -162,21 +172,19 @@ class Measurements:
 
     @classmethod
     def from_info(cls, info: Mapping[str, Any], ctx: ControllerContext) -> "Measurements":
-        """From an env info: a single env's dict, or a vector env's dict of arrays."""
-        def two_d(key: str) -> np.ndarray:
-            return np.atleast_2d(np.asarray(info[key], dtype=float))
-
-        fault = None
-        if "detector_fault" in info:
-            fault = np.atleast_2d(np.asarray(info["detector_fault"], dtype=bool))[:, ctx.segment]
-        def one_d(key: str) -> np.ndarray | None:
-            return np.atleast_1d(np.asarray(info[key], dtype=float)) if key in info else None
-
-        return cls(two_d("occupancy_pct")[:, ctx.segment], two_d("speed_kmh")[:, ctx.segment], two_d("queue_veh"),
-                   two_d("ramp_demand_vehph"), two_d("ramp_flow_vehph"), two_d("green_s"), fault, one_d("time_h"),
-                   *weather_readings(info),
-                   two_d("day_type") if "day_type" in info else None, one_d("event_start_h"),
-                   two_d("work_zone_plan") if "work_zone_plan" in info else None, one_d("work_zone_loss"))
+        """From an env info: a single env's dict, or a vector env's dict of arrays; a field whose key the
+        info lacks stays None (KeyError for the detector and ramp readings)."""
+        keys = {f.name: f.name for f in fields(cls)} | _weather_keys(info)
+        single = _single(info)
+        values = {}
+        for f in fields(cls):
+            key = keys[f.name]
+            if key not in info and f.default is not MISSING:
+                continue
+            v = np.asarray(info[key], dtype=f.metadata.get("dtype", float))
+            v = v[None] if single else v
+            values[f.name] = v[:, ctx.segment] if f.metadata.get("at_segment") else v
+        return cls(**values)
 
     @classmethod
     def from_observation(cls, obs: np.ndarray, ctx: ControllerContext) -> "Measurements":
@@ -203,7 +211,7 @@ class Measurements:
             occupancy_pct=100.0 * column(OCCUPANCY, seg),
             speed_kmh=SPEED_SCALE_KMH * column(SPEED, seg),
             queue_veh=column(QUEUE, ramps) * ctx.storage_veh,
-            demand_vehph=column(DEMAND, ramps) * ctx.saturation_vehph,
+            ramp_demand_vehph=column(DEMAND, ramps) * ctx.saturation_vehph,
             ramp_flow_vehph=column(RAMP_FLOW, ramps) * ctx.saturation_vehph,
             green_s=column(GREEN, ramps) * ctx.cycle_s,
             detector_fault=column(FAULT, seg) > 0.5 if (FAULT, seg[0]) in index else None,
@@ -222,7 +230,7 @@ class QueueManagement:
 
     def min_green_s(self, m: Measurements, ctx: ControllerContext) -> np.ndarray:
         w_max = self.max_queue_fraction * ctx.storage_veh
-        r_min = m.demand_vehph - (w_max - m.queue_veh) * SECONDS_PER_HOUR / ctx.cycle_s
+        r_min = m.ramp_demand_vehph - (w_max - m.queue_veh) * SECONDS_PER_HOUR / ctx.cycle_s
         return r_min / ctx.saturation_vehph * ctx.cycle_s
 
 
@@ -285,8 +293,7 @@ class Controller:
 
     def _as_action(self, greens: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
         actions = self._entries(greens)
-        single = np.ndim(info["queue_veh"]) == 1
-        return actions[0] if single else actions
+        return actions[0] if _single(info) else actions
 
     def _entries(self, greens: np.ndarray) -> np.ndarray:
         """Env action entries (n, ...) for greens (n, ramps) in s; with the env option ``vsl``, a ramp

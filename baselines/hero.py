@@ -145,6 +145,6 @@ class Hero(SetpointController):
         setpoint, _ = self._next_setpoint(m)
         g = alinea_green_s(m.effective_green_s(ctx), setpoint, m.occupancy_pct, self.params.k_i_s_per_pct)
         target = self._coordinate(m)
-        r_min_vehph = m.demand_vehph - (target - m.queue_veh) * SECONDS_PER_HOUR / ctx.cycle_s
+        r_min_vehph = m.ramp_demand_vehph - (target - m.queue_veh) * SECONDS_PER_HOUR / ctx.cycle_s
         g_min_queue = r_min_vehph / ctx.saturation_vehph * ctx.cycle_s
         return np.where(target > 0.0, np.minimum(g, g_min_queue), g)
