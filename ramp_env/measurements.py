@@ -119,13 +119,15 @@ def _read(args, rows):  # pragma: no cover - compiled by numba
     o = src.out
     for dst, a in arrays:
         _copy_rows(dst, a, rows)
+    for dst, a in scalars:
+        for i in range(rows.shape[0]):
+            if rows[i]:
+                dst[i] = a[i]
     _copy_rows(m.override, o.override, rows)
     nr, nc = m.queue_veh.shape[1], src.rho.shape[1]
     for i in range(rows.shape[0]):
         if not rows[i]:
             continue
-        for dst, a in scalars:
-            dst[i] = a[i]
         vehicles = 0.0
         for j in range(nc):
             vehicles += src.rho[i, j] * src.cell_length_km[j]
