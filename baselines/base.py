@@ -174,16 +174,16 @@ class Measurements:
     def from_info(cls, info: Mapping[str, Any], ctx: ControllerContext) -> "Measurements":
         """From an env info: a single env's dict, or a vector env's dict of arrays; a field whose key the
         info lacks stays None (KeyError for the detector and ramp readings)."""
-        keys = {f.name: f.name for f in fields(cls)} | _weather_keys(info)
+        keys = _weather_keys(info)
         single = _single(info)
         values = {}
-        for f in fields(cls):
-            key = keys[f.name]
-            if key not in info and f.default is not MISSING:
+        for name, dtype, at_segment, required in _FIELDS:
+            key = keys.get(name, name)
+            if not required and key not in info:
                 continue
-            v = np.asarray(info[key], dtype=f.metadata.get("dtype", float))
+            v = np.asarray(info[key], dtype=dtype)
             v = v[None] if single else v
-            values[f.name] = v[:, ctx.segment] if f.metadata.get("at_segment") else v
+            values[name] = v[:, ctx.segment] if at_segment else v
         return cls(**values)
 
     @classmethod
@@ -216,6 +216,12 @@ class Measurements:
             green_s=column(GREEN, ramps) * ctx.cycle_s,
             detector_fault=column(FAULT, seg) > 0.5 if (FAULT, seg[0]) in index else None,
         )
+
+
+#: Each field of :class:`Measurements` as :meth:`Measurements.from_info` reads it: name, dtype, whether at the
+#: ramps' measurement segments, whether required.
+_FIELDS = [(f.name, f.metadata.get("dtype", float), f.metadata.get("at_segment", False), f.default is MISSING)
+           for f in fields(Measurements)]
 
 
 @dataclass(frozen=True)
