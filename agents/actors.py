@@ -17,9 +17,9 @@ from baselines import MTFC_BASES, ControllerContext, env_options, make_controlle
 from baselines.mpc import ModelPredictiveControl, MpcParams
 from baselines.oracle import OracleParams, plan_task
 from baselines.tuned import TUNED, is_available
-from ramp_env.actions import OccupancySetpoint
-from ramp_env.task import EnvConfig
-from ramp_env.vector_env import RampMeteringVectorEnv
+from ramp_env.task.actions import OccupancySetpoint
+from ramp_env.task.metering import EnvConfig
+from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 #: The classical (causal, field-measurement) controllers the oracle warm-starts from; the tuned
 #: ones where their parameters ship for the env's traffic context (its task).

@@ -11,9 +11,9 @@ import numpy as np
 from numba import njit
 
 import ramp_env  # noqa: F401  (registers the ids)
-from ramp_env.dynamics import SimConfig, Simulator
-from ramp_env.network import paper_network
-from ramp_env.scenarios import load_scenario
+from ramp_env.plants.simulator import SimConfig, Simulator
+from ramp_env.road.network import paper_network
+from ramp_env.road.scenarios import load_scenario
 
 ID = "ramp_env/RampMetering-v2"
 
@@ -161,7 +161,7 @@ def oracle_report(days: int = 4, scenario: str = "nominal") -> dict:
     """Wall seconds per day of the oracle at its default budget, ``days`` test days in one batch
     (warm starts included), and its mean gain over no metering on them."""
     from agents.actors import OracleActor
-    from ramp_env.vector_env import RampMeteringVectorEnv
+    from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
     seeds = list(range(days))
     venv = RampMeteringVectorEnv(days, scenario=scenario)
@@ -259,7 +259,7 @@ def env_report(seconds: float, ppo_steps: int = 0) -> dict:
     if ppo_steps > 0:
         from stable_baselines3.common.env_util import make_vec_env
 
-        from ramp_env.sb3_vec_env import RampMeteringVecEnv
+        from ramp_env.envs.sb3_vec_env import RampMeteringVecEnv
 
         dummy = lambda n: make_vec_env(ID, n_envs=n, seed=0)  # noqa: E731
         batched = lambda n: RampMeteringVecEnv(n, step_infos=False)  # noqa: E731
@@ -276,11 +276,11 @@ def env_report(seconds: float, ppo_steps: int = 0) -> dict:
 def warm_up() -> float:
     """Compile every numba kernel of the env faces into numba's on-disk cache (the first run after
     an install compiles for several seconds; later processes load the cache); returns the seconds taken."""
-    from ramp_env.actions import ACTION_TYPES
-    from ramp_env.dynamics import PARALLEL_MIN_BATCH
-    from ramp_env.env import RampMeteringEnv
+    from ramp_env.task.actions import ACTION_TYPES
+    from ramp_env.plants.simulator import PARALLEL_MIN_BATCH
+    from ramp_env.envs.env import RampMeteringEnv
     from ramp_env.plants import PLANTS
-    from ramp_env.vector_env import RampMeteringVectorEnv
+    from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
     t0 = time.perf_counter()
     for plant in PLANTS:

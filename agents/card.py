@@ -1,7 +1,7 @@
 """The plant card: what a plant does at its bottlenecks on no-metering days, beside field targets.
 
 ``ramp-env card --plant ctm|metanet [--network ...] [--scenario nominal] [--seeds 100-119]``
-runs the plant (:class:`ramp_env.dynamics.Simulator`, no metering, the days ``env.reset(seed=s)``
+runs the plant (:class:`ramp_env.plants.simulator.Simulator`, no metering, the days ``env.reset(seed=s)``
 gives) and measures, from what the simulator reports each cycle (cell densities and cycle-mean
 occupancies, ramp flows, the origin queue, the TTS columns):
 
@@ -43,8 +43,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ramp_env.dynamics import Simulator
-from ramp_env.task import EnvConfig
+from ramp_env.plants.simulator import Simulator
+from ramp_env.task.metering import EnvConfig
 from ramp_env.units import SECONDS_PER_HOUR, VEHICLE_LENGTH_KM
 
 #: Congested: cycle-mean density above this multiple of the critical density.

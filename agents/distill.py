@@ -26,7 +26,7 @@ from baselines import ControllerContext, Measurements, make_controller
 from agents.protocol.stochastic_plan import cases, plan_days
 from agents.seeds import TRAIN, format_seeds
 from ramp_env.suite import SuiteTask, get_task
-from ramp_env.vector_env import RampMeteringVectorEnv
+from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 #: The student's env options: the rich observation, and greens in seconds as its action.
 ENV_OPTIONS = {"observation": "rich", "action": "seconds"}

@@ -4,11 +4,11 @@ Each generator returns a MyST Markdown snippet; :data:`GENERATED` names them, an
 (``docs/conf.py``) writes every one to ``docs/_generated/<name>.md`` for the pages to include, so a
 page never carries a hand-typed copy of a table the code holds:
 
-* ``options``: the env options, from the :class:`ramp_env.task.EnvConfig` dataclass (type, default)
+* ``options``: the env options, from the :class:`ramp_env.task.metering.EnvConfig` dataclass (type, default)
   and its fields' metadata (unit, allowed values, meaning: :mod:`ramp_env.options`);
 * ``observation-default``, ``observation-rich``: the observation entries, from ``observation_layout()``;
-* ``actions``: the action kinds, from :data:`ramp_env.actions.ACTION_TYPES` (space, parameters);
-* ``info``: the info keys, from :data:`ramp_env.info.ENTRIES` and :data:`INFO`;
+* ``actions``: the action kinds, from :data:`ramp_env.task.actions.ACTION_TYPES` (space, parameters);
+* ``info``: the info keys, from :data:`ramp_env.task.info.ENTRIES` and :data:`INFO`;
 * ``tasks``, ``leaderboard``: the suite's tasks, from :data:`ramp_env.suite.TASKS`.
 
 ``tests/test_docs.py`` fails when an option, action kind, observation entry or info key is missing
@@ -22,14 +22,14 @@ from pathlib import Path
 import importlib
 from typing import Any, Callable
 
-from ramp_env.actions import ACTION_TYPES
-from ramp_env.info import ENTRIES
+from ramp_env.task.actions import ACTION_TYPES
+from ramp_env.task.info import ENTRIES
 from ramp_env.options import spec_of
 from ramp_env.suite import TASKS
-from ramp_env.task import EnvConfig
+from ramp_env.task.metering import EnvConfig
 
 
-#: Unit and meaning of every info key: the entries of :data:`ramp_env.info.ENTRIES`, then the keys the
+#: Unit and meaning of every info key: the entries of :data:`ramp_env.task.info.ENTRIES`, then the keys the
 #: faces add after a step (``tts``, ``cost``) and at the episode's end (``kpis``).
 INFO: dict[str, tuple[str, str]] = {
     "time_h": ("h", "time of day at the cycle's end"),
@@ -60,7 +60,7 @@ INFO: dict[str, tuple[str, str]] = {
     "exited": ("veh", "vehicles exited since reset"),
     "tts": ("veh·h", "total time spent in the cycle (after a step)"),
     "cost": ("veh·h", "queue above storage in the cycle, for constrained RL (after a step)"),
-    "kpis": ("—", "the episode's KPIs, `ramp_env.kpis` (`tts_vehh`, `ttd_vehkm`, `mean_speed_kmh`, ...; last step only)"),
+    "kpis": ("—", "the episode's KPIs, `ramp_env.plants.kpis` (`tts_vehh`, `ttd_vehkm`, `mean_speed_kmh`, ...; last step only)"),
 }
 INFO_KINDS = {"segment": "per segment", "ramp": "per ramp", "scalar": "scalar"}
 
@@ -76,7 +76,7 @@ def table(header: tuple[str, ...], rows: list[tuple]) -> str:
 
 def options_table() -> str:
     """Every env option: name, type and default, unit, allowed values and meaning, from the
-    :class:`ramp_env.task.EnvConfig` dataclass and its fields' :class:`ramp_env.options.OptionSpec`."""
+    :class:`ramp_env.task.metering.EnvConfig` dataclass and its fields' :class:`ramp_env.options.OptionSpec`."""
     missing = [f.name for f in dataclasses.fields(EnvConfig) if spec_of(f) is None]
     if missing:
         raise ValueError(f"env option(s) {missing} have no OptionSpec: declare them with ramp_env.options.option or forward")
@@ -89,7 +89,7 @@ def options_table() -> str:
 
 def observation_table(observation: str, history_cycles: int = 1) -> str:
     """The observation entries of ``observation`` on the paper's motorway, from ``observation_layout()``."""
-    from ramp_env.env import RampMeteringEnv
+    from ramp_env.envs.env import RampMeteringEnv
 
     task = RampMeteringEnv(observation=observation, history_cycles=history_cycles).task
     rows = [(i, f"`{e.name}`", e.feature, e.kind, e.subject or "—") for i, e in enumerate(task.observation_records())]
@@ -98,7 +98,7 @@ def observation_table(observation: str, history_cycles: int = 1) -> str:
 
 def actions_table() -> str:
     """Every action kind: its name, its space on the paper's motorway, its parameters and what it does."""
-    from ramp_env.env import RampMeteringEnv
+    from ramp_env.envs.env import RampMeteringEnv
 
     rows = []
     for name, cls in ACTION_TYPES.items():
@@ -332,8 +332,8 @@ GENERATED: dict[str, Callable[[], str]] = {
     "references": references_table,
     "vsl-suite": vsl_suite_table,
     "hegyi-vsl": hegyi_vsl_table,
-    "network-schema": lambda: toml_schema(importlib.import_module("ramp_env.network")),
-    "scenario-schema": lambda: toml_schema(importlib.import_module("ramp_env.scenarios")),
+    "network-schema": lambda: toml_schema(importlib.import_module("ramp_env.road.network")),
+    "scenario-schema": lambda: toml_schema(importlib.import_module("ramp_env.road.scenarios")),
     "task-file": task_file_table,
     "agents": agents_table,
 }

@@ -4,7 +4,7 @@ Every policy runs on a scenario at several demand scales (the env's ``demand_sca
 scale the map gives the paired TTS gain of each policy over no metering on the same days (mean
 and 95 % CI, % of no metering's mean TTS), the queues it needed, the share of the oracle's gain,
 and, as the x axis, the critical merge's 15-min peak demand / capacity on the nominal day
-(:mod:`ramp_env.sizing`).
+(:mod:`ramp_env.road.sizing`).
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ import numpy as np
 from agents.registry import resolve_policy
 from agents.rollout import RunSpec, run_policy
 from agents.statistics import BASELINE, mean_ci, paired_difference, share_of_oracle_gain
-from ramp_env.task import EnvConfig
-from ramp_env.sizing import critical_merge
+from ramp_env.task.metering import EnvConfig
+from ramp_env.road.sizing import critical_merge
 
 DEFAULT_SCALES = (0.8, 0.9, 0.95, 1.0, 1.05, 1.1, 1.2)
 

@@ -24,8 +24,8 @@ from agents.model_folder import load_trained, read_meta
 from agents.rollout import ActorBuild, Policy
 from baselines import CONTROLLERS
 from ramp_env.suite import ACTUATOR_OPTIONS, AGENT_OPTIONS
-from ramp_env.task import EnvConfig
-from ramp_env.vector_env import RampMeteringVectorEnv
+from ramp_env.task.metering import EnvConfig
+from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 #: The model-based planners, names every policy list accepts.
 PLANNERS = ("mpc", "oracle")
@@ -124,7 +124,7 @@ def resolve_policy(name: str, scenario: str, task: str | None = None) -> Policy:
 class MethodView:
     """What an outside method's factory is given about the env it will act on: the batch size,
     the spaces (one episode's and the batch's), each observation entry (its record and name), the
-    static road (:class:`~ramp_env.network.Network`: segments, diagrams, ramps, storage), the signal
+    static road (:class:`~ramp_env.road.network.Network`: segments, diagrams, ramps, storage), the signal
     cycle (s) and the episode's length (cycles). Never the simulator: a causal method cannot read
     the day's demand, breakdown flows or incident before they happen."""
 

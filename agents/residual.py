@@ -10,7 +10,7 @@ clip(g_b + a x ``max_correction_s``, g_min, g_max). With a = 0 the agent *is* th
 bit for bit (tested), so training starts from the best classical practice rather than from scratch.
 
 :class:`ResidualCore` holds that arithmetic once; :class:`ResidualVecEnv` (an SB3 ``VecEnvWrapper``
-over :class:`ramp_env.sb3_vec_env.RampMeteringVecEnv` with ``action="seconds"``) trains on it and
+over :class:`ramp_env.envs.sb3_vec_env.RampMeteringVecEnv` with ``action="seconds"``) trains on it and
 :class:`ResidualActor` runs a saved model on the harness's vector env with it.
 """
 
@@ -93,7 +93,7 @@ class ResidualCore:
 
 
 class ResidualVecEnv(VecEnvWrapper):
-    """A :class:`~ramp_env.sb3_vec_env.RampMeteringVecEnv` (``action="seconds"``, no vsl) whose
+    """A :class:`~ramp_env.envs.sb3_vec_env.RampMeteringVecEnv` (``action="seconds"``, no vsl) whose
     actions are corrections in [-1, 1] per ramp to ``spec``'s base controller, and whose
     observations carry that controller's proposed greens (see the module docstring). A
     ``terminal_observation`` carries the greens proposed for the cycle that ended."""

@@ -8,7 +8,7 @@ task), ``seed``, ``tts`` (veh h), ``ttd`` (veh km),
 (veh, largest over ramps), ``max_queue_<ramp>`` (veh), ``time_above_storage`` (h, summed over
 ramps), ``excess`` (veh h of queue above storage), ``throughput`` (veh), ``breakdowns``,
 ``broken_h`` (bottleneck-hours broken), ``causal`` (False for the oracle). KPIs are those of
-:mod:`ramp_env.kpis`.
+:mod:`ramp_env.plants.kpis`.
 """
 
 from __future__ import annotations
@@ -18,10 +18,10 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from ramp_env.dynamics import Simulator
+from ramp_env.plants.simulator import Simulator
 from ramp_env.suite import ACTUATOR_OPTIONS, AGENT_OPTIONS, SuiteTask, get_task, task_of
-from ramp_env.task import EnvConfig
-from ramp_env.vector_env import RampMeteringVectorEnv
+from ramp_env.task.metering import EnvConfig
+from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 #: What builds a policy's actor for a vector env whose episodes were just reset: ``build(venv, seeds)``.
 ActorBuild = Callable[[RampMeteringVectorEnv, Sequence[int]], Any]

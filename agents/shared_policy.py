@@ -1,12 +1,12 @@
 """One policy for every on-ramp (parameter sharing), trained through the PettingZoo face on several
 suite tasks at once, and its actor on the harness's vector env.
 
-Each agent of :class:`ramp_env.parallel_env.RampMeteringParallelEnv` (``observation_scope="local"``:
+Each agent of :class:`ramp_env.envs.parallel_env.RampMeteringParallelEnv` (``observation_scope="local"``:
 its ramp, the segments around its merge, the time of day) is one row of :class:`PerRampVecEnv`, an
 SB3 ``VecEnv``; one PPO network acts at every row, on any motorway whose local view has the same
 entries (the paper's, ``corridor``). :func:`train_shared` trains it with the shipped ``setpoint``
 preset on the tasks' training days and selects the checkpoint on their validation days;
-:class:`SharedActor` runs the saved model on :class:`ramp_env.vector_env.RampMeteringVectorEnv`,
+:class:`SharedActor` runs the saved model on :class:`ramp_env.envs.vector_env.RampMeteringVectorEnv`,
 cutting each agent's local view out of the env's observation by the entries' names.
 """
 
@@ -24,8 +24,8 @@ from agents import seeds as seed_ranges
 from agents.inference import predict_rows
 from agents.model_folder import load_trained
 from agents.training import check_run, evaluation_options, fit, preset_settings
-from ramp_env.actions import OccupancySetpoint
-from ramp_env.parallel_env import RampMeteringParallelEnv
+from ramp_env.task.actions import OccupancySetpoint
+from ramp_env.envs.parallel_env import RampMeteringParallelEnv
 from ramp_env.suite import get_task
 
 #: The face's settings of the shared policy (``observation_scope``: ``local`` or ``neighbours``,

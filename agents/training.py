@@ -70,7 +70,7 @@ def train(scenario: str = "nominal", timesteps: int = 2_000_000, preset: str = "
     correction to a classical controller's greens (:mod:`agents.residual`; the env action is then
     ``seconds``), kept in ``meta.json`` as ``residual``; ``actor_warmup_steps``, ``resume``: see :func:`fit`.
     """
-    from ramp_env.sb3_vec_env import RampMeteringVecEnv
+    from ramp_env.envs.sb3_vec_env import RampMeteringVecEnv
 
     n_envs, ppo_kwargs, options = preset_settings(preset, env_options, ppo_overrides)
     options["scenario"] = scenario

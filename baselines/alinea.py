@@ -16,8 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from baselines.base import Controller, ControllerContext, Measurements, QueueManagement
-from ramp_env.local_control import AdaptiveSetpoint, alinea_green_s
-from ramp_env.signals import SIGNAL
+from ramp_env.task.local_control import AdaptiveSetpoint, alinea_green_s
+from ramp_env.road.signals import SIGNAL
 
 __all__ = ["AdaptiveSetpoint", "Alinea", "AlineaParams", "PiAlinea", "PiAlineaParams", "SetpointController"]
 
@@ -83,7 +83,7 @@ class Alinea(SetpointController):
 @dataclass(frozen=True)
 class PiAlineaParams:
     """Gains in s of green per % per cycle: Wang et al.'s K_P = 60 and K_I = 70 veh/h per %,
-    converted with the signals' saturation flow and cycle (:data:`ramp_env.signals.SIGNAL`: 1800 veh/h,
+    converted with the signals' saturation flow and cycle (:data:`ramp_env.road.signals.SIGNAL`: 1800 veh/h,
     40 s, so 1 veh/h = 40/1800 s of green);
     ``setpoint_fraction``: To* as a fraction of the critical occupancy (1 in the paper)."""
 

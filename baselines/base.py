@@ -24,14 +24,14 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ramp_env.actions import ACTION_TYPES
-from ramp_env.local_control import effective_green_s
-from ramp_env.network import SpeedLimits
-from ramp_env.observations import (DEMAND, FAULT, GREEN, OCCUPANCY, QUEUE, RAMP_FLOW, SPEED, SPEED_SCALE_KMH,
+from ramp_env.task.actions import ACTION_TYPES
+from ramp_env.task.local_control import effective_green_s
+from ramp_env.road.network import SpeedLimits
+from ramp_env.task.observations import (DEMAND, FAULT, GREEN, OCCUPANCY, QUEUE, RAMP_FLOW, SPEED, SPEED_SCALE_KMH,
                                    ObservationEntry)
-from ramp_env.speed_limit_actions import FORM_OF_KIND
+from ramp_env.task.speed_limit_actions import FORM_OF_KIND
 from ramp_env.suite import context_key
-from ramp_env.task import MeteringTask
+from ramp_env.task.metering import MeteringTask
 from ramp_env.units import SECONDS_PER_HOUR
 
 
@@ -43,9 +43,9 @@ class ControllerContext:
     ``free_speed_kmh``: read off that segment's diagram; ``storage_veh``, ``saturation_vehph``: the
     ramp's; ``cycle_s``, ``green_min_s``, ``green_max_s``: the signal's; ``action``, ``n_segments``:
     the env's action kind and segment count; ``observation_records``: the env's observation entries
-    (:class:`ramp_env.observations.ObservationEntry`, to decode observations); ``ramp_names``,
+    (:class:`ramp_env.task.observations.ObservationEntry`, to decode observations); ``ramp_names``,
     ``segment_names``; with the env option ``vsl``: ``vsl`` (the network's
-    :class:`~ramp_env.network.SpeedLimits`), per gantry the index of its bottleneck's segment (the
+    :class:`~ramp_env.road.network.SpeedLimits`), per gantry the index of its bottleneck's segment (the
     one downstream of the gantry's segment, whose detector sits at its entry) and that segment's
     critical occupancy (%); ``plant`` (the env's ``plant``) and ``scenario`` (a built-in scenario's name on its own
     network, "" for a scenario file or another network): where tuned parameters are looked up.
@@ -135,12 +135,12 @@ _AT_SEGMENT = {"at_segment": True}
 class Measurements:
     """One cycle's field measurements per ramp, arrays (n, ramps).
 
-    Each field is the env's info key of its name (:data:`ramp_env.info.ENTRIES` and the keys of the
+    Each field is the env's info key of its name (:data:`ramp_env.task.info.ENTRIES` and the keys of the
     readings beyond the detectors), rows over sub-envs: occupancy_pct and speed_kmh of the measurement
     segment, queue_veh, ramp_demand_vehph (arrivals),
     ramp_flow_vehph (into the motorway), green_s (applied in the cycle just measured);
     detector_fault: the measurement segment's fault flag (bool), None without ``sensor_faults``;
-    on a scenario with weather (:mod:`ramp_env.operator_info`): ``time_h`` (n,) the time of day
+    on a scenario with weather (:mod:`ramp_env.task.operator_info`): ``time_h`` (n,) the time of day
     (h), ``weather_capacity_loss`` (n,) the capacity share the rain or snow took in the last cycle
     and ``weather_forecast`` (n, 3) the day's forecast spell [start_h, end_h, capacity share] (the
     info's ``rain_*`` or ``snow_*`` keys); on a scenario

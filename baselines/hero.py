@@ -43,7 +43,7 @@ import numpy as np
 
 from baselines.alinea import SetpointController
 from baselines.base import ControllerContext, Measurements, QueueManagement
-from ramp_env.local_control import alinea_green_s
+from ramp_env.task.local_control import alinea_green_s
 from ramp_env.units import SECONDS_PER_HOUR
 
 

@@ -45,8 +45,8 @@ import numpy as np
 from baselines.cmaes import BatchedCMAES
 from baselines.planning import GreenCodec, LimitCodec, Rollout, check_schedule_options, day_generators
 from ramp_env.plants import plant_class
-from ramp_env.signals import SIGNAL
-from ramp_env.task import MeteringTask
+from ramp_env.road.signals import SIGNAL
+from ramp_env.task.metering import MeteringTask
 
 
 @dataclass(frozen=True)
@@ -79,7 +79,7 @@ class MpcParams:
 
 
 class ModelPredictiveControl:
-    """Receding-horizon control of the ``n`` slots of ``task`` (a :class:`ramp_env.task.MeteringTask`;
+    """Receding-horizon control of the ``n`` slots of ``task`` (a :class:`ramp_env.task.metering.MeteringTask`;
     privileged: it reads the simulator's state through the task's snapshots).
 
     ``day_keys``: one integer per scenario (its demand seed): scenario i's searches draw from

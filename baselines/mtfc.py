@@ -24,7 +24,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from baselines.base import Controller, ControllerContext, Measurements
-from ramp_env.speed_limit_actions import FORM_OF_KIND
+from ramp_env.task.speed_limit_actions import FORM_OF_KIND
 
 
 @dataclass(frozen=True)

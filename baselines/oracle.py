@@ -32,10 +32,10 @@ import numpy as np
 from baselines.cmaes import BOUNDARIES, BatchedCMAES
 from baselines.planning import GreenCodec, LimitCodec, Rollout, block_cycles_of, check_schedule_options, day_generators
 from baselines.pycma_batch import PycmaBatch
-from ramp_env.dynamics import SimConfig
-from ramp_env.signals import SIGNAL
-from ramp_env.network import Network
-from ramp_env.scenarios import Scenario
+from ramp_env.plants.simulator import SimConfig
+from ramp_env.road.signals import SIGNAL
+from ramp_env.road.network import Network
+from ramp_env.road.scenarios import Scenario
 
 
 @dataclass(frozen=True)
@@ -197,7 +197,7 @@ def plan_days(snapshots: Sequence[tuple], network: Network, scenario: Scenario, 
 def plan_task(task, warm_starts: Mapping[str, np.ndarray], params: OracleParams = OracleParams(),
               day_keys: Sequence[int] | None = None, warm_limits: Mapping[str, np.ndarray] | None = None,
               draws: int = 1, optimizer: str = "cmaes") -> OracleResult:
-    """:func:`plan_days` on the days of a just-reset :class:`ramp_env.task.MeteringTask` (its
+    """:func:`plan_days` on the days of a just-reset :class:`ramp_env.task.metering.MeteringTask` (its
     snapshots, network, scenario and plant). With the task's speed limits (env option ``vsl``): the
     metering-only optimum is planned first and joins the warm starts with no limit shown, so the
     joint plan of greens and limits is never worse than metering alone; ``warm_limits`` (name ->

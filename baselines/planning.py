@@ -14,9 +14,9 @@ from typing import Sequence
 
 import numpy as np
 
-from ramp_env.dynamics import SimConfig, Simulator
-from ramp_env.network import Network, SpeedLimits
-from ramp_env.scenarios import Scenario
+from ramp_env.plants.simulator import SimConfig, Simulator
+from ramp_env.road.network import Network, SpeedLimits
+from ramp_env.road.scenarios import Scenario
 
 
 def check_schedule_options(block_cycles: int, green_min_s: float, green_max_s: float, config: SimConfig,
@@ -130,7 +130,7 @@ class Rollout:
         left in the horizon, averaged over each problem's draws.
 
         ``limits_kmh`` (problems, per_problem, cycles, gantries): speed limits asked beside them,
-        shown as the env shows them (:meth:`ramp_env.network.SpeedLimits.admissible`) after
+        shown as the env shows them (:meth:`ramp_env.road.network.SpeedLimits.admissible`) after
         ``shown_kmh`` (problems x draws, gantries; default the highest limit), the limits shown now."""
         sim, p, d = self.sim, self.per_problem, self.draws
         if len(snapshots) != self.problems * d or green_s.shape[:2] != (self.problems, p):

@@ -6,7 +6,7 @@ ramp-metering plans among their strategies). These are the simplest such rules f
 controllers (ALINEA, HERO): a schedule multiplies the weather- and calendar-blind setpoint by a
 factor per slot, ramp and cycle (:meth:`scale`), from what the operator has at the time (the
 forecast, the rain already fallen, the calendar, the published lane closure and whether it is still
-in place: :mod:`ramp_env.operator_info`), never from what is to come.
+in place: :mod:`ramp_env.task.operator_info`), never from what is to come.
 
 * :class:`WeatherSchedule`: in the *wet window*, from ``lead_min`` before the forecast spell's start
   until its forecast end, or while the gauge shows rain, the setpoint is ``wet_setpoint_scale`` x.
@@ -30,7 +30,7 @@ import numpy as np
 
 from baselines.alinea import SetpointController
 from baselines.base import ControllerContext, Measurements
-from ramp_env.day_types import DAY_TYPES
+from ramp_env.road.day_types import DAY_TYPES
 
 
 class _Ranged:

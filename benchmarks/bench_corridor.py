@@ -19,7 +19,7 @@ import gymnasium as gym
 from agents.actors import OracleActor
 from agents.bench import single_vs_reference, vector_steps_per_s
 from ramp_env.suite import get_task
-from ramp_env.vector_env import RampMeteringVectorEnv
+from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 VALIDATION_START = 100
 

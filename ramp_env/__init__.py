@@ -3,7 +3,7 @@
 Importing the package registers one Gymnasium id per task of the benchmark suite
 (:data:`ramp_env.suite.TASKS`): ``ramp_env/RampMetering-v2`` (the paper's network, the default
 morning peak), ``ramp_env/RampMeteringLaneDrop-v2`` (the same day with an incident: S2 at 2 lanes
-from 07:30 to 08:30), and the others. Version history: :class:`ramp_env.env.RampMeteringEnv`.
+from 07:30 to 08:30), and the others. Version history: :class:`ramp_env.envs.env.RampMeteringEnv`.
 """
 
 import os
@@ -33,7 +33,7 @@ for _task in TASKS.values():
     if _task.env_id not in registry:
         register(
             id=_task.env_id,
-            entry_point="ramp_env.env:RampMeteringEnv",
-            vector_entry_point="ramp_env.vector_env:RampMeteringVectorEnv",
+            entry_point="ramp_env.envs.env:RampMeteringEnv",
+            vector_entry_point="ramp_env.envs.vector_env:RampMeteringVectorEnv",
             kwargs=dict(_task.options),
         )

@@ -33,9 +33,9 @@ AGENT_OPTIONS = frozenset({"observation", "history_cycles", "action", "metering"
 @dataclass(frozen=True)
 class SuiteTask:
     """One suite task: ``name`` (the CLI's ``--task``), its Gymnasium ``env_id``, its env ``options``
-    (:class:`ramp_env.task.EnvConfig` fields), what it ``tests`` and its ``sizing`` rule (one line
+    (:class:`ramp_env.task.metering.EnvConfig` fields), what it ``tests`` and its ``sizing`` rule (one line
     each), and whether it is a ``do_no_harm`` task (scored by TTS change vs dark signals, %). Not
-    :class:`ramp_env.task.MeteringTask`, the env's core (spaces, actions, reward) every face shares."""
+    :class:`ramp_env.task.metering.MeteringTask`, the env's core (spaces, actions, reward) every face shares."""
 
     name: str
     env_id: str
@@ -118,7 +118,7 @@ TASKS: dict[str, SuiteTask] = {t.name: t for t in (
     SuiteTask("sensor-faults", "ramp_env/RampMeteringSensorFaults-v2",
          {"scenario": "nominal", "sensor_faults": True, "sensor_noise": 0.05},
          "the nominal day seen through faulty detectors: mainline stations drop out (held, flagged) or stick "
-         "(unflagged), plus 5 % relative noise (ramp_env.sensor_faults, docs/tasks_sensor_faults.md)",
+         "(unflagged), plus 5 % relative noise (ramp_env.task.sensor_faults, docs/tasks_sensor_faults.md)",
          "nominal demand; 22 % of station-cycles faulty, PeMS District 11's share of samples not good "
          "(Chen, Kwon & Varaiya, PeMS report, 2001-02 data), 19 % dropout / 3 % stuck"),
     SuiteTask("corridor", "ramp_env/RampMeteringCorridor-v2", {"scenario": "corridor"},
@@ -142,7 +142,7 @@ TASKS: dict[str, SuiteTask] = {t.name: t for t in (
 #: name like the suite's, never among :data:`TASKS` (``all`` is the suite).
 FILE_TASKS: dict[str, SuiteTask] = {}
 #: A task file's keys (TOML), with what each holds; ``[options]`` holds env options
-#: (:class:`ramp_env.task.EnvConfig` fields), paths relative to the task file.
+#: (:class:`ramp_env.task.metering.EnvConfig` fields), paths relative to the task file.
 TASK_FILE_KEYS = {
     "name": "required: the task's name (letters, digits, '-', '_'; not a suite task's): in records, file names, --task",
     "tests": "what the task tests (one line)",
@@ -174,8 +174,8 @@ def load_task_file(path: str | Path) -> SuiteTask:
     import re
     import tomllib
 
-    from ramp_env.network import no_unknown_keys
-    from ramp_env.task import EnvConfig
+    from ramp_env.road.network import no_unknown_keys
+    from ramp_env.task.metering import EnvConfig
 
     path = Path(path)
     if not path.is_file():
@@ -228,12 +228,12 @@ def _traffic(options: Mapping[str, Any], config: Any) -> dict[str, Any]:
 
 def traffic_options(config: Any) -> dict[str, Any]:
     """The traffic-context options (all but :data:`AGENT_OPTIONS`) of ``config`` (an
-    :class:`ramp_env.task.EnvConfig`) that differ from their defaults."""
+    :class:`ramp_env.task.metering.EnvConfig`) that differ from their defaults."""
     return _traffic({f.name: getattr(config, f.name) for f in fields(config)}, config)
 
 
 def task_of(config: Any) -> SuiteTask | None:
-    """The suite task ``config`` (an :class:`ramp_env.task.EnvConfig`) runs: the one whose options
+    """The suite task ``config`` (an :class:`ramp_env.task.metering.EnvConfig`) runs: the one whose options
     equal its traffic options (:func:`traffic_options`; agent-side options may differ), or None."""
     mine = traffic_options(config)
     # the task's options through the config class, so that normalised values (sensor_faults=True) compare equal
@@ -256,7 +256,7 @@ def context_key(config: Any) -> str:
     task = task_of(config)
     if task is not None:
         return task.name
-    from ramp_env.scenarios import BUILTIN_SCENARIOS
+    from ramp_env.road.scenarios import BUILTIN_SCENARIOS
 
     rest = traffic_options(config)
     scenario, plant = rest.pop("scenario", "nominal"), rest.pop("plant", "ctm")

@@ -1,7 +1,7 @@
 """Regenerate ramp_env/data/synthetic_detectors.csv, the shipped SYNTHETIC detector samples.
 
 The paper's detector data are confidential; these samples are drawn around the documented
-ground-truth curves ``ramp_env.diagrams.SYNTHETIC_GROUND_TRUTH`` with a fixed seed, so the file
+ground-truth curves ``ramp_env.road.diagrams.SYNTHETIC_GROUND_TRUTH`` with a fixed seed, so the file
 is reproducible:  python scripts/generate_synthetic_detectors.py (compares with the shipped file;
 ``--write`` writes it).
 """
@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from agents import files
-from ramp_env.diagrams import SYNTHETIC_GROUND_TRUTH, synthetic_samples
+from ramp_env.road.diagrams import SYNTHETIC_GROUND_TRUTH, synthetic_samples
 
 SEED = 20211123
 SAMPLES_PER_SEGMENT = 2000

@@ -56,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         ap.error(f"unknown run(s) {unknown}; valid: {list(RUNS)}")
     from agents import files
-    from ramp_env.provenance import machine
+    from ramp_env.road.provenance import machine
 
     rows = []
     for label in args.runs or RUNS:

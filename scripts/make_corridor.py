@@ -35,7 +35,7 @@ Demand (the rule of ``data/scenario_nominal.toml``, merge by merge)
     1305 veh/h a 29 s green passes, as nominal's R2); the others at 950 veh/h (above the 675 veh/h
     of minimum green: authority). The last merge, M10, is non-critical: it receives what the
     bottlenecks release.
-  * Targets, 15-min peak demand / capacity at each merge (:func:`ramp_env.sizing.merge_sizing`):
+  * Targets, 15-min peak demand / capacity at each merge (:func:`ramp_env.road.sizing.merge_sizing`):
     1.06 at a critical merge (inside nominal's 1.05-1.10), 0.93 at the merge just upstream
     of one (a heavy approach), 0.85 elsewhere (nominal's non-critical merges: 0.77, 0.87).
   * Solved, in order downstream: the origin's peak for M1's target, then each off-ramp's split
@@ -55,10 +55,10 @@ from pathlib import Path
 import numpy as np
 
 from agents import files
-from ramp_env.network import network_from_dict
-from ramp_env.scenarios import load_scenario, scenario_from_dict
-from ramp_env.signals import SIGNAL
-from ramp_env.sizing import arrivals_at, merge_sizing
+from ramp_env.road.network import network_from_dict
+from ramp_env.road.scenarios import load_scenario, scenario_from_dict
+from ramp_env.road.signals import SIGNAL
+from ramp_env.road.sizing import arrivals_at, merge_sizing
 
 DATA = Path(__file__).resolve().parents[1] / "ramp_env" / "data"
 N_INTERCHANGES = 10

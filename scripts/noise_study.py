@@ -2,7 +2,7 @@
 
 Score version 2's "1", the stochastic plan, knows the day's demand (``agents.protocol.stochastic_plan``):
 its scale, its peak shift and its per-cycle AR(1) noise (5 % sd, correlation 0.8 per 40 s cycle,
-``ramp_env.scenarios.DemandVariation``), all drawn from the day's generator. No causal
+``ramp_env.road.scenarios.DemandVariation``), all drawn from the day's generator. No causal
 controller can foresee that noise beyond a few cycles. This study reruns the protocol study's
 comparison on the same validation days with the noise made part of the luck (the reset option
 ``scenario = {"variation": {"noise_source": "luck"}}``: each draw >= 1 brings its own noise, the

@@ -14,7 +14,7 @@ import numpy as np
 
 from baselines import ControllerContext, env_options, make_controller
 from ramp_env.plants import PLANTS
-from ramp_env.vector_env import RampMeteringVectorEnv
+from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 POLICIES = {"alinea-critical": "tab:olive", "hero": "tab:red"}
 

@@ -25,7 +25,7 @@ import numpy as np
 
 def perturb_diagrams_by_one_ulp() -> None:
     """Move every diagram's tabulated speeds one ulp towards +inf from now on (an emulated CPU)."""
-    from ramp_env import diagrams
+    from ramp_env.road import diagrams
 
     original = diagrams.Diagram.__post_init__
 
@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     from agents.protocol.references import REFERENCE, load, replay_reference, shipped_tasks, task_policy
     from agents.evaluation import run_task
     from agents.protocol.leaderboard import load_submission, submitted
-    from ramp_env.provenance import machine
+    from ramp_env.road.provenance import machine
     from ramp_env.suite import get_task
 
     tasks = shipped_tasks() if args.tasks == "shipped" else args.tasks.split(",")

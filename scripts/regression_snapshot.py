@@ -74,9 +74,9 @@ def differences(now: dict, stored: dict, same_machine: bool = True) -> list[str]
 
 
 def machine() -> dict[str, str]:
-    """This machine (:func:`ramp_env.provenance.machine`)."""
+    """This machine (:func:`ramp_env.road.provenance.machine`)."""
     sys.path.insert(0, str(ROOT))
-    from ramp_env.provenance import machine as this
+    from ramp_env.road.provenance import machine as this
 
     return this()
 

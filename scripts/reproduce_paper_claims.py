@@ -22,7 +22,7 @@ from agents.results import markdown_table
 from agents.rollout import RunSpec, run_policy
 from agents.seeds import parse_seeds
 from agents.statistics import mean_ci, paired_difference, summarize
-from ramp_env.network import paper_network
+from ramp_env.road.network import paper_network
 
 CONTROLLERS = ["no-metering", "fixed-time", "alinea-critical", "alinea", "pi-alinea", "ip"]
 #: The paper's sudden change is S2 at 2 lanes; ``lane-drop`` has it as a 07:30-08:30 incident,

@@ -9,26 +9,26 @@ with every upstream ramp at minimum green, and the usable storage (before the qu
 of the upstream ramps; then each ramp's peak demand against its minimum- and maximum-green flows.
 For a scenario with an incident model (``incident``): per eligible segment and incident type, the
 D/D/1 queue (veh) and its clearance (min) of a median-duration incident starting at the start
-window's middle and at its end (:func:`ramp_env.sizing.incident_queue`, no metering). For one
+window's middle and at its end (:func:`ramp_env.road.sizing.incident_queue`, no metering). For one
 with a weather model (``rain``, ``snow``): per merge and intensity class, the D/D/1 queue of a median-duration
-rain spell starting at the window's start, middle and end (:func:`ramp_env.sizing.rain_queue`). For
+rain spell starting at the window's start, middle and end (:func:`ramp_env.road.sizing.rain_queue`). For
 one with a calendar (``calendar``): a holiday's peaks and a planned event's load on each merge
-(:func:`ramp_env.sizing.event_load`). For one with roadworks (``roadworks``): per eligible segment,
+(:func:`ramp_env.road.sizing.event_load`). For one with roadworks (``roadworks``): per eligible segment,
 the capacity its work zone leaves and the D/D/1 queue of a closure lifted at the published window's
-start, middle and end (:func:`ramp_env.sizing.closure_queue`, pick-up on time, no metering).
+start, middle and end (:func:`ramp_env.road.sizing.closure_queue`, pick-up on time, no metering).
 """
 
 from __future__ import annotations
 
 import argparse
 
-from ramp_env.incidents import Incident
-from ramp_env.network import load_network, paper_network
-from ramp_env.scenarios import load_scenario
-from ramp_env.signals import SIGNAL
-from ramp_env.roadworks import Closure
-from ramp_env.sizing import closure_queue, event_load, incident_queue, merge_sizing, rain_queue
-from ramp_env.weather import Rain
+from ramp_env.road.incidents import Incident
+from ramp_env.road.network import load_network, paper_network
+from ramp_env.road.scenarios import load_scenario
+from ramp_env.road.signals import SIGNAL
+from ramp_env.road.roadworks import Closure
+from ramp_env.road.sizing import closure_queue, event_load, incident_queue, merge_sizing, rain_queue
+from ramp_env.road.weather import Rain
 
 
 def main() -> None:

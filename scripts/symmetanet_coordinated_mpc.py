@@ -40,8 +40,8 @@ def main() -> None:
                             np.interp(time_h, (0.0, 0.15, 0.35, 0.5), (500, 1500, 1500, 500)))).T
         rho0, v0, flow_eq = [22, 22, 22.5, 24, 30, 32], [80, 80, 78, 72.5, 66, 62], "out"
     else:
-        from ramp_env.dynamics import SimConfig, Simulator
-        from ramp_env.task import EnvConfig
+        from ramp_env.plants.simulator import SimConfig, Simulator
+        from ramp_env.task.metering import EnvConfig
 
         net_, scen = EnvConfig(scenario="hegyi2005").network_and_scenario()
         sim = Simulator(net_, scen, SimConfig(plant="metanet", dt_s=10.0), n=1)

@@ -23,11 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ramp_env.dynamics import SimConfig, Simulator
+from ramp_env.plants.simulator import SimConfig, Simulator
 from ramp_env.plants import CtmParams
-from ramp_env.provenance import machine
-from ramp_env.network import paper_network
-from ramp_env.scenarios import load_scenario
+from ramp_env.road.provenance import machine
+from ramp_env.road.network import paper_network
+from ramp_env.road.scenarios import load_scenario
 
 STORED = Path(__file__).resolve().parents[1] / "tests" / "fixtures" / "trajectory_digests.json"
 

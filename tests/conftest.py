@@ -17,13 +17,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ramp_env.diagrams import Diagram, triangular
+from ramp_env.road.diagrams import Diagram, triangular
 from dataclasses import fields
 
-from ramp_env.dynamics import SimConfig, Simulator
+from ramp_env.plants.simulator import SimConfig, Simulator
 from ramp_env.plants import CtmParams
-from ramp_env.network import Network, OnRamp, Segment
-from ramp_env.scenarios import DemandProfile, DemandVariation, Scenario
+from ramp_env.road.network import Network, OnRamp, Segment
+from ramp_env.road.scenarios import DemandProfile, DemandVariation, Scenario
 
 
 def load_script(name: str):

@@ -13,11 +13,11 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 from baselines import ControllerContext, Measurements, make_controller
-from ramp_env.env import RampMeteringEnv
-from ramp_env.history import History
-from ramp_env.sb3_vec_env import RampMeteringVecEnv
-from ramp_env.task import sub_env_seeds
-from ramp_env.vector_env import RampMeteringVectorEnv
+from ramp_env.envs.env import RampMeteringEnv
+from ramp_env.task.history import History
+from ramp_env.envs.sb3_vec_env import RampMeteringVecEnv
+from ramp_env.task.metering import sub_env_seeds
+from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 SEEDS = [11, 12]
 
@@ -200,7 +200,7 @@ def test_reward_baseline_subtracts_the_same_day_without_metering_on_every_face()
 
 
 def test_observation_records_render_the_names_and_carry_feature_subject_and_lag():
-    from ramp_env.observations import ELAPSED, RAMP_FLOW, ObservationEntry
+    from ramp_env.task.observations import ELAPSED, RAMP_FLOW, ObservationEntry
 
     env = RampMeteringEnv(observation="rich", history_cycles=2)
     records = env.task.observation_records()

@@ -61,7 +61,7 @@ def test_harness_on_two_seeds_and_the_same_numbers_everywhere(tmp_path, tiny_mod
     assert f"{row['tts']:.0f} ± {row['tts_ci95']:.0f}" in paths["markdown"].read_text()
     assert paths["csv"].read_text().count("\n") == 7
     # a single env run gives the same KPIs as the harness's vector env
-    from ramp_env.env import RampMeteringEnv
+    from ramp_env.envs.env import RampMeteringEnv
 
     env = RampMeteringEnv(metering=False, observation="rich")
     env.reset(seed=1)

@@ -8,8 +8,8 @@ import pytest
 from baselines import (AdaptiveSetpoint, Alinea, ControllerContext, IntelligentProportional, IpParams, Measurements,
                        QueueManagement, env_options, make_controller)
 from baselines.ip import algebraic_weights
-from ramp_env.env import RampMeteringEnv
-from ramp_env.vector_env import RampMeteringVectorEnv
+from ramp_env.envs.env import RampMeteringEnv
+from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 NAMES = ["no-metering", "fixed-time", "alinea-critical", "alinea", "pi-alinea", "ip", "hero"]
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from conftest import constant_scenario, ctm_config, road, run_cycles
 
-from ramp_env.diagrams import hcm
-from ramp_env.dynamics import SimConfig, Simulator
-from ramp_env.network import OnRamp
-from ramp_env.scenarios import DemandProfile, DemandVariation, Scenario
+from ramp_env.road.diagrams import hcm
+from ramp_env.plants.simulator import SimConfig, Simulator
+from ramp_env.road.network import OnRamp
+from ramp_env.road.scenarios import DemandProfile, DemandVariation, Scenario
 
 DIAGRAM = hcm(105.0, 2000.0, 0.85, 80.0)
 CAP2 = 2 * DIAGRAM.capacity_vehph_per_lane  # the 2-lane bottleneck of the lane-drop road
@@ -134,7 +134,7 @@ def test_broken_bottleneck_discharges_one_minus_eps_of_capacity_and_recovers_onl
 
 
 def test_a_cleared_incident_queue_discharges_at_the_dropped_rate_until_it_dissolves():
-    from ramp_env.scenarios import LaneChange
+    from ramp_env.road.scenarios import LaneChange
 
     net = road([(3.0, 3), (2.0, 3)], DIAGRAM, cell_length_km=0.5)
     cap3 = 3 * DIAGRAM.capacity_vehph_per_lane

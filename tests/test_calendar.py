@@ -14,11 +14,11 @@ import ramp_env  # noqa: F401  (registers the ids)
 from baselines.base import Measurements
 from baselines.schedules import CalendarSchedule
 from conftest import assert_schedule_at_defaults_is_its_base, run_tampered, study_quoted
-from ramp_env.day_types import DAY_TYPES, CalendarModel, calendar_model_from_dict
-from ramp_env.dynamics import Simulator
-from ramp_env.network import paper_network
-from ramp_env.scenarios import load_scenario
-from ramp_env.sizing import event_load
+from ramp_env.road.day_types import DAY_TYPES, CalendarModel, calendar_model_from_dict
+from ramp_env.plants.simulator import Simulator
+from ramp_env.road.network import paper_network
+from ramp_env.road.scenarios import load_scenario
+from ramp_env.road.sizing import event_load
 from ramp_env.suite import get_task
 
 NET = paper_network()

@@ -16,8 +16,8 @@ from agents.results import markdown_table
 from agents.rollout import RunSpec
 from agents.seeds import format_seeds, parse_seeds
 from agents.statistics import summarize
-from ramp_env.env import RampMeteringEnv
-from ramp_env.network import load_network
+from ramp_env.envs.env import RampMeteringEnv
+from ramp_env.road.network import load_network
 
 from conftest import doc_block
 

@@ -1,19 +1,19 @@
 """Configuration validation, in one place: every bad option or parameter raises ValueError naming the
 field and its allowed range (unknown names list the valid ones), for the signals
-(:class:`~ramp_env.signals.SignalConfig`), each plant's parameters (:class:`~ramp_env.plants.CtmParams`,
-:class:`~ramp_env.plants.MetanetParams`), the simulator (:class:`~ramp_env.dynamics.SimConfig`, CFL
-on a network) and the env options (:class:`~ramp_env.task.EnvConfig`, through the env)."""
+(:class:`~ramp_env.road.signals.SignalConfig`), each plant's parameters (:class:`~ramp_env.plants.CtmParams`,
+:class:`~ramp_env.plants.MetanetParams`), the simulator (:class:`~ramp_env.plants.simulator.SimConfig`, CFL
+on a network) and the env options (:class:`~ramp_env.task.metering.EnvConfig`, through the env)."""
 
 from __future__ import annotations
 
 import pytest
 
-from ramp_env.dynamics import SimConfig, Simulator
-from ramp_env.env import RampMeteringEnv
-from ramp_env.network import paper_network
+from ramp_env.plants.simulator import SimConfig, Simulator
+from ramp_env.envs.env import RampMeteringEnv
+from ramp_env.road.network import paper_network
 from ramp_env.plants import CtmParams, MetanetParams
-from ramp_env.scenarios import load_scenario
-from ramp_env.signals import SignalConfig
+from ramp_env.road.scenarios import load_scenario
+from ramp_env.road.signals import SignalConfig
 
 CASES = [
     # the signals

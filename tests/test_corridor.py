@@ -18,13 +18,13 @@ from baselines.tuned import INFORMED_TUNED
 from baselines import ControllerContext, Hero, make_controller
 from baselines.mpc import ModelPredictiveControl, MpcParams
 from baselines.oracle import OracleParams, plan_days
-from ramp_env.dynamics import SimConfig, Simulator
-from ramp_env.env import RampMeteringEnv
-from ramp_env.scenarios import load_scenario
-from ramp_env.sizing import merge_sizing
+from ramp_env.plants.simulator import SimConfig, Simulator
+from ramp_env.envs.env import RampMeteringEnv
+from ramp_env.road.scenarios import load_scenario
+from ramp_env.road.sizing import merge_sizing
 from ramp_env.suite import get_task
-from ramp_env.task import EnvConfig, sub_env_seeds
-from ramp_env.vector_env import RampMeteringVectorEnv
+from ramp_env.task.metering import EnvConfig, sub_env_seeds
+from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 TASK = get_task("corridor")
 
@@ -91,7 +91,7 @@ def test_pettingzoo_face_one_agent_per_ramp():
     pytest.importorskip("pettingzoo")
     from pettingzoo.test import parallel_api_test
 
-    from ramp_env.parallel_env import RampMeteringParallelEnv
+    from ramp_env.envs.parallel_env import RampMeteringParallelEnv
 
     parallel_api_test(RampMeteringParallelEnv(**TASK.env_options()), num_cycles=20)
     par = RampMeteringParallelEnv(**TASK.env_options())

@@ -6,7 +6,7 @@ import pytest
 from agents.actors import ControllerActor
 from agents.distill import DistillParams, Features, Student, StudentActor, rollout, teacher_plans
 from ramp_env.suite import get_task
-from ramp_env.vector_env import RampMeteringVectorEnv
+from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 
 def test_features_are_the_observation_and_its_exponential_averages():

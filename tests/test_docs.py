@@ -16,11 +16,11 @@ import pytest
 
 from agents import cli
 from agents.doc_tables import GENERATED, INFO
-from ramp_env.actions import ACTION_TYPES
-from ramp_env.env import RampMeteringEnv
-from ramp_env.observations import OBSERVATION_TYPES
+from ramp_env.task.actions import ACTION_TYPES
+from ramp_env.envs.env import RampMeteringEnv
+from ramp_env.task.observations import OBSERVATION_TYPES
 from ramp_env.options import spec_of
-from ramp_env.task import EnvConfig
+from ramp_env.task.metering import EnvConfig
 
 from conftest import doc_pages, load_script
 

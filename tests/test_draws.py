@@ -6,8 +6,8 @@ import pytest
 from agents.evaluation import run_task
 from agents.protocol.stochastic_plan import PLAN_DRAWS, cases, replay_on_draws
 from baselines.planning import Rollout
-from ramp_env.env import RampMeteringEnv
-from ramp_env.vector_env import RampMeteringVectorEnv
+from ramp_env.envs.env import RampMeteringEnv
+from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 
 def _reset(draws, seed=7, **options):

@@ -8,10 +8,10 @@ from conftest import constant_scenario, make_sim, road, run_cycles
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ramp_env.diagrams import greenshields, triangular
-from ramp_env.dynamics import SimConfig, Simulator
-from ramp_env.network import OnRamp, paper_network
-from ramp_env.scenarios import load_scenario
+from ramp_env.road.diagrams import greenshields, triangular
+from ramp_env.plants.simulator import SimConfig, Simulator
+from ramp_env.road.network import OnRamp, paper_network
+from ramp_env.road.scenarios import load_scenario
 from ramp_env.units import jam_density_vehpkm
 
 VF, OC = 100.0, 10.0  # triangular law of the toy roads: free speed km/h, critical occupancy %

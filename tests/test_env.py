@@ -13,10 +13,10 @@ from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import ramp_env
-from ramp_env.env import RampMeteringEnv
-from ramp_env.sb3_vec_env import RampMeteringVecEnv
-from ramp_env.task import sub_env_seeds
-from ramp_env.vector_env import RampMeteringVectorEnv
+from ramp_env.envs.env import RampMeteringEnv
+from ramp_env.envs.sb3_vec_env import RampMeteringVecEnv
+from ramp_env.task.metering import sub_env_seeds
+from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 IDS = ["ramp_env/RampMetering-v2", "ramp_env/RampMeteringLaneDrop-v2"]
 
@@ -258,7 +258,7 @@ def test_single_native_vector_and_sb3_faces_agree():
 
 
 def test_a_longer_custom_scenario_runs_to_its_own_horizon(tmp_path):
-    from ramp_env.scenarios import load_scenario
+    from ramp_env.road.scenarios import load_scenario
 
     scen = load_scenario("nominal").with_overrides(name="long", end_h=11.0)  # 5 h: 450 cycles
     env = gym.make("ramp_env/RampMetering-v2", scenario=scen)

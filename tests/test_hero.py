@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from baselines import ControllerContext, Hero, HeroParams, Measurements, make_controller
-from ramp_env.vector_env import RampMeteringVectorEnv
+from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 CYCLE_S, SAT = 40.0, 1800.0
 

@@ -52,7 +52,7 @@ def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 def test_no_import_circle_in_the_env_package():
     graph = _module_imports("ramp_env")
-    assert len(graph) > 30 and "ramp_env.task" in graph["ramp_env.env"]  # the scan sees the package
+    assert len(graph) > 30 and "ramp_env.task.metering" in graph["ramp_env.envs.env"]  # the scan sees the package
     assert _cycle(graph) is None, f"import circle: {' -> '.join(_cycle(graph))}"
     assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]  # the check finds one
 
@@ -129,3 +129,24 @@ def test_the_cli_package_has_no_module_over_300_lines():
     assert len(modules) >= 5
     long = {p.name: n for p in modules if (n := len(p.read_text().splitlines())) > 300}
     assert not long, long
+
+
+#: ramp_env's layers, lowest first: a module may import its own layer's modules and those of the layers below.
+LAYERS = ("ramp_env.units ramp_env.options ramp_env.bundle", "ramp_env.road", "ramp_env.plants", "ramp_env.task",
+          "ramp_env.envs ramp_env.suite ramp_env")
+
+
+def _layer(module: str) -> int:
+    """The index in :data:`LAYERS` of ``module``'s layer."""
+    for i, prefixes in enumerate(LAYERS):
+        if any(module == p or (p != "ramp_env" and module.startswith(p + ".")) for p in prefixes.split()):
+            return i
+    raise AssertionError(f"{module} is in no layer")
+
+
+def test_the_env_package_imports_one_way_down_its_layers():
+    graph = _module_imports("ramp_env")
+    assert {"ramp_env.road.network", "ramp_env.plants.simulator", "ramp_env.task.metering", "ramp_env.envs.env"} <= set(graph)
+    assert _layer("ramp_env.road.network") < _layer("ramp_env.plants.ctm") < _layer("ramp_env.task.actions")
+    upward = sorted(f"{m} -> {i}" for m, imps in graph.items() for i in imps if _layer(i) > _layer(m))
+    assert not upward, f"imports up the layers: {upward}"

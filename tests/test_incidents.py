@@ -9,12 +9,12 @@ import pytest
 
 import ramp_env  # noqa: F401  (registers the ids)
 from conftest import mpc_plans_until
-from ramp_env.dynamics import SimConfig, Simulator
-from ramp_env.incidents import HCM2010_EXHIBIT_10_17, Incident, IncidentModel, incident_model_from_dict
-from ramp_env.network import paper_network
-from ramp_env.scenarios import load_scenario, scenario_from_dict
+from ramp_env.plants.simulator import SimConfig, Simulator
+from ramp_env.road.incidents import HCM2010_EXHIBIT_10_17, Incident, IncidentModel, incident_model_from_dict
+from ramp_env.road.network import paper_network
+from ramp_env.road.scenarios import load_scenario, scenario_from_dict
 from ramp_env.suite import get_task
-from ramp_env.task import EnvConfig, MeteringTask
+from ramp_env.task.metering import EnvConfig, MeteringTask
 
 NET = paper_network()
 SCEN = load_scenario("incident")
@@ -195,7 +195,7 @@ def test_incident_task_in_the_suite():
 
 
 def test_sizing_arithmetic_of_an_incident():
-    from ramp_env.sizing import arrivals_at, incident_queue
+    from ramp_env.road.sizing import arrivals_at, incident_queue
 
     t = np.arange(SCEN.start_h, SCEN.end_h, 1.0 / 60.0)
     cap = 3 * NET.segments[NET.segment_index("S1")].diagram.capacity_vehph_per_lane

@@ -6,13 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ramp_env.dynamics import SimConfig, Simulator
-from ramp_env.env import RampMeteringEnv
-from ramp_env.diagrams import MetanetSegment
+from ramp_env.plants.simulator import SimConfig, Simulator
+from ramp_env.envs.env import RampMeteringEnv
+from ramp_env.road.diagrams import MetanetSegment
 from ramp_env.plants import MetanetParams
-from ramp_env.network import paper_network
-from ramp_env.scenarios import load_scenario
-from ramp_env.task import EnvConfig
+from ramp_env.road.network import paper_network
+from ramp_env.road.scenarios import load_scenario
+from ramp_env.task.metering import EnvConfig
 
 HEGYI = {"tau_s": 18.0, "nu_km2ph": 60.0, "kappa_vehpkmpl": 40.0, "delta": 0.0122, "rho_max_vehpkmpl": 180.0}
 #: Hegyi (2004, Section 6.1.2)'s initial state, per lane (veh/km/lane, km/h), as the scenario ships it.
@@ -153,8 +153,8 @@ def test_metanet_env_passes_the_checkers_and_faces_agree():
 
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-    from ramp_env.sb3_vec_env import RampMeteringVecEnv
-    from ramp_env.vector_env import RampMeteringVectorEnv
+    from ramp_env.envs.sb3_vec_env import RampMeteringVecEnv
+    from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
     check_env(gym.make("ramp_env/RampMetering-v2", plant="metanet").unwrapped)
     sb3_check_env(gym.make("ramp_env/RampMetering-v2", plant="metanet"))

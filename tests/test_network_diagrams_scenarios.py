@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ramp_env import diagrams as dg
-from ramp_env.dynamics import SimConfig, Simulator
-from ramp_env.network import load_network, network_from_dict, paper_network
-from ramp_env.scenarios import load_scenario, scenario_from_dict
+from ramp_env.road import diagrams as dg
+from ramp_env.plants.simulator import SimConfig, Simulator
+from ramp_env.road.network import load_network, network_from_dict, paper_network
+from ramp_env.road.scenarios import load_scenario, scenario_from_dict
 from conftest import load_script
 
 FIX = Path(__file__).parent / "fixtures"
@@ -224,7 +224,7 @@ def test_demand_variation_is_seeded():
 
 
 def test_nominal_scenario_meets_the_sizing_rule_stated_in_its_file():
-    from ramp_env.sizing import critical_merge, merge_sizing
+    from ramp_env.road.sizing import critical_merge, merge_sizing
 
     net, scen = paper_network(), load_scenario("nominal")
     m = critical_merge(net, scen)

@@ -102,7 +102,7 @@ def test_a_model_folder_of_your_own_sb3_code_needs_only_model_zip(tmp_path):
     vecnormalize.pkl): the training env options' defaults, observations as the env gives them."""
     from stable_baselines3 import PPO
 
-    from ramp_env.sb3_vec_env import RampMeteringVecEnv
+    from ramp_env.envs.sb3_vec_env import RampMeteringVecEnv
 
     (tmp_path / "mine").mkdir()
     PPO("MlpPolicy", RampMeteringVecEnv(2), n_steps=8, batch_size=8, policy_kwargs={"net_arch": [8]},

@@ -9,8 +9,8 @@ pytest.importorskip("pettingzoo")
 
 from pettingzoo.test import parallel_api_test  # noqa: E402
 
-from ramp_env.env import RampMeteringEnv  # noqa: E402
-from ramp_env.parallel_env import RampMeteringParallelEnv  # noqa: E402
+from ramp_env.envs.env import RampMeteringEnv  # noqa: E402
+from ramp_env.envs.parallel_env import RampMeteringParallelEnv  # noqa: E402
 from ramp_env.units import density_vehpkm  # noqa: E402
 
 

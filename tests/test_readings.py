@@ -9,9 +9,9 @@ from dataclasses import fields
 import numpy as np
 
 from baselines import Measurements
-from ramp_env.env import RampMeteringEnv
-from ramp_env.info import ENTRIES
-from ramp_env.measurements import COPIED, FLOATS
+from ramp_env.envs.env import RampMeteringEnv
+from ramp_env.task.info import ENTRIES
+from ramp_env.task.measurements import COPIED, FLOATS
 from ramp_env.plants.base import CycleArrays
 
 

@@ -10,11 +10,11 @@ from baselines.cmaes import BatchedCMAES
 from baselines.mpc import ModelPredictiveControl, MpcParams
 from baselines.oracle import OracleParams, plan_days
 from baselines.planning import GreenCodec, Rollout
-from ramp_env.diagrams import hcm
-from ramp_env.dynamics import Simulator
-from ramp_env.network import OnRamp
-from ramp_env.scenarios import DemandProfile, DemandVariation, Scenario
-from ramp_env.vector_env import RampMeteringVectorEnv
+from ramp_env.road.diagrams import hcm
+from ramp_env.plants.simulator import Simulator
+from ramp_env.road.network import OnRamp
+from ramp_env.road.scenarios import DemandProfile, DemandVariation, Scenario
+from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 DIAGRAM = hcm(105.0, 2000.0, 0.85, 80.0)
 CAP = 3 * DIAGRAM.capacity_vehph_per_lane

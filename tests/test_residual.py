@@ -15,7 +15,7 @@ from agents.residual import ResidualActor, ResidualCore, ResidualSpec, ResidualV
 from agents.rollout import Policy
 from agents.training import train
 from baselines import ControllerContext
-from ramp_env.sb3_vec_env import RampMeteringVecEnv
+from ramp_env.envs.sb3_vec_env import RampMeteringVecEnv
 from ramp_env.suite import get_task
 
 DAYS = [100, 101]

@@ -16,9 +16,9 @@ from gymnasium.error import ResetNeeded
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import ramp_env
-from ramp_env.env import RampMeteringEnv
-from ramp_env.task import UnknownOptionError, sub_env_seeds
-from ramp_env.vector_env import RampMeteringVectorEnv
+from ramp_env.envs.env import RampMeteringEnv
+from ramp_env.task.metering import UnknownOptionError, sub_env_seeds
+from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 ID = "ramp_env/RampMetering-v2"
 H = ramp_env.HORIZON_CYCLES
@@ -51,7 +51,7 @@ def test_record_episode_statistics_vector_wrapper_on_the_native_vector_env():
 def test_sb3_vec_monitor_owns_episode_and_the_kpis_stay():
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from ramp_env.sb3_vec_env import RampMeteringVecEnv
+    from ramp_env.envs.sb3_vec_env import RampMeteringVecEnv
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # (E) no "already wrapped with a Monitor" warning
@@ -188,7 +188,7 @@ def test_every_info_leaf_has_a_dtype():
 def test_sb3_vec_env_methods_honour_indices_and_run_once():
     from stable_baselines3.common.monitor import Monitor
 
-    from ramp_env.sb3_vec_env import RampMeteringVecEnv
+    from ramp_env.envs.sb3_vec_env import RampMeteringVecEnv
 
     def fresh():
         v = RampMeteringVecEnv(2)

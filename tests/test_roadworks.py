@@ -14,11 +14,11 @@ import ramp_env  # noqa: F401  (registers the ids)
 from baselines.base import Measurements
 from baselines.schedules import RoadworksSchedule
 from conftest import assert_schedule_at_defaults_is_its_base, ci_text, run_tampered, study_quoted, task_day, task_env
-from ramp_env.dynamics import Simulator
-from ramp_env.network import paper_network
-from ramp_env.roadworks import HCM2010_SHORT_TERM_WORK_ZONE_PCPHPL, Closure, RoadworksModel, roadworks_model_from_dict
-from ramp_env.scenarios import load_scenario, scenario_from_dict
-from ramp_env.sizing import closure_queue
+from ramp_env.plants.simulator import Simulator
+from ramp_env.road.network import paper_network
+from ramp_env.road.roadworks import HCM2010_SHORT_TERM_WORK_ZONE_PCPHPL, Closure, RoadworksModel, roadworks_model_from_dict
+from ramp_env.road.scenarios import load_scenario, scenario_from_dict
+from ramp_env.road.sizing import closure_queue
 from ramp_env.suite import get_task
 
 NET = paper_network()
@@ -201,7 +201,7 @@ def test_the_roadworks_page_quotes_its_tuning_files_and_the_capacity_left():
 def test_mpc_plans_with_the_published_closure_and_holds_an_overrun():
     from conftest import mpc_plans_until
 
-    from ramp_env.task import EnvConfig, MeteringTask
+    from ramp_env.task.metering import EnvConfig, MeteringTask
 
     task = MeteringTask(EnvConfig(scenario="roadworks"), 1)
     task.reset(np.array([0]), [np.random.default_rng(5)])  # S2, published 06:31, lifted 19 min late
@@ -233,7 +233,7 @@ def test_the_roadworks_page_quotes_the_protocol_study_and_says_there_is_no_room(
 def test_mpc_plans_an_on_time_pick_up_as_published():
     from conftest import mpc_plans_until
 
-    from ramp_env.task import EnvConfig, MeteringTask
+    from ramp_env.task.metering import EnvConfig, MeteringTask
 
     task = MeteringTask(EnvConfig(scenario="roadworks"), 1)
     task.reset(np.array([0]), [np.random.default_rng(5)])

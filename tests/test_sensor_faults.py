@@ -1,4 +1,4 @@
-"""Detector faults (ramp_env.sensor_faults): validation, the chain's shares, held and stuck readings,
+"""Detector faults (ramp_env.task.sensor_faults): validation, the chain's shares, held and stuck readings,
 flags in the observation and info, determinism on every face, the controllers' hold."""
 
 from __future__ import annotations
@@ -11,13 +11,13 @@ from gymnasium.utils.env_checker import check_env
 import ramp_env  # noqa: F401  (registers the ids)
 from baselines.alinea import Alinea
 from baselines.base import ControllerContext, Measurements
-from ramp_env.env import RampMeteringEnv
-from ramp_env.observations import FAULT
-from ramp_env.parallel_env import RampMeteringParallelEnv
-from ramp_env.sb3_vec_env import RampMeteringVecEnv
-from ramp_env.sensor_faults import DROPOUT, OK, STUCK, SensorFaults
+from ramp_env.envs.env import RampMeteringEnv
+from ramp_env.task.observations import FAULT
+from ramp_env.envs.parallel_env import RampMeteringParallelEnv
+from ramp_env.envs.sb3_vec_env import RampMeteringVecEnv
+from ramp_env.task.sensor_faults import DROPOUT, OK, STUCK, SensorFaults
 from ramp_env.suite import get_task
-from ramp_env.task import EnvConfig, MeteringTask, sub_env_seeds
+from ramp_env.task.metering import EnvConfig, MeteringTask, sub_env_seeds
 
 #: Short faults, so that a few dozen cycles see onsets and recoveries.
 BUSY = {"dropout_share": 0.3, "dropout_mean_min": 4.0, "stuck_share": 0.1, "stuck_mean_min": 4.0}

@@ -15,7 +15,7 @@ from agents.registry import resolve_policy
 from agents.rollout import Policy
 from agents.shared_policy import FACE, PerRampVecEnv, SharedActor, task_envs, train_shared
 from agents.training import train
-from ramp_env.parallel_env import RampMeteringParallelEnv
+from ramp_env.envs.parallel_env import RampMeteringParallelEnv
 from ramp_env.suite import get_task
 
 OPTIONS = {"action": "setpoint", "history_cycles": 2}

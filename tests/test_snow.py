@@ -11,11 +11,11 @@ import ramp_env  # noqa: F401  (registers the ids)
 from agents.protocol.references import canonical
 from baselines.schedules import WeatherSchedule
 from conftest import assert_schedule_at_defaults_is_its_base, run_tampered, task_env
-from ramp_env.network import paper_network
-from ramp_env.scenarios import load_scenario
-from ramp_env.sizing import rain_queue
+from ramp_env.road.network import paper_network
+from ramp_env.road.scenarios import load_scenario
+from ramp_env.road.sizing import rain_queue
 from ramp_env.suite import get_task
-from ramp_env.weather import (HCM2010_EXHIBIT_10_15_SNOW, SNOW_FREE_SPEED_REDUCTION, Rain, WeatherModel,
+from ramp_env.road.weather import (HCM2010_EXHIBIT_10_15_SNOW, SNOW_FREE_SPEED_REDUCTION, Rain, WeatherModel,
                               weather_model_from_dict)
 
 NET = paper_network()

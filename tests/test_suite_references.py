@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import ramp_env
-from ramp_env import diagrams
+from ramp_env.road import diagrams
 
 from agents import cli
 from agents.evaluation import run_task

@@ -105,9 +105,9 @@ def toy(monkeypatch):
 
 @pytest.mark.slow
 def test_a_toy_third_plant_runs_behind_every_face_after_one_registry_line(toy):
-    from ramp_env.env import RampMeteringEnv
-    from ramp_env.sb3_vec_env import RampMeteringVecEnv
-    from ramp_env.vector_env import RampMeteringVectorEnv
+    from ramp_env.envs.env import RampMeteringEnv
+    from ramp_env.envs.sb3_vec_env import RampMeteringVecEnv
+    from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
     env = RampMeteringEnv(plant="toy", action="seconds")
     _, info = env.reset(seed=1)

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from baselines.tuned import INFORMED_TUNED
-from ramp_env.diagrams import triangular
-from ramp_env.dynamics import SimConfig, Simulator
-from ramp_env.network import Gantry, Network, Segment, SpeedLimits, network_from_dict, paper_network
+from ramp_env.road.diagrams import triangular
+from ramp_env.plants.simulator import SimConfig, Simulator
+from ramp_env.road.network import Gantry, Network, Segment, SpeedLimits, network_from_dict, paper_network
 from ramp_env.units import VEHICLE_LENGTH_KM
 from tests.conftest import constant_scenario
 
@@ -147,9 +147,9 @@ def test_vsl_env_passes_the_checkers_and_three_faces_agree(plant):
     from gymnasium.utils.env_checker import check_env
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-    from ramp_env.env import RampMeteringEnv
-    from ramp_env.sb3_vec_env import RampMeteringVecEnv
-    from ramp_env.vector_env import RampMeteringVectorEnv
+    from ramp_env.envs.env import RampMeteringEnv
+    from ramp_env.envs.sb3_vec_env import RampMeteringVecEnv
+    from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
     opts = {"plant": plant, "vsl": True}
     check_env(gym.make("ramp_env/RampMetering-v2", **opts).unwrapped)
@@ -174,7 +174,7 @@ def test_vsl_env_passes_the_checkers_and_three_faces_agree(plant):
 
 
 def test_vsl_extends_action_observation_and_info_and_the_limits_act():
-    from ramp_env.env import RampMeteringEnv
+    from ramp_env.envs.env import RampMeteringEnv
 
     env = RampMeteringEnv(vsl=True)
     assert env.action_space.shape == (5,) and env.observation_space.shape == (16,)
@@ -200,7 +200,7 @@ def test_vsl_extends_action_observation_and_info_and_the_limits_act():
 
 
 def test_vsl_discrete_form_and_bad_actions_change_nothing():
-    from ramp_env.env import RampMeteringEnv
+    from ramp_env.envs.env import RampMeteringEnv
 
     env = RampMeteringEnv(vsl=True, action="discrete")
     np.testing.assert_array_equal(env.action_space.nvec, [15, 15, 15, 7, 7])
@@ -217,8 +217,8 @@ def test_vsl_discrete_form_and_bad_actions_change_nothing():
 
 
 def test_vsl_needs_gantries_and_the_pettingzoo_face_refuses_it(tmp_path):
-    from ramp_env.env import RampMeteringEnv
-    from ramp_env.parallel_env import RampMeteringParallelEnv
+    from ramp_env.envs.env import RampMeteringEnv
+    from ramp_env.envs.parallel_env import RampMeteringParallelEnv
 
     from importlib import resources
 
@@ -234,7 +234,7 @@ def test_vsl_needs_gantries_and_the_pettingzoo_face_refuses_it(tmp_path):
 
 
 def test_max_change_holds_between_cycles():
-    from ramp_env.env import RampMeteringEnv
+    from ramp_env.envs.env import RampMeteringEnv
     from dataclasses import replace
 
     net = paper_network()
@@ -254,7 +254,7 @@ def test_max_change_holds_between_cycles():
 
 def test_mtfc_lowers_the_limit_while_its_bottleneck_is_above_the_setpoint_and_releases_it_below():
     from baselines import ControllerContext, make_controller
-    from ramp_env.env import RampMeteringEnv
+    from ramp_env.envs.env import RampMeteringEnv
 
     env = RampMeteringEnv(vsl=True, observation="rich")
     ctx = ControllerContext.from_env(env)
@@ -279,7 +279,7 @@ def test_mtfc_lowers_the_limit_while_its_bottleneck_is_above_the_setpoint_and_re
 
 def test_mpc_plans_both_actuators_within_the_env_rules():
     from baselines.mpc import ModelPredictiveControl, MpcParams
-    from ramp_env.vector_env import RampMeteringVectorEnv
+    from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
     venv = RampMeteringVectorEnv(2, scenario="hegyi2005", plant="metanet", vsl=True)
     venv.reset(seed=[0, 1])
@@ -297,7 +297,7 @@ def test_mpc_plans_both_actuators_within_the_env_rules():
 
 def test_the_oracle_with_limits_is_never_worse_than_its_warm_starts_and_replays_exactly():
     from baselines.oracle import OracleParams, plan_days
-    from ramp_env.vector_env import RampMeteringVectorEnv
+    from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
     venv = RampMeteringVectorEnv(1, scenario="hegyi2005", plant="metanet", vsl=True)
     venv.reset(seed=[0])
@@ -352,7 +352,7 @@ def test_the_hegyi_table_of_the_docs_recomputes(tmp_path):
     recompute within 1e-9 on any machine; mpc's rows bit for bit on the machine that made the file
     (elsewhere its CMA-ES may take another path: docs/vsl.md; metering within 1 %)."""
     from tests.conftest import load_script
-    from ramp_env.provenance import machine
+    from ramp_env.road.provenance import machine
 
     shipped = json.loads((Path(__file__).resolve().parents[1] / "docs" / "hegyi_vsl.json").read_text())
     stored = {r["run"]: r["tts_vehh"] for r in shipped["runs"]}

@@ -13,12 +13,12 @@ from baselines.base import Measurements
 from baselines.schedules import WeatherSchedule
 from conftest import (assert_schedule_at_defaults_is_its_base, ci_text, mpc_plans_until, run_tampered, study_quoted,
                       task_day, task_env)
-from ramp_env.dynamics import Simulator
-from ramp_env.network import paper_network
-from ramp_env.scenarios import load_scenario, scenario_from_dict
-from ramp_env.sizing import rain_queue
+from ramp_env.plants.simulator import Simulator
+from ramp_env.road.network import paper_network
+from ramp_env.road.scenarios import load_scenario, scenario_from_dict
+from ramp_env.road.sizing import rain_queue
 from ramp_env.suite import get_task
-from ramp_env.weather import HCM2010_EXHIBIT_10_15_RAIN, Rain, WeatherModel, weather_model_from_dict
+from ramp_env.road.weather import HCM2010_EXHIBIT_10_15_RAIN, Rain, WeatherModel, weather_model_from_dict
 
 NET = paper_network()
 SCEN = load_scenario("rain")
@@ -164,7 +164,7 @@ def test_weather_controller_at_its_defaults_is_the_tuned_controller():
 
 
 def test_mpc_sees_the_rain_only_once_it_falls():
-    from ramp_env.task import EnvConfig, MeteringTask
+    from ramp_env.task.metering import EnvConfig, MeteringTask
 
     task = MeteringTask(EnvConfig(scenario="rain"), 1)
     task.reset(np.array([0]), [np.random.default_rng(4)])

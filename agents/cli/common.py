@@ -9,7 +9,7 @@ import sys
 from typing import TYPE_CHECKING, Any, Callable
 
 from ramp_env.plants import PLANTS
-from ramp_env.signals import SIGNAL
+from ramp_env.road.signals import SIGNAL
 
 if TYPE_CHECKING:
     from agents.rollout import RunSpec

@@ -14,7 +14,7 @@ from agents.cli.common import (SCENARIO_HELP, AddParser, fraction, green_s, mess
                                non_negative_int, plant_options, positive_int, progress_bar, road_options, run_options,
                                run_spec, task_option)
 from ramp_env.plants.ctm import BREAKDOWN_MODELS, CtmParams
-from ramp_env.signals import SIGNAL
+from ramp_env.road.signals import SIGNAL
 
 if TYPE_CHECKING:
     from agents.rollout import RunSpec

@@ -30,7 +30,7 @@ from agents.protocol import DATA_DIR
 from agents.protocol.references import REFERENCES_DIR, load, load_or_none
 from agents.protocol.score import resolve_on, score_records
 from agents.registry import agent_kinds
-from ramp_env.provenance import machine
+from ramp_env.road.provenance import machine
 from ramp_env.suite import FILE_TASKS, TASKS, get_task
 
 #: Shipped run records of agents scored like any new method (not warm starts of the references).

@@ -42,10 +42,10 @@ from agents.registry import agent_kinds, resolve_policy
 from agents.rollout import Policy, RunSpec, run_policy
 from baselines.oracle import OracleParams, plan_task
 from baselines.tuned import TUNED, is_available
-from ramp_env.provenance import machine
+from ramp_env.road.provenance import machine
 from ramp_env.suite import TASKS, SuiteTask, context_key, get_task
-from ramp_env.task import EnvConfig
-from ramp_env.vector_env import RampMeteringVectorEnv
+from ramp_env.task.metering import EnvConfig
+from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 #: Where score version 1's references ship (one JSON and one plan file per task).
 REFERENCES_DIR = DATA_DIR / "references"
@@ -93,7 +93,7 @@ DARK_TTS_RTOL = 1e-6
 
 def canonical(obj: Any) -> Any:
     """A JSON-able, order-stable form of configs, networks and scenarios: a diagram as its
-    definition (:attr:`ramp_env.diagrams.Diagram.definition`: a law and its parameters, or its
+    definition (:attr:`ramp_env.road.diagrams.Diagram.definition`: a law and its parameters, or its
     samples' digest), not its tabulated speeds; other float arrays as their values to
     :data:`FINGERPRINT_DIGITS` significant digits; a dataclass field marked ``omit_at_default``
     (field metadata) left out where it is at its default."""

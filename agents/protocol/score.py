@@ -29,7 +29,7 @@ from agents.evaluation import run_task
 from agents.protocol.references import DARK, REFERENCE, REFERENCES_DIR, SETUP, load, task_policy
 from agents.registry import agent_kinds
 from ramp_env.suite import DO_NO_HARM_LIMIT_PCT, DO_NO_HARM_ROOM_PCT, get_task
-from ramp_env.vector_env import RampMeteringVectorEnv
+from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 def by_policy(records: Sequence[dict], policy: str, days: Sequence[int]) -> np.ndarray:
     """TTS (veh h) of ``policy`` on ``days``, in order; ValueError naming the missing days."""

@@ -29,10 +29,10 @@ from agents.protocol.references import canonical, fingerprint, fingerprint_misma
 from agents.rollout import Policy
 from baselines.oracle import OracleParams, OracleResult, plan_task
 from baselines.tuned import TUNED, is_available
-from ramp_env.provenance import machine
+from ramp_env.road.provenance import machine
 from ramp_env.suite import TASKS, SuiteTask, context_key, get_task
-from ramp_env.task import EnvConfig
-from ramp_env.vector_env import RampMeteringVectorEnv
+from ramp_env.task.metering import EnvConfig
+from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 #: Where the grid references ship (one JSON and one plan file per task) and where a run writes by default.
 GRID_DIR = DATA_DIR / "grid"

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ramp_env.observations import OCCUPANCY
+from ramp_env.task.observations import OCCUPANCY
 
 
 class LocalFeedback:

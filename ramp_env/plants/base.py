@@ -1,7 +1,7 @@
-"""The :class:`Plant` interface: what a plant adds to the :class:`~ramp_env.dynamics.Simulator`.
+"""The :class:`Plant` interface: what a plant adds to the :class:`~ramp_env.plants.simulator.Simulator`.
 
 The simulator owns what every plant shares: the state arrays (:data:`STATE`, one declared list, the
-kernel's state tuple and the rows of :meth:`~ramp_env.dynamics.Simulator.snapshot`), the demand
+kernel's state tuple and the rows of :meth:`~ramp_env.plants.simulator.Simulator.snapshot`), the demand
 days, lane schedules and breakdown flows, the ramp queues and the origin queue, the queue override,
 storage, the cycle outputs (:class:`CycleOutput`) and the KPI sums. A plant supplies its physics:
 
@@ -29,13 +29,13 @@ from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
-from ramp_env.network import Network
-from ramp_env.signals import SignalConfig
+from ramp_env.road.network import Network
+from ramp_env.road.signals import SignalConfig
 from ramp_env.units import VEHICLE_LENGTH_KM
 
 
 class SimConfigView(Protocol):
-    """What a plant reads of the simulator's configuration (:class:`ramp_env.dynamics.SimConfig`):
+    """What a plant reads of the simulator's configuration (:class:`ramp_env.plants.simulator.SimConfig`):
     its parameters, the signals, the queue override's share of storage (None: none)."""
 
     params: Any
@@ -44,7 +44,7 @@ class SimConfigView(Protocol):
 
 
 class SimulatorView(Protocol):
-    """What a plant reads and writes of the simulator (:class:`ramp_env.dynamics.Simulator`, which
+    """What a plant reads and writes of the simulator (:class:`ramp_env.plants.simulator.Simulator`, which
     drives the plants; they only touch its arrays): the lanes in use per slot, cycle and cell, and
     METANET's speeds (n, cells) km/h."""
 
@@ -59,14 +59,14 @@ STATE = ("rho", "queue", "origin_queue", "counters", "k", "broken", "inflow_hist
 
 #: The kernel's argument, every part a named tuple read by field name: ``state`` (:data:`State`),
 #: ``inputs`` (:data:`Inputs`), the plant's ``static`` arrays and ``consts`` (its ``Static`` and
-#: ``Consts``), ``outs`` (:data:`CycleArrays`), ``kpi`` (:data:`ramp_env.kpis.KpiArrays`) and the
+#: ``Consts``), ``outs`` (:data:`CycleArrays`), ``kpi`` (:data:`ramp_env.plants.kpis.KpiArrays`) and the
 #: ``active`` mask (n,).
 KernelArgs = namedtuple("KernelArgs", ("state", "inputs", "static", "consts", "outs", "kpi", "active"))
 State = namedtuple("State", STATE)
 #: Per scenario: demand (n, cycles, [origin, ramps...]) veh/h, the greens of the cycle (n, ramps) s,
 #: lanes in use (n, cycles, cells), breakdown flows (n, cells) as fractions of capacity, and the speed
 #: limit of the cycle per cell (n, cells) km/h, as drivers take it: (1 + alpha) x the gantry's shown
-#: limit (:class:`ramp_env.network.SpeedLimits`), +inf where no limit holds.
+#: limit (:class:`ramp_env.road.network.SpeedLimits`), +inf where no limit holds.
 Inputs = namedtuple("Inputs", ("demand_days", "green", "lanes_schedules", "breakdown_fraction", "speed_limit"))
 #: The first fields of every plant's ``Consts``: dark signals or not, cycle (s), internal steps, green bounds (s).
 SIGNAL_CONSTS = ("metering", "cycle_s", "n_sub", "green_min_s", "green_max_s")
@@ -126,7 +126,7 @@ CycleArrays = namedtuple("CycleArrays", [f.name for f in fields(CycleOutput)])
 
 class Plant:
     """One plant's physics behind the simulator (module docstring); built per simulator from its
-    network and :class:`~ramp_env.dynamics.SimConfig`. Shared static facts: ``override_veh`` (the
+    network and :class:`~ramp_env.plants.simulator.SimConfig`. Shared static facts: ``override_veh`` (the
     queue override threshold per ramp, inf: none), ``storage_veh``, ``saturation_vehph`` (per ramp)."""
 
     name: ClassVar[str]

@@ -66,8 +66,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from ramp_env.diagrams import GRID_STEP_PCT
-from ramp_env.network import Network
+from ramp_env.road.diagrams import GRID_STEP_PCT
+from ramp_env.road.network import Network
 from ramp_env.options import check_options, documented, option
 from ramp_env.plants.base import SIGNAL_CONSTS, Plant, check_range
 from ramp_env.plants.cycle import begin_cycle, end_cycle, past_horizon, queue_step, queue_tts, work_buffers

@@ -26,7 +26,7 @@ internal step:
 Queues, the override, storage, KPIs and detector outputs are the CTM plant's (:mod:`ramp_env.plants.cycle`);
 there is no stochastic breakdown (METANET's speed dynamics make its own capacity drop).
 
-**The fundamental diagram** (:class:`ramp_env.diagrams.MetanetSegment`), per segment: ``v_free`` and the capacity from the segment's
+**The fundamental diagram** (:class:`ramp_env.road.diagrams.MetanetSegment`), per segment: ``v_free`` and the capacity from the segment's
 data-derived diagram (its free-flow speed and capacity), the exponent a = ``FIT_EXPONENT`` = 3, and
 ρ_crit = capacity / (v_free exp(-1/a)), so V keeps the diagram's free-flow speed and capacity; or
 given explicitly per segment in the network TOML (``metanet = {v_free_kmh, critical_density_vehpkmpl,
@@ -61,8 +61,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from ramp_env.diagrams import MetanetSegment
-from ramp_env.network import Network
+from ramp_env.road.diagrams import MetanetSegment
+from ramp_env.road.network import Network
 from ramp_env.options import check_options, documented, option
 from ramp_env.plants.base import SIGNAL_CONSTS, Plant
 from ramp_env.plants.ctm import CtmParams

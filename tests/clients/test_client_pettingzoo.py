@@ -6,7 +6,7 @@ import pytest
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, seed_test
 from pettingzoo.utils.conversions import parallel_to_aec
 
-from ramp_env.parallel_env import RampMeteringParallelEnv
+from ramp_env.envs.parallel_env import RampMeteringParallelEnv
 
 pytestmark = [
     pytest.mark.filterwarnings("ignore:.*ignoring unknown option"),  # the API test passes arbitrary options

@@ -22,7 +22,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecMonitor
 
 import ramp_env
-from ramp_env.sb3_vec_env import RampMeteringVecEnv
+from ramp_env.envs.sb3_vec_env import RampMeteringVecEnv
 
 ID = "ramp_env/RampMetering-v2"
 H = ramp_env.HORIZON_CYCLES

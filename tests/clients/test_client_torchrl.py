@@ -10,7 +10,7 @@ from torchrl.envs.gym_like import default_info_dict_reader
 from torchrl.envs.utils import check_env_specs
 
 import ramp_env
-from ramp_env.vector_env import RampMeteringVectorEnv
+from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 ID = "ramp_env/RampMetering-v2"
 

@@ -13,13 +13,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ramp_env.actions import ACTION_TYPES
-from ramp_env.env import RampMeteringEnv
-from ramp_env.parallel_env import RampMeteringParallelEnv
+from ramp_env.task.actions import ACTION_TYPES
+from ramp_env.envs.env import RampMeteringEnv
+from ramp_env.envs.parallel_env import RampMeteringParallelEnv
 from ramp_env.plants import PLANTS
-from ramp_env.sb3_vec_env import RampMeteringVecEnv
-from ramp_env.task import sub_env_seeds
-from ramp_env.vector_env import RampMeteringVectorEnv
+from ramp_env.envs.sb3_vec_env import RampMeteringVecEnv
+from ramp_env.task.metering import sub_env_seeds
+from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 SEED, N = 11, 2
 OPTIONS = {"observation": "rich", "history_cycles": 2}

@@ -11,7 +11,7 @@ closure still in place after the published time).
 
 **How the plants see it.** While the closure is in place, every cell of its segment runs with
 ``lanes x capacity_fraction`` lanes in use (fractional effective lanes, as an incident is:
-:mod:`ramp_env.incidents`), where ``capacity_fraction`` is the work zone's capacity over the
+:mod:`ramp_env.road.incidents`), where ``capacity_fraction`` is the work zone's capacity over the
 segment's: ``(lanes - closed) x c_wz / (lanes x c)``, with ``c`` the segment diagram's capacity
 per lane (veh/h/ln) and ``c_wz`` the work zone's per open lane.
 
@@ -40,8 +40,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ramp_env.incidents import Incident
-from ramp_env.network import Network, finite_number, model_from_table
+from ramp_env.road.incidents import Incident
+from ramp_env.road.network import Network, finite_number, model_from_table
 
 #: HCM 2010 Chapter 10: the base capacity of a short-term freeway work zone (pc/h per open lane).
 HCM2010_SHORT_TERM_WORK_ZONE_PCPHPL = 1600.0

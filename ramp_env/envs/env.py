@@ -7,7 +7,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from ramp_env.task import EnvConfig, MeteringTask
+from ramp_env.task.metering import EnvConfig, MeteringTask
 
 RENDER_MODES = ["rgb_array", "ansi"]
 
@@ -25,11 +25,11 @@ class RampMeteringEnv(gym.Env):
     A 16.6 km, 7-segment motorway (3 lanes, 4 on S7) with on-ramps R1, R2, R3 merging at the
     upstream ends of S1, S4 and S7, simulated by a Godunov discretisation of LWR with data-derived
     (synthetic) speed-occupancy diagrams, stochastic breakdown with a capacity drop at merges and
-    lane drops, and ramp queues (:mod:`ramp_env.dynamics`).
+    lane drops, and ramp queues (:mod:`ramp_env.plants.simulator`).
     One step is one 40 s signal cycle; the agent sets the green time of each ramp signal.
 
     ## Action space
-    One of the kinds of :data:`ramp_env.actions.ACTION_TYPES` (option ``action``, a name or
+    One of the kinds of :data:`ramp_env.task.actions.ACTION_TYPES` (option ``action``, a name or
     ``{"type": name, **params}``), each setting the green time of every ramp for the next 40 s
     cycle within [15, 29] s:
 
@@ -77,7 +77,7 @@ class RampMeteringEnv(gym.Env):
     ``truncated`` is only set by a TimeLimit the user adds.
 
     ## Info
-    A new dict every call (its arrays are views of one new block, :mod:`ramp_env.info`): ``time_h``;
+    A new dict every call (its arrays are views of one new block, :mod:`ramp_env.task.info`): ``time_h``;
     per segment ``occupancy_pct``, ``speed_kmh``, ``flow_vehph`` (detector readings, noisy with
     ``sensor_noise``); per ramp ``ramp_demand_vehph``,
     ``ramp_flow_vehph``, ``queue_veh``, ``queue_m``, ``green_s`` (applied), ``override``;
@@ -88,20 +88,20 @@ class RampMeteringEnv(gym.Env):
     ([segment index, pick-up h, capacity share] of the published closure) and ``work_zone_loss``
     (the capacity share it took in the last cycle); counters ``vehicles`` (now in cells and queues), ``entered`` and ``exited``
     (since reset); after a step ``tts`` (veh h of the cycle) and ``cost``; scalars are NumPy
-    float64. The last step adds ``kpis``: the episode's KPIs of :mod:`ramp_env.kpis` (TTS, TTD,
+    float64. The last step adds ``kpis``: the episode's KPIs of :mod:`ramp_env.plants.kpis` (TTS, TTD,
     mean speed, queues, breakdowns, ...). ``episode`` is left to the wrappers that own it: Gymnasium's
     ``RecordEpisodeStatistics`` and SB3's ``Monitor`` add their ``r``/``l``/``t`` there, beside ``kpis``.
 
     ## Arguments
     ``gym.make("ramp_env/RampMetering-v2", **options)`` or ``RampMeteringEnv(config_dict)``: the
-    options of :class:`ramp_env.task.EnvConfig` (their types, defaults, units and ranges: the
+    options of :class:`ramp_env.task.metering.EnvConfig` (their types, defaults, units and ranges: the
     documentation's env API page, generated from the code); unknown names raise
-    :class:`ramp_env.task.UnknownOptionError` (a ``TypeError`` and a ``ValueError``).
+    :class:`ramp_env.task.metering.UnknownOptionError` (a ``TypeError`` and a ``ValueError``).
     ``reset`` options: ``demand_seed``, ``nominal_day``, ``scenario`` (field overrides for one
     episode), ``draw`` (an int >= 0: the day's luck). ``reset(seed=day, options={"draw": k})`` is
     the case (day, k) of score version 2: the demand is the day's (the same for every k), the
     breakdown flows, the incident, sensor noise and detector faults come from draw k
-    (:func:`ramp_env.task.luck_generator`); draw 0, the default, is ``reset(seed=day)`` as before.
+    (:func:`ramp_env.task.metering.luck_generator`); draw 0, the default, is ``reset(seed=day)`` as before.
 
     ## Version history
 
@@ -110,7 +110,7 @@ class RampMeteringEnv(gym.Env):
       (a = 3, critical density from capacity); ``hegyi2005`` starts from Hegyi's initial state; the
       KPIs in ``info["kpis"]`` (``info["episode"]`` left to the wrappers); ``plant=`` (``model=`` a
       deprecated alias); Gymnasium's three autoreset modes on the native vector env; unknown options
-      raise :class:`ramp_env.task.UnknownOptionError`. METANET numbers are not comparable with v1;
+      raise :class:`ramp_env.task.metering.UnknownOptionError`. METANET numbers are not comparable with v1;
       Godunov numbers move only on days with a breakdown draw below the floor.
     * v1 (ramp-env 0.2): stochastic breakdown by default (a Weibull breakdown flow per bottleneck
       and day, a 5-min window trigger, hysteresis; ``breakdown="deterministic"`` restores the

@@ -43,7 +43,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ramp_env.network import Network, TimeWindow, finite_number, no_unknown_keys
+from ramp_env.road.network import Network, TimeWindow, finite_number, no_unknown_keys
 
 #: HCM 2010 Exhibit 10-17: share of the segment's capacity left, by directional lanes and type.
 HCM2010_EXHIBIT_10_17: Mapping[int, Mapping[str, float]] = {

@@ -1,8 +1,8 @@
-"""The env's ``info`` entries (see :class:`ramp_env.env.RampMeteringEnv`): their layout, read from
+"""The env's ``info`` entries (see :class:`ramp_env.envs.env.RampMeteringEnv`): their layout, read from
 the task's measurements.
 
 Every entry but ``override`` is a column or a run of columns of the measurements' float block
-(:attr:`ramp_env.measurements.MeasurementBlock.floats`): each step copies the slots' rows of the
+(:attr:`ramp_env.task.measurements.MeasurementBlock.floats`): each step copies the slots' rows of the
 block's span of those columns, and ``override``, into new arrays, and the info dicts hold views of
 those copies (new every step, so an info kept by the caller never changes), scalars as NumPy
 float64 (a ``float`` subclass with a ``dtype``, which clients such as torchrl read), ``override``
@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from ramp_env.measurements import FLOATS, MeasurementBlock
+from ramp_env.task.measurements import FLOATS, MeasurementBlock
 
 _KIND = dict(FLOATS, override="ramp")
 

@@ -14,10 +14,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ramp_env.incidents import Incident
-from ramp_env.network import Network
-from ramp_env.scenarios import ORIGIN, Scenario
-from ramp_env.signals import SIGNAL
+from ramp_env.road.incidents import Incident
+from ramp_env.road.network import Network
+from ramp_env.road.scenarios import ORIGIN, Scenario
+from ramp_env.road.signals import SIGNAL
 
 
 @dataclass(frozen=True)
@@ -94,7 +94,7 @@ def critical_merge(network: Network, scenario: Scenario) -> MergeSizing:
 
 
 def incident_queue(network: Network, scenario: Scenario, incident, step_min: float = 1.0) -> tuple[float, float]:
-    """D/D/1 arithmetic of an :class:`~ramp_env.incidents.Incident` on the nominal day: the largest
+    """D/D/1 arithmetic of an :class:`~ramp_env.road.incidents.Incident` on the nominal day: the largest
     queue (veh) of the arrivals at its segment against the capacity it leaves (no metering), and
     the minutes from its start until that queue has discharged (inf: not within the horizon)."""
     lanes = scenario.lanes_schedule(network, step_min * 60.0, incident)
@@ -102,7 +102,7 @@ def incident_queue(network: Network, scenario: Scenario, incident, step_min: flo
 
 
 def rain_queue(network: Network, scenario: Scenario, segment: str, rain, step_min: float = 1.0) -> tuple[float, float]:
-    """D/D/1 arithmetic of a :class:`~ramp_env.weather.Rain` spell at ``segment`` on the nominal day,
+    """D/D/1 arithmetic of a :class:`~ramp_env.road.weather.Rain` spell at ``segment`` on the nominal day,
     as :func:`incident_queue`: the largest queue (veh) and the minutes from the rain's start until it
     has discharged."""
     lanes = scenario.lanes_schedule(network, step_min * 60.0, rain)
@@ -110,7 +110,7 @@ def rain_queue(network: Network, scenario: Scenario, segment: str, rain, step_mi
 
 
 def closure_queue(network: Network, scenario: Scenario, closure: Incident, step_min: float = 1.0) -> tuple[float, float]:
-    """D/D/1 arithmetic of a lane closure (:class:`~ramp_env.roadworks.Closure`) on the nominal day,
+    """D/D/1 arithmetic of a lane closure (:class:`~ramp_env.road.roadworks.Closure`) on the nominal day,
     as :func:`incident_queue`: the largest queue (veh) of the arrivals at its segment, and the minutes
     from its pick-up (``end_h``) until that queue has discharged."""
     lanes = scenario.lanes_schedule(network, step_min * 60.0, closure)
@@ -137,7 +137,7 @@ def capacity_loss_queue(network: Network, scenario: Scenario, segment: str, lane
 
 
 def event_load(network: Network, scenario: Scenario, segment: str, start_h: float, step_min: float = 1.0) -> tuple[float, float]:
-    """A planned event of the scenario's calendar (:class:`~ramp_env.day_types.CalendarModel`)
+    """A planned event of the scenario's calendar (:class:`~ramp_env.road.day_types.CalendarModel`)
     starting at ``start_h``: the mean nominal demand arriving at ``segment`` over its arrival window
     (the ``event_arrival_min`` before the start) without and with the event's traffic of the streams
     that reach ``segment`` (on-ramps at or upstream of it, and the origin), as fractions of the

@@ -24,7 +24,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ramp_env.network import finite_number, model_from_table
+from ramp_env.road.network import finite_number, model_from_table
 
 DAY_TYPES = ("workday", "holiday", "event")
 

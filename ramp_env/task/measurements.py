@@ -9,7 +9,7 @@ vehicles in the system, the vehicles entered and exited so far (veh), the time o
 cycle's end (h), the cycles elapsed, the cycle's TTS (veh h, and each ramp queue's share) and its
 veh h of ramp queue above storage; per cell the mean occupancy of the cycle (%). The float arrays
 are columns of one block (slots, width) (:attr:`MeasurementBlock.floats`), so that a slot's row
-is copied in one call (:mod:`ramp_env.info`). The task fills it from the simulator once per reset
+is copied in one call (:mod:`ramp_env.task.info`). The task fills it from the simulator once per reset
 and step (:meth:`MeasurementBlock.read`, one compiled call), then adds the sensor noise.
 """
 
@@ -31,7 +31,7 @@ _Sources = namedtuple("_Sources", ("out", "rho", "counters", "k", "cell_length_k
                                    "start_h"))
 
 #: The float arrays in their block's column order, each with its width: per segment, ramp, cell, or one
-#: per slot (scalar). Named as the info entries (:data:`ramp_env.info.ENTRIES`) and, where the plant's
+#: per slot (scalar). Named as the info entries (:data:`ramp_env.task.info.ENTRIES`) and, where the plant's
 #: cycle output holds the same quantity, as its field (:class:`ramp_env.plants.base.CycleOutput`).
 FLOATS = (("occupancy_pct", "segment"), ("speed_kmh", "segment"), ("flow_vehph", "segment"),
           ("ramp_demand_vehph", "ramp"), ("ramp_flow_vehph", "ramp"), ("queue_veh", "ramp"), ("queue_m", "ramp"),
@@ -85,7 +85,7 @@ class MeasurementBlock:
                    cycle=np.zeros(n, dtype=np.int64), floats=floats, columns=columns)
 
     def bind(self, sim) -> None:
-        """Read from ``sim`` (a :class:`ramp_env.dynamics.Simulator`) from now on."""
+        """Read from ``sim`` (a :class:`ramp_env.plants.simulator.Simulator`) from now on."""
         arrays = _Block(*(getattr(self, name) for name in _Block._fields))
         # pairs (the block's array, the plant's buffer): copies, never views, since the noise and the faults write
         # into the block and a caller must not reach the simulator's state through it

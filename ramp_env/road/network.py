@@ -53,9 +53,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ramp_env.diagrams import Diagram, MetanetSegment, diagram_from_spec
+from ramp_env.road.diagrams import Diagram, MetanetSegment, diagram_from_spec
 from ramp_env.options import check_options, option
-from ramp_env.signals import SIGNAL
+from ramp_env.road.signals import SIGNAL
 from ramp_env.units import M_PER_KM, SECONDS_PER_HOUR, VEHICLE_LENGTH_KM
 
 DETECTORS = ("entry", "mean")

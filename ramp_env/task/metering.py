@@ -1,6 +1,6 @@
 """The metering task shared by every env face: options, spaces, actions, observations, reward, info.
 
-:class:`MeteringTask` wraps one batched :class:`ramp_env.dynamics.Simulator`; the single env
+:class:`MeteringTask` wraps one batched :class:`ramp_env.plants.simulator.Simulator`; the single env
 (n = 1), the native Gymnasium vector env and the SB3 VecEnv (n = num_envs) are thin faces over it,
 so they produce the same numbers for the same seeds.
 """
@@ -19,23 +19,23 @@ from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 from numba import njit
 
-from ramp_env.actions import parse_action
-from ramp_env.dynamics import SimConfig, Simulator
-from ramp_env.history import History
-from ramp_env.info import InfoBlock
-from ramp_env.kpis import row_of
-from ramp_env.measurements import MeasurementBlock
-from ramp_env.network import Network, load_network, paper_network
-from ramp_env.observations import (OBSERVATION_TYPES, READING_ENTRIES, SPEED_LIMIT, ObservationEntry, fault_flags,
+from ramp_env.task.actions import parse_action
+from ramp_env.plants.simulator import SimConfig, Simulator
+from ramp_env.task.history import History
+from ramp_env.task.info import InfoBlock
+from ramp_env.plants.kpis import row_of
+from ramp_env.task.measurements import MeasurementBlock
+from ramp_env.road.network import Network, load_network, paper_network
+from ramp_env.task.observations import (OBSERVATION_TYPES, READING_ENTRIES, SPEED_LIMIT, ObservationEntry, fault_flags,
                                    stacked_records)
 from ramp_env.options import check_options, documented, forward, option, owned
 from ramp_env.plants import CtmParams, MetanetParams, plant_class
 from ramp_env.plants.base import CycleOutput
-from ramp_env.rendering import space_time_image, text_summary
-from ramp_env.scenarios import BUILTIN_SCENARIOS, Scenario, load_scenario
-from ramp_env.sensor_faults import DetectorFaults, SensorFaults
-from ramp_env.operator_info import readings_for
-from ramp_env.speed_limit_actions import FORM_OF_KIND, joint_space
+from ramp_env.task.rendering import space_time_image, text_summary
+from ramp_env.road.scenarios import BUILTIN_SCENARIOS, Scenario, load_scenario
+from ramp_env.task.sensor_faults import DetectorFaults, SensorFaults
+from ramp_env.task.operator_info import readings_for
+from ramp_env.task.speed_limit_actions import FORM_OF_KIND, joint_space
 
 
 REWARD_BASELINES = (None, "no-metering")
@@ -83,17 +83,17 @@ class EnvConfig:
     sensor_noise: float = option(0.0, doc="detector noise on occupancy, speed and flow (0: none)", unit="relative sd",
                                  low=0.0, high=1.0)
     sensor_faults: bool | Mapping[str, Any] | SensorFaults | None = option(
-        None, doc="mainline detector stations that drop out (held, flagged) or stick (unflagged): `ramp_env.sensor_faults`, "
+        None, doc="mainline detector stations that drop out (held, flagged) or stick (unflagged): `ramp_env.task.sensor_faults`, "
         "[the sensor-faults task](tasks_sensor_faults.md); on, the observation ends with a fault flag per segment "
         "and the info has `detector_fault`",
         allowed="None (off), True (the field-based defaults), a dict of `SensorFaults` fields, or a `SensorFaults`")
     observation: str = option("default", choices=OBSERVATION_TYPES,
-                              doc="what the agent sees (`ramp_env.observations`; `rich` adds speeds, flows, ramp "
+                              doc="what the agent sees (`ramp_env.task.observations`; `rich` adds speeds, flows, ramp "
                               "demands and ramp flows)")
     history_cycles: int = option(1, doc="stack the observations of the last k cycles, oldest first", unit="cycles",
                                  low=1, high=64, integer=True)
     action: str | Mapping[str, Any] = option(
-        "normalized", doc="what an action sets (`ramp_env.actions`)",
+        "normalized", doc="what an action sets (`ramp_env.task.actions`)",
         allowed="a kind's name or `{\"type\": kind, **params}` (the action kinds' table)")
     metering: bool = forward(SimConfig, "metering",
                              doc="False: signals dark (the no-metering reference; actions validated, then ignored)")
@@ -117,7 +117,7 @@ class EnvConfig:
     override_fraction: float | None = forward(SimConfig, "override_fraction")
     vsl: bool = option(False, choices=(True, False), allowed="True needs a network with a `[vsl]` table of gantries",
                        doc="variable speed limits on the network's gantries beside the ramp signals: one action entry per "
-                       "gantry (its form follows `action`: `ramp_env.speed_limit_actions`), one observation entry "
+                       "gantry (its form follows `action`: `ramp_env.task.speed_limit_actions`), one observation entry "
                        "per gantry (its shown limit / the highest), `info[\"speed_limit_kmh\"]` "
                        "([variable speed limits](vsl.md))")
 
@@ -276,7 +276,7 @@ class MeteringTask:
         self.n_gantries = 0
         if config.vsl:
             if net.vsl is None:
-                raise ValueError("vsl=True needs a network with a [vsl] table of gantries (ramp_env.network)")
+                raise ValueError("vsl=True needs a network with a [vsl] table of gantries (ramp_env.road.network)")
             self.speed_limits = net.vsl
             self.n_gantries = len(net.vsl.gantries)
             self.limit_form = FORM_OF_KIND[kind.name](net.vsl)
@@ -289,7 +289,7 @@ class MeteringTask:
         self.faults = DetectorFaults(config.sensor_faults, n, self.n_seg, self.cycle_s) if config.sensor_faults else None
         #: per slot: the episode's luck generator (a reset with draw >= 1), else None (the env's generator)
         self.luck: list[np.random.Generator | None] = [None] * n
-        # what the operator knows beyond the detectors, per kind the scenario has (ramp_env.operator_info):
+        # what the operator knows beyond the detectors, per kind the scenario has (ramp_env.task.operator_info):
         # its readings, info keys and observation entries; none without
         scen = self.sim.scenario
         self.readings = readings_for(scen, self.sim.network, n, self.cycle_s)
@@ -353,25 +353,25 @@ class MeteringTask:
 
     @property
     def privileged_rains(self) -> list:
-        """Each slot's rain of the day (:class:`ramp_env.weather.Rain`, or None), known from the reset
+        """Each slot's rain of the day (:class:`ramp_env.road.weather.Rain`, or None), known from the reset
         on (privileged: the observation and info show only the forecast and the rain already fallen)."""
         return list(self.sim.rains)
 
     @property
     def published_closures(self) -> list:
-        """Each slot's published lane closure of the day (:class:`ramp_env.roadworks.PlannedClosure`,
+        """Each slot's published lane closure of the day (:class:`ramp_env.road.roadworks.PlannedClosure`,
         or None), known from the reset on (the permit; what ``info["work_zone_plan"]`` shows)."""
         return list(self.sim.closure_plans)
 
     @property
     def privileged_incidents(self) -> list:
-        """Each slot's incident of the day (:class:`ramp_env.incidents.Incident`, or None), known from
+        """Each slot's incident of the day (:class:`ramp_env.road.incidents.Incident`, or None), known from
         the reset on (privileged: for evaluation and reports; no observation or info entry shows it)."""
         return list(self.sim.incidents)
 
     def snapshot(self, i: int) -> dict[str, np.ndarray]:
         """A copy of slot ``i``'s simulator state, day and KPIs so far, for planners
-        (:meth:`ramp_env.dynamics.Simulator.snapshot`; privileged: it holds the whole day)."""
+        (:meth:`ramp_env.plants.simulator.Simulator.snapshot`; privileged: it holds the whole day)."""
         return self.sim.snapshot(i)
 
     # ------------------------------------------------------------------ actions
@@ -409,7 +409,7 @@ class MeteringTask:
 
     def ask_speed_limits(self, limits_kmh: np.ndarray) -> None:
         """Privileged: the limits (km/h, (n, gantries)) planners ask for in the next :meth:`step`
-        (instead of an action's); they pass the same rules (:meth:`ramp_env.network.SpeedLimits.admissible`)."""
+        (instead of an action's); they pass the same rules (:meth:`ramp_env.road.network.SpeedLimits.admissible`)."""
         if self.speed_limits is None:
             raise ValueError("speed limits need the env option vsl=True")
         lim = np.asarray(limits_kmh, dtype=float)
@@ -526,7 +526,7 @@ class MeteringTask:
 
     def episode_kpis(self, i: int) -> dict:
         """The ``kpis`` entry of the last step's info of slot ``i``: the episode's KPIs of
-        :mod:`ramp_env.kpis` as NumPy scalars (``episode`` is left to the clients' wrappers:
+        :mod:`ramp_env.plants.kpis` as NumPy scalars (``episode`` is left to the clients' wrappers:
         Gymnasium's ``RecordEpisodeStatistics``, SB3's ``Monitor``)."""
         return row_of(self.episode_kpis_of(np.array([i])), 0, numpy_scalars=True)
 

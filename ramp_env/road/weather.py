@@ -47,7 +47,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ramp_env.network import Network, TimeWindow, finite_number, model_from_table
+from ramp_env.road.network import Network, TimeWindow, finite_number, model_from_table
 
 #: HCM 2010 Exhibit 10-15: average freeway capacity reduction in rain, by intensity (share of capacity).
 HCM2010_EXHIBIT_10_15_RAIN: Mapping[str, float] = {"light": 0.0201, "medium": 0.0724, "heavy": 0.1413}

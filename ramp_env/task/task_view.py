@@ -1,4 +1,4 @@
-"""What the action and observation kinds read of the task (:class:`ramp_env.task.MeteringTask`):
+"""What the action and observation kinds read of the task (:class:`ramp_env.task.metering.MeteringTask`):
 a typing protocol, so that those kinds depend on these facts, not on the task module."""
 
 from __future__ import annotations
@@ -7,8 +7,8 @@ from typing import Protocol
 
 import numpy as np
 
-from ramp_env.measurements import MeasurementBlock
-from ramp_env.network import Network
+from ramp_env.task.measurements import MeasurementBlock
+from ramp_env.road.network import Network
 
 
 class TaskView(Protocol):

@@ -44,7 +44,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ramp_env.network import finite_number
+from ramp_env.road.network import finite_number
 from ramp_env.options import fields_of
 from ramp_env.units import SECONDS_PER_MINUTE
 
@@ -145,7 +145,7 @@ class DetectorFaults:
     def reset(self, idx: np.ndarray, rngs: list[np.random.Generator], m) -> None:
         """New episodes in slots ``idx``: a generator spawned from ``rngs[j]`` (no draw from it, so
         its own stream is unchanged), states from the stationary distribution, held readings from
-        ``m`` (a :class:`ramp_env.measurements.MeasurementBlock`, read for the initial state),
+        ``m`` (a :class:`ramp_env.task.measurements.MeasurementBlock`, read for the initial state),
         then the faults applied to them."""
         idx = np.asarray(idx, dtype=np.int64)
         for j, i in enumerate(idx):

@@ -1,7 +1,7 @@
 """The speed-limit part of an action with the env option ``vsl=True``: one small class per form.
 
-The action then holds the ramps' entries (the ``action`` kind's, :mod:`ramp_env.actions`) followed by
-one entry per gantry of the network's ``[vsl]`` table (:class:`ramp_env.network.SpeedLimits`):
+The action then holds the ramps' entries (the ``action`` kind's, :mod:`ramp_env.task.actions`) followed by
+one entry per gantry of the network's ``[vsl]`` table (:class:`ramp_env.road.network.SpeedLimits`):
 
 * ``normalized`` (with the normalized, setpoint and residual kinds): Box(-1, 1) mapped linearly onto
   [low_kmh, high_kmh];
@@ -9,7 +9,7 @@ one entry per gantry of the network's ``[vsl]`` table (:class:`ramp_env.network.
 * ``discrete`` (with ``discrete``): Discrete over the gantry's levels (low, low + step, ..., high;
   1 km/h steps for a continuous range), out-of-range values rejected.
 
-The asked limit then passes :meth:`ramp_env.network.SpeedLimits.admissible` (steps, largest change
+The asked limit then passes :meth:`ramp_env.road.network.SpeedLimits.admissible` (steps, largest change
 per cycle) before it is shown; Box entries are clipped.
 """
 
@@ -20,7 +20,7 @@ from typing import ClassVar
 import numpy as np
 from gymnasium import spaces
 
-from ramp_env.network import SpeedLimits
+from ramp_env.road.network import SpeedLimits
 
 
 class LimitForm:

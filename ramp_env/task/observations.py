@@ -5,21 +5,21 @@
 * ``rich`` (34): the default, plus speed/150 km/h and flow/(2500 veh/h x lanes) of each segment,
   measured arrivals/saturation flow and ramp flow/saturation flow of each ramp.
 
-With the env option ``sensor_faults`` on (:mod:`ramp_env.sensor_faults`), each row ends with one
+With the env option ``sensor_faults`` on (:mod:`ramp_env.task.sensor_faults`), each row ends with one
 fault flag per segment's detector station (1: flagged, its readings are held values; 0 otherwise);
-off, the layouts are as above. On a scenario with a weather model (:mod:`ramp_env.weather`), each
+off, the layouts are as above. On a scenario with a weather model (:mod:`ramp_env.road.weather`), each
 row then ends with four weather entries (kind ``"weather"``): the capacity share the rain (or snow)
 took in the last cycle / 0.2 (0.25 for snow), and the day's forecast spell (its start and end as
-fractions of the horizon, its capacity share / 0.2 or 0.25), known from the start of the day (:class:`ramp_env.operator_info.WeatherStation`).
-On a scenario with a calendar (:mod:`ramp_env.day_types`), each row then ends with the day's type
+fractions of the horizon, its capacity share / 0.2 or 0.25), known from the start of the day (:class:`ramp_env.task.operator_info.WeatherStation`).
+On a scenario with a calendar (:mod:`ramp_env.road.day_types`), each row then ends with the day's type
 (one entry per type, 1 for the day's) and an event's published start as a fraction of the horizon
-(0 without an event), known from the start of the day (:class:`ramp_env.operator_info.CalendarBoard`).
-On a scenario with roadworks (:mod:`ramp_env.roadworks`), each row then ends with four roadworks
+(0 without an event), known from the start of the day (:class:`ramp_env.task.operator_info.CalendarBoard`).
+On a scenario with roadworks (:mod:`ramp_env.road.roadworks`), each row then ends with four roadworks
 entries (kind ``"roadworks"``): the capacity share the lane closure took in the last cycle (at
 reset, the published one: it is in place at the start), and the published closure (its segment's
-index / (segments - 1), its pick-up as a fraction of the horizon, its capacity share), known from the start of the day (:class:`ramp_env.operator_info.WorkZoneBoard`).
+index / (segments - 1), its pick-up as a fraction of the horizon, its capacity share), known from the start of the day (:class:`ramp_env.task.operator_info.WorkZoneBoard`).
 Every entry is clipped to [0, 1]. The env option ``history_cycles`` (k) stacks the rows of the
-last k cycles, oldest first (:class:`ramp_env.history.History`), so a policy sees trends.
+last k cycles, oldest first (:class:`ramp_env.task.history.History`), so a policy sees trends.
 
 The layout is a list of records (:class:`ObservationEntry`: feature, subject, lag); the entry
 names (``"speed/150 S4 [t]"``) are rendered from them, and readers (the PettingZoo env's local
@@ -34,11 +34,11 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 from numba import njit
 
-from ramp_env.day_types import DAY_TYPES
-from ramp_env.task_view import TaskView
+from ramp_env.road.day_types import DAY_TYPES
+from ramp_env.task.task_view import TaskView
 
 if TYPE_CHECKING:
-    from ramp_env.operator_info import WorkZoneBoard
+    from ramp_env.task.operator_info import WorkZoneBoard
 
 
 #: Scales of the rich observation's extra features.
@@ -159,13 +159,13 @@ class AppendedEntries:
 
 def fault_flags(base, faults) -> AppendedEntries:
     """``base`` with each segment's detector fault flag appended (1: flagged), read from ``faults``
-    (:class:`ramp_env.sensor_faults.DetectorFaults`)."""
+    (:class:`ramp_env.task.sensor_faults.DetectorFaults`)."""
     return AppendedEntries(base, [ObservationEntry(FAULT, "segment", s) for s in base.segments], lambda: faults.flag)
 
 
 def weather_entries(base, station, start_h: float, horizon_h: float) -> AppendedEntries:
     """``base`` with the weather entries appended, read from ``station``
-    (:class:`ramp_env.operator_info.WeatherStation`): the last cycle's rain or snow, the day's forecast."""
+    (:class:`ramp_env.task.operator_info.WeatherStation`): the last cycle's rain or snow, the day's forecast."""
     records = [ObservationEntry(f, "weather") for f in weather_features(station.precipitation)]
     scale = WEATHER_LOSS_SCALE[station.precipitation]
 
@@ -177,7 +177,7 @@ def weather_entries(base, station, start_h: float, horizon_h: float) -> Appended
 
 def calendar_entries(base, board, start_h: float, horizon_h: float) -> AppendedEntries:
     """``base`` with the calendar entries appended, read from ``board``
-    (:class:`ramp_env.operator_info.CalendarBoard`): the day's type (one-hot), an event's start."""
+    (:class:`ramp_env.task.operator_info.CalendarBoard`): the day's type (one-hot), an event's start."""
     records = [ObservationEntry(f"{DAY_TYPE} {t}", "calendar") for t in DAY_TYPES] + [ObservationEntry(EVENT_START, "calendar")]
 
     def values() -> np.ndarray:
@@ -187,7 +187,7 @@ def calendar_entries(base, board, start_h: float, horizon_h: float) -> AppendedE
 
 def roadworks_entries(base, board: "WorkZoneBoard", start_h: float, horizon_h: float) -> AppendedEntries:
     """``base`` with the roadworks entries appended, read from ``board``
-    (:class:`ramp_env.operator_info.WorkZoneBoard`): the closure in place, the published one."""
+    (:class:`ramp_env.task.operator_info.WorkZoneBoard`): the closure in place, the published one."""
     records = [ObservationEntry(f, "roadworks") for f in (WORK_ZONE_NOW, WORK_ZONE_AT, WORK_ZONE_END, WORK_ZONE_LOSS)]
     last = max(1, len(base.segments) - 1)
 
@@ -228,7 +228,7 @@ def _fill_rich(out, j, speed, inv_speed, flow, flow_scale, demand, ramp_flow, sa
             out[i, j + 2 * ns + nr + r] = _clip01(ramp_flow[i, r] / saturation[r])
 
 
-#: The observation entries of each kind of operator reading (:data:`ramp_env.operator_info.READINGS`).
+#: The observation entries of each kind of operator reading (:data:`ramp_env.task.operator_info.READINGS`).
 READING_ENTRIES = {"weather": weather_entries, "calendar": calendar_entries, "roadworks": roadworks_entries}
 
 OBSERVATION_TYPES: dict[str, type[DefaultObservation]] = {c.name: c for c in (DefaultObservation, RichObservation)}

@@ -9,14 +9,14 @@ from gymnasium.error import ResetNeeded
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ramp_env.env import RENDER_MODES, check_render_mode
-from ramp_env.task import EnvConfig, MeteringTask, sub_env_seeds
+from ramp_env.envs.env import RENDER_MODES, check_render_mode
+from ramp_env.task.metering import EnvConfig, MeteringTask, sub_env_seeds
 
 
 class RampMeteringVectorEnv(VectorEnv):
     """``num_envs`` ramp-metering episodes stepping together in one numba kernel.
 
-    Same options, spaces, rewards and infos as :class:`ramp_env.env.RampMeteringEnv` (batched).
+    Same options, spaces, rewards and infos as :class:`ramp_env.envs.env.RampMeteringEnv` (batched).
     ``autoreset_mode`` (Gymnasium's :class:`~gymnasium.vector.AutoresetMode`, also in
     ``metadata["autoreset_mode"]``), as in Gymnasium's ``SyncVectorEnv``:
 

@@ -5,8 +5,8 @@ rain that fell in the last cycle, a rain gauge at the site) and the roadworks
 (:class:`WorkZoneBoard`: the published lane closure, and whether it was still in place in the last
 cycle, as the crews report it).
 
-The forecast (:class:`ramp_env.weather.RainForecast`) is the day's, drawn with its demand; the rain
-that falls (:class:`ramp_env.weather.Rain`) is the day's luck and is read only once it has fallen:
+The forecast (:class:`ramp_env.road.weather.RainForecast`) is the day's, drawn with its demand; the rain
+that falls (:class:`ramp_env.road.weather.Rain`) is the day's luck and is read only once it has fallen:
 at each step the station reports the capacity share the rain took in the cycle just run (0 when it
 was dry), never when the rain will start or stop. Likewise the lane closure's published pick-up
 is the day's; its overrun is luck, read only as it happens (the closure still in place).
@@ -14,7 +14,7 @@ is the day's; its overrun is luck, read only as it happens (the closure still in
 Each kind is one :class:`OperatorReading` (registered in :data:`READINGS` by the scenario field it
 reads): reset from the simulator's records of the day, read after each cycle, and its info keys;
 :func:`readings_for` builds those a scenario has. The task loops over them; the observation
-entries of each kind are :data:`ramp_env.observations.READING_ENTRIES`'.
+entries of each kind are :data:`ramp_env.task.observations.READING_ENTRIES`'.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ramp_env.day_types import DAY_TYPES
+from ramp_env.road.day_types import DAY_TYPES
 from ramp_env.units import SECONDS_PER_HOUR
 
 
@@ -65,7 +65,7 @@ def _in_window(window: np.ndarray, rows: np.ndarray, time_of_day_h: np.ndarray, 
 
 class CalendarBoard(OperatorReading):
     """The calendar of ``n`` slots of a simulator whose scenario has one: ``day_type`` (n, types)
-    one-hot over :data:`ramp_env.day_types.DAY_TYPES` (all 0 on a day drawn without a calendar, e.g.
+    one-hot over :data:`ramp_env.road.day_types.DAY_TYPES` (all 0 on a day drawn without a calendar, e.g.
     the nominal day) and ``event_start_h`` (n,) an event's published start (h of day; 0 without one)."""
 
     kind = "calendar"

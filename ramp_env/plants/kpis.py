@@ -9,7 +9,7 @@
   ``cost``, summed).
 * Throughput (veh): vehicles that left the network (end of the motorway and off-ramps).
 * Breakdowns: how many times a bottleneck broke down, and the bottleneck-hours spent broken
-  (stochastic breakdown model, see :mod:`ramp_env.dynamics`).
+  (stochastic breakdown model, see :mod:`ramp_env.plants.simulator`).
 """
 
 from __future__ import annotations

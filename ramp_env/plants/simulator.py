@@ -2,7 +2,7 @@
 signal cycle a step.
 
 :class:`SimConfig` names the plant (:data:`ramp_env.plants.PLANTS`), its parameters, the signals
-(:class:`ramp_env.signals.SignalConfig`), the internal step and the queue override;
+(:class:`ramp_env.road.signals.SignalConfig`), the internal step and the queue override;
 :class:`Simulator` holds the state every plant shares (:data:`ramp_env.plants.base.STATE`), the
 demand days, lane schedules and breakdown flows, the cycle outputs and the KPI sums, and runs the
 plant's compiled kernels over them. The physics are the plants' (:mod:`ramp_env.plants.ctm`,
@@ -21,13 +21,13 @@ import numpy as np
 from numba import get_num_threads, njit
 
 from ramp_env.bundle import bundle
-from ramp_env.diagrams import GRID_PCT, GRID_STEP_PCT
-from ramp_env.kpis import EpisodeKPIs
-from ramp_env.network import Network
+from ramp_env.road.diagrams import GRID_PCT, GRID_STEP_PCT
+from ramp_env.plants.kpis import EpisodeKPIs
+from ramp_env.road.network import Network
 from ramp_env.options import check_options, documented, option
 from ramp_env.plants import PLANTS, plant_class
 from ramp_env.plants.base import STATE, CycleOutput, Inputs, KernelArgs, State
-from ramp_env.signals import SIGNAL, SignalConfig
+from ramp_env.road.signals import SIGNAL, SignalConfig
 from ramp_env.units import SECONDS_PER_HOUR, VEHICLE_LENGTH_KM, occupancy_pct
 
 
@@ -36,7 +36,7 @@ from ramp_env.units import SECONDS_PER_HOUR, VEHICLE_LENGTH_KM, occupancy_pct
 class SimConfig:
     """Simulation parameters: the plant, its parameters dataclass (``params``: ``CtmParams``,
     ``MetanetParams``; None: its defaults), the signals (``signal``,
-    :class:`~ramp_env.signals.SignalConfig`), the internal step, the queue override and dark signals.
+    :class:`~ramp_env.road.signals.SignalConfig`), the internal step, the queue override and dark signals.
 
     ``dt_s`` = 8 s (5 internal steps per 40 s cycle) is inside the CFL limit of the paper's
     network at 0.5 km cells; episode TTS differs by < 0.1 % from dt_s = 1 s there.
@@ -111,19 +111,19 @@ class Simulator:
     ``queue`` (n, ramps) veh, ``origin_queue`` (n,) veh, ``counters`` (n, 2) cumulative [entered,
     exited] veh, ``k`` (n,) cycle index, CTM's ``broken`` (n, cells) bottleneck flags and
     ``inflow_hist`` (n, cells, window) the last cycles' inflows (veh/h), METANET's ``speed`` (n,
-    cells) km/h; ``kpis`` (:class:`ramp_env.kpis.EpisodeKPIs`) sums the episode KPIs. The demand day,
+    cells) km/h; ``kpis`` (:class:`ramp_env.plants.kpis.EpisodeKPIs`) sums the episode KPIs. The demand day,
     lane schedule (with the day's incident, if the scenario has an incident model) and breakdown
     flows (``breakdown_fraction``, (n, cells), fractions of capacity) of each scenario are set by
-    :meth:`reset`; ``incidents`` (n,) holds each day's :class:`~ramp_env.incidents.Incident` (or
+    :meth:`reset`; ``incidents`` (n,) holds each day's :class:`~ramp_env.road.incidents.Incident` (or
     None; a record only: the physics is in ``lanes_schedules``, which :meth:`snapshot` carries);
     with a weather model, ``forecasts`` and ``rains`` (n,) hold each day's
-    :class:`~ramp_env.weather.RainForecast` and :class:`~ramp_env.weather.Rain` (records: the rain's
+    :class:`~ramp_env.road.weather.RainForecast` and :class:`~ramp_env.road.weather.Rain` (records: the rain's
     physics is in ``lanes_schedules`` and ``weather_speed_factor`` (n, cycles), the share of the
     free-flow speed drivers keep to, both carried by :meth:`snapshot`; a scenario override keeps the
     scenario's weather model or its absence); with a calendar, ``calendar_days`` (n,) holds each
-    day's :class:`~ramp_env.day_types.CalendarDay` (a record: its demand is in ``demand_days``); with
+    day's :class:`~ramp_env.road.day_types.CalendarDay` (a record: its demand is in ``demand_days``); with
     roadworks, ``closure_plans`` and ``closures`` (n,) hold each day's published and actual
-    :class:`~ramp_env.roadworks.PlannedClosure` and :class:`~ramp_env.roadworks.Closure` (records:
+    :class:`~ramp_env.road.roadworks.PlannedClosure` and :class:`~ramp_env.road.roadworks.Closure` (records:
     the physics is in ``lanes_schedules``).
     ``plant``: the :class:`~ramp_env.plants.base.Plant`.
     """
@@ -279,7 +279,7 @@ class Simulator:
         self._report_initial(idx, q_in)
 
     def _set_initial_state(self, i: int, initial) -> None:
-        """Scenario slot ``i`` from the scenario's :class:`~ramp_env.scenarios.InitialState`: densities
+        """Scenario slot ``i`` from the scenario's :class:`~ramp_env.road.scenarios.InitialState`: densities
         (veh/km/lane, times the lanes in use) and the plant's own state (METANET: speeds)."""
         lanes = self.lanes_schedules[i, 0]
         rho_l = np.asarray(initial.density_vehpkmpl, dtype=float)
@@ -346,7 +346,7 @@ class Simulator:
 
         ``speed_limit_kmh``: the limit each gantry of the network's ``vsl`` shows in the cycle, (n,
         gantries) km/h (drivers take (1 + alpha) x it, :mod:`ramp_env.plants`); None: no limit.
-        The simulator takes them as given (the env's rules, :meth:`ramp_env.network.SpeedLimits.admissible`,
+        The simulator takes them as given (the env's rules, :meth:`ramp_env.road.network.SpeedLimits.admissible`,
         are its callers').
 
         Greens are clipped to [green_min_s, green_max_s]; a green of a whole cycle (or more) switches
@@ -414,5 +414,5 @@ class Simulator:
             a[idx] = snapshot[name]
 
     def episode_kpis(self, i: int = 0) -> dict:
-        """Episode KPIs of scenario ``i`` so far (see :mod:`ramp_env.kpis`)."""
+        """Episode KPIs of scenario ``i`` so far (see :mod:`ramp_env.plants.kpis`)."""
         return self.kpis.summary(i, self.network.ramp_names, self.counters[i])

@@ -10,7 +10,7 @@ inverse (``from_greens``). The env option ``action`` is a kind's name or a dict 
 * ``discrete``: MultiDiscrete, green = 15 s + action (1 s steps); out-of-range values are rejected.
 * ``setpoint``: Box(-1, 1) per ramp, mapped onto an occupancy setpoint in [low_fraction,
   high_fraction] x the critical occupancy of the ramp's measurement segment, tracked by an ALINEA
-  inside the env (K_I = 1 s/%, effective-green anti-windup: :mod:`ramp_env.local_control`).
+  inside the env (K_I = 1 s/%, effective-green anti-windup: :mod:`ramp_env.task.local_control`).
 * ``residual``: Box(-1, 1) per ramp, x ``max_correction_s``, added to the green of the paper's
   ALINEA (adaptive setpoint, or ``base="alinea-critical"``) that the env runs per ramp.
 
@@ -27,8 +27,8 @@ import numpy as np
 from gymnasium import spaces
 from numba import njit
 
-from ramp_env.local_control import AdaptiveSetpoint, alinea_green_s, effective_green_s
-from ramp_env.task_view import TaskView
+from ramp_env.task.local_control import AdaptiveSetpoint, alinea_green_s, effective_green_s
+from ramp_env.task.task_view import TaskView
 
 
 

@@ -4,7 +4,7 @@ Requires the ``marl`` extra (pettingzoo). Agents are the network's ramp names (`
 ``"R3"`` on the paper's motorway). Every step is one 40 s cycle of the single-agent env: the
 joint action (each agent's action for its own ramp) goes through the same action kind, the same
 validation and the same kernel, so joint actions give, bit for bit, the trajectory of
-:class:`ramp_env.env.RampMeteringEnv` (tested).
+:class:`ramp_env.envs.env.RampMeteringEnv` (tested).
 
 * **Action** of an agent: its ramp's column of the env's action kind: ``Box(-1, 1, (1,))``
   (``normalized``, ``setpoint``, ``residual``), ``Box(15, 29, (1,))`` (``seconds``) or
@@ -35,9 +35,9 @@ from gymnasium import logger, spaces
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
-from ramp_env.env import RENDER_MODES, check_render_mode
-from ramp_env.observations import ObservationEntry
-from ramp_env.task import RESET_OPTIONS, EnvConfig, MeteringTask
+from ramp_env.envs.env import RENDER_MODES, check_render_mode
+from ramp_env.task.observations import ObservationEntry
+from ramp_env.task.metering import RESET_OPTIONS, EnvConfig, MeteringTask
 from ramp_env.units import SECONDS_PER_HOUR, density_vehpkm
 
 SCOPES = ("local", "neighbours", "global")

@@ -10,9 +10,9 @@ from typing import Any, Sequence
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
-from ramp_env.env import check_render_mode
-from ramp_env.kpis import row_of
-from ramp_env.task import EnvConfig, MeteringTask, sub_env_seeds
+from ramp_env.envs.env import check_render_mode
+from ramp_env.plants.kpis import row_of
+from ramp_env.task.metering import EnvConfig, MeteringTask, sub_env_seeds
 
 
 class RampMeteringVecEnv(VecEnv):

@@ -18,7 +18,7 @@ Scenario TOML schema::
     noise_sd = 0.05          # relative sd of per-cycle noise, AR(1) in time
     noise_corr = 0.8         # AR(1) correlation of the noise from one cycle to the next
     noise_source = "day"     # optional: "day" (the noise is the day's, as its scale and shift) or "luck"
-                             # (drawn anew for each luck draw >= 1 of the day: ramp_env.task.noise_generator)
+                             # (drawn anew for each luck draw >= 1 of the day: ramp_env.task.metering.noise_generator)
     [[lane_changes]]         # the paper's "sudden change"
     segment = "S2"
     lanes = 2
@@ -27,26 +27,26 @@ Scenario TOML schema::
     [initial_state]          # optional, one value per cell; default: the free-flow equilibrium of the first cycle's demand
     density_vehpkmpl = [...] # veh/km/lane, in [0, rho_max = 1 / vehicle length]
     speed_kmh = [...]        # optional, km/h (METANET's speeds; default its equilibrium speed of that density)
-    [incidents]              # optional: one random incident a day (ramp_env.incidents, sources there)
+    [incidents]              # optional: one random incident a day (ramp_env.road.incidents, sources there)
     segments = ["S2", ...]   # eligible mainline segments, drawn uniformly (default: all)
     start_window_h = [6.5, 9.0]  # the start is uniform over this window (h of day, inside the horizon)
     duration_median_min = 30.0   # lognormal duration: median (min, in [1, 600]) ...
     duration_log_sd = 0.7        # ... and sd of its log (in [0, 3]), cut at max_duration_min (default 180)
     types = {shoulder-disablement = 0.4, one-lane-blocked = 0.6}  # probabilities summing to 1
     # capacity_available = {"3" = {one-lane-blocked = 0.49, ...}, ...}  # default: HCM 2010 Exhibit 10-17
-    [weather]                # optional: a forecast morning rain (or snow) spell a day (ramp_env.weather, sources there)
+    [weather]                # optional: a forecast morning rain (or snow) spell a day (ramp_env.road.weather, sources there)
     precipitation = "rain"       # or "snow" (its classes: light, moderate, heavy, very-heavy; HCM 2010 Exhibit 10-15)
     start_window_h = [6.5, 8.5]  # the forecast start is uniform over this window (h of day, inside the horizon)
     duration_median_min = 60.0   # lognormal forecast duration: median (min) and sd of its log, cut at max_duration_min
     intensities = {light = 0.3, medium = 0.4, heavy = 0.3}  # probabilities summing to 1
     start_error_sd_min = 15.0    # the forecast's error: start (sd, min) and duration (log-sd duration_error_log_sd)
     # capacity_reduction = {light = 0.0201, ...}  # default: HCM 2010 Exhibit 10-15; free_speed_reduction = 0.05
-    [calendar]               # optional: the day's type, known in the morning (ramp_env.day_types)
+    [calendar]               # optional: the day's type, known in the morning (ramp_env.road.day_types)
     day_types = {workday = 0.5, holiday = 0.2, event = 0.3}  # probabilities summing to 1
     holiday_scale = 0.85         # a holiday's demand, x the day's
     event_vehicles = 1400.0      # an event's traffic (veh), arriving uniformly over event_arrival_min before its start
     event_start_window_h = [8.5, 9.5]  # the published start, uniform (h of day)
-    [roadworks]              # optional: an overnight lane closure, its pick-up published (ramp_env.roadworks)
+    [roadworks]              # optional: an overnight lane closure, its pick-up published (ramp_env.road.roadworks)
     segments = ["S4", ...]   # eligible mainline segments, drawn uniformly (default: all)
     lanes_closed = 1             # lanes closed; the work zone carries 1600 pc/h per open lane (HCM 2010)
     pickup_window_h = [6.25, 7.0]  # the published pick-up, uniform (h of day, inside the horizon)
@@ -67,11 +67,11 @@ from typing import Any, Mapping
 import numpy as np
 from numba import njit
 
-from ramp_env.incidents import Incident, IncidentModel, incident_model_from_dict
-from ramp_env.day_types import CalendarModel, calendar_model_from_dict
-from ramp_env.roadworks import RoadworksModel, roadworks_model_from_dict
-from ramp_env.weather import Rain, WeatherModel, weather_model_from_dict
-from ramp_env.network import Network, no_unknown_keys
+from ramp_env.road.incidents import Incident, IncidentModel, incident_model_from_dict
+from ramp_env.road.day_types import CalendarModel, calendar_model_from_dict
+from ramp_env.road.roadworks import RoadworksModel, roadworks_model_from_dict
+from ramp_env.road.weather import Rain, WeatherModel, weather_model_from_dict
+from ramp_env.road.network import Network, no_unknown_keys
 from ramp_env.options import check_options, option
 from ramp_env.units import SECONDS_PER_HOUR, VEHICLE_LENGTH_KM
 
@@ -171,10 +171,10 @@ class InitialState:
 class Scenario:
     """A demand scenario on a network: horizon, demand (times ``demand_scale``), variation, lane
     changes, optionally the initial state (default: the free-flow equilibrium of the demand) and an
-    incident model (:class:`~ramp_env.incidents.IncidentModel`: one random incident a day) and a
-    weather model (:class:`~ramp_env.weather.WeatherModel`: a forecast morning rain spell a day) and a
-    calendar (:class:`~ramp_env.day_types.CalendarModel`: the day's type, known in the morning) and
-    roadworks (:class:`~ramp_env.roadworks.RoadworksModel`: an overnight lane closure, its pick-up
+    incident model (:class:`~ramp_env.road.incidents.IncidentModel`: one random incident a day) and a
+    weather model (:class:`~ramp_env.road.weather.WeatherModel`: a forecast morning rain spell a day) and a
+    calendar (:class:`~ramp_env.road.day_types.CalendarModel`: the day's type, known in the morning) and
+    roadworks (:class:`~ramp_env.road.roadworks.RoadworksModel`: an overnight lane closure, its pick-up
     time published)."""
 
     name: str
@@ -264,9 +264,9 @@ class Scenario:
 
     def lanes_schedule(self, network: Network, cycle_s: float, *events: Incident | Rain | None) -> np.ndarray:
         """Lanes in use per cycle and cell, shape (n_cycles, n_cells), with the day's ``events`` (None:
-        none) applied in order: an incident or a lane closure (:mod:`ramp_env.incidents`,
-        :mod:`ramp_env.roadworks`) scales its segment's lanes by its share of capacity while it is on
-        (fractional effective lanes), a rain spell every cell's while it falls (:mod:`ramp_env.weather`)."""
+        none) applied in order: an incident or a lane closure (:mod:`ramp_env.road.incidents`,
+        :mod:`ramp_env.road.roadworks`) scales its segment's lanes by its share of capacity while it is on
+        (fractional effective lanes), a rain spell every cell's while it falls (:mod:`ramp_env.road.weather`)."""
         t0 = self.cycle_start_h(cycle_s)
         lanes = np.tile(network.cell_lanes, (t0.size, 1))
         for lc in self.lane_changes:
@@ -391,12 +391,12 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     paper's setting). ``incident``: the nominal day with one random incident a day
     (``data/scenario_incident.toml``: the incident model and its sizing rule). ``rain``: the nominal
     day with a forecast morning rain spell (``data/scenario_rain.toml``: the weather model and its
-    sizing rule, :mod:`ramp_env.weather` for the sources); ``snow``: the same with a morning snowfall
+    sizing rule, :mod:`ramp_env.road.weather` for the sources); ``snow``: the same with a morning snowfall
     (``data/scenario_snow.toml``). ``calendar``: the nominal day as a
     workday, a holiday or a day with a planned event, known in the morning
     (``data/scenario_calendar.toml``). ``roadworks``: the nominal day with an overnight lane closure
     whose published pick-up runs into the morning (``data/scenario_roadworks.toml``,
-    :mod:`ramp_env.roadworks` for the sources). ``hegyi2005``: the
+    :mod:`ramp_env.road.roadworks` for the sources). ``hegyi2005``: the
     METANET benchmark of Hegyi et al. (2005) on its own network (``data/hegyi2005_*.toml``).
     ``corridor``: a generated 32 km motorway with 10 metered on-ramps and 9 off-ramps, its demand
     sized merge by merge by nominal's rule (``data/corridor_*.toml``, written by

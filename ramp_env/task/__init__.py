@@ -1,0 +1,1 @@
+"""The metering task every env face shares: options, the measurement block, actions, observations, rewards, info."""
