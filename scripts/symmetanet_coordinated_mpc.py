@@ -9,7 +9,12 @@ kappa 40 veh/km/lane, delta 0.0122, rho_max 180 veh/km/lane; MPC Np = 7, Nc = 5 
 M = 6 steps (60 s), rate r in [0, 1], limits in [20, 102] km/h on L1's last two segments
 (alpha 0.1), queue of O2 <= 100 veh (hard), the example's cost (TTS + 0.4 x squared input changes).
 Without ``--vsl`` the limits are fixed at 102 km/h x 2 (never binding) and dropped from the NLP.
-Prints one JSON line: TTS (veh h), largest O2 queue (veh). Needs casadi, csnlp, sym-metanet.
+``--rate-bounds LO,HI`` narrows the rate (ramp-env's signal: ``0.375,0.725``, greens of 15-29 s of
+40 s) and ``--queue-max`` the queue constraint (ramp-env's override: 80 veh), so the MPC solves
+ramp-env's control problem rather than the example's.
+Prints one JSON line: TTS (veh h), largest O2 queue (veh), and the shares of the day (time) with the
+applied rate below ramp-env's lowest (green 15 s of 40 s) and above its highest (29 s of 40 s).
+Needs casadi, csnlp, sym-metanet (imported when it runs, so that the options parse without them).
 """
 
 from __future__ import annotations
@@ -18,20 +23,51 @@ import argparse
 import json
 import time
 
-import casadi as cs
 import numpy as np
-from csnlp import Nlp
-from csnlp.wrappers import Mpc
 
-import sym_metanet as metanet
-from sym_metanet import Destination, Link, LinkWithVsl, MainstreamOrigin, MeteredOnRamp, Network, Node, engines
+from ramp_env.signals import SIGNAL
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
+def rate_bounds(text: str) -> tuple[float, float]:
+    """``LO,HI`` -> the metering rate's bounds (fractions of the saturation flow), 0 <= LO < HI <= 1."""
+    try:
+        lo, hi = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected LO,HI (two numbers), got {text!r}") from None
+    if not 0.0 <= lo < hi <= 1.0:
+        raise argparse.ArgumentTypeError(f"need 0 <= LO < HI <= 1, got {text!r}")
+    return lo, hi
+
+
+def positive(text: str) -> float:
+    """A number > 0 (the queue bound, veh)."""
+    v = float(text)
+    if not (np.isfinite(v) and v > 0.0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return v
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line (module docstring)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--settings", choices=("example", "ramp-env"), default="ramp-env")
     ap.add_argument("--vsl", action="store_true")
-    args = ap.parse_args()
+    ap.add_argument("--rate-bounds", type=rate_bounds, default=(0.0, 1.0), metavar="LO,HI",
+                    help="bounds of the metering rate r (default 0,1: the example's; ramp-env's signal: 0.375,0.725)")
+    ap.add_argument("--queue-max", type=positive, default=100.0, metavar="VEH",
+                    help="hard bound of the O2 queue, veh (default 100: the example's; ramp-env's override: 80)")
+    return ap.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> None:
+    import casadi as cs
+    from csnlp import Nlp
+    from csnlp.wrappers import Mpc
+
+    import sym_metanet as metanet
+    from sym_metanet import Destination, Link, LinkWithVsl, MainstreamOrigin, MeteredOnRamp, Network, Node, engines
+
+    args = parse_args(argv)
     T, Tfin, L, lanes, C = 10 / 3600, 2.5, 1, 2, (4000, 2000)
     tau, kappa, eta, rho_max, delta, a, rho_crit, v_free = 18 / 3600, 40, 60, 180, 0.0122, 1.867, 33.5, 102
     time_h = np.arange(0, Tfin, T)
@@ -65,11 +101,11 @@ def main() -> None:
     n_seg, n_orig = 6, 2
     mpc.state("rho", n_seg, lb=0)
     mpc.state("v", n_seg, lb=0)
-    mpc.state("w", n_orig, lb=0, ub=[[np.inf], [100]])
+    mpc.state("w", n_orig, lb=0, ub=[[np.inf], [args.queue_max]])
     no_limit = cs.DM([2.0 * v_free] * 2)
     if args.vsl:
         v_ctrl, _ = mpc.action("v_ctrl", 2, lb=20, ub=v_free)
-    r, _ = mpc.action("r", lb=0, ub=1)
+    r, _ = mpc.action("r", lb=args.rate_bounds[0], ub=args.rate_bounds[1])
     mpc.disturbance("d", n_orig)
     x, u, d = cs.SX.sym("x", 14), cs.SX.sym("u", 3 if args.vsl else 1), cs.SX.sym("d", 2)
     xn, _ = F(x, u if args.vsl else cs.vertcat(no_limit, u), d)
@@ -84,8 +120,8 @@ def main() -> None:
     mpc.init_solver(solver="ipopt", opts={"expand": True, "print_time": False,
                                           "ipopt": {"max_iter": 500, "sb": "yes", "print_level": 0}})
     rho, v, w = cs.DM(rho0), cs.DM(v0), cs.DM([0, 0])
-    v_last, r_last = cs.DM(v0)[2:4] if args.vsl else no_limit, cs.DM.ones(1, 1)
-    sol_prev, tts, wmax, t0 = None, 0.0, 0.0, time.perf_counter()
+    v_last, r_last = cs.DM(v0)[2:4] if args.vsl else no_limit, cs.DM([[args.rate_bounds[1]]])
+    sol_prev, tts, wmax, rates, t0 = None, 0.0, 0.0, [], time.perf_counter()
     for k in range(demands.shape[0]):
         d_hat = demands[k:k + Np * M, :]
         if d_hat.shape[0] < Np * M:
@@ -103,8 +139,14 @@ def main() -> None:
         x_next, _ = F(cs.vertcat(rho, v, w), cs.vertcat(v_last, r_last), demands[k, :])
         rho, v, w = cs.vertsplit(x_next, (0, n_seg, 2 * n_seg, 2 * n_seg + n_orig))
         wmax = max(wmax, float(w[1]))
-    print(json.dumps({"settings": args.settings, "vsl": args.vsl, "tts_vehh": round(tts, 2),
-                      "max_queue_O2_veh": round(wmax, 1), "wall_s": round(time.perf_counter() - t0, 1)}), flush=True)
+        rates.append(float(r_last))
+    rates = np.array(rates)
+    lo, hi = SIGNAL.green_min_s / SIGNAL.cycle_s, SIGNAL.green_max_s / SIGNAL.cycle_s
+    print(json.dumps({"settings": args.settings, "vsl": args.vsl, "rate_bounds": list(args.rate_bounds),
+                      "queue_max_veh": args.queue_max, "tts_vehh": round(tts, 2), "max_queue_O2_veh": round(wmax, 1),
+                      "rate_share_below_ramp_env": round(float(np.mean(rates < lo - 1e-6)), 3),
+                      "rate_share_above_ramp_env": round(float(np.mean(rates > hi + 1e-6)), 3),
+                      "rate_mean": round(float(rates.mean()), 3), "wall_s": round(time.perf_counter() - t0, 1)}), flush=True)
 
 
 if __name__ == "__main__":

@@ -366,3 +366,19 @@ def test_the_hegyi_table_of_the_docs_recomputes(tmp_path):
     else:
         assert now["mpc metering"] == pytest.approx(stored["mpc metering"], rel=1e-2)
     assert now["mpc metering+vsl"] < now["mpc metering"]  # the speed limits' gain, on every machine
+
+
+def test_the_symmetanet_script_parses_its_bounds():
+    """scripts/symmetanet_coordinated_mpc.py: the defaults are the example's problem (r in [0, 1], queue <=
+    100 veh; the shipped rows), ramp-env's is asked for explicitly, and bad bounds are refused."""
+    from tests.conftest import load_script
+
+    script = load_script("symmetanet_coordinated_mpc")
+    default = script.parse_args([])
+    assert (default.settings, default.vsl, default.rate_bounds, default.queue_max) == ("ramp-env", False, (0.0, 1.0), 100.0)
+    ours = script.parse_args(["--vsl", "--rate-bounds", "0.375,0.725", "--queue-max", "80"])
+    assert (ours.vsl, ours.rate_bounds, ours.queue_max) == (True, (0.375, 0.725), 80.0)
+    for bad in (["--rate-bounds", "0.7,0.3"], ["--rate-bounds", "-0.1,1"], ["--rate-bounds", "0.375"],
+                ["--rate-bounds", "a,b"], ["--queue-max", "0"], ["--queue-max", "nan"]):
+        with pytest.raises(SystemExit):
+            script.parse_args(bad)
