@@ -4,6 +4,7 @@ deterministic day; prints one JSON line per run and writes them, with the machin
 
     python scripts/hegyi_vsl_benchmark.py [--out results/hegyi_vsl.json] [names...]
     python scripts/hegyi_vsl_benchmark.py --out docs/hegyi_vsl.json      # the numbers docs/vsl.md shows
+    python scripts/hegyi_vsl_benchmark.py --out results/hegyi_search.json "mpc-80s metering+vsl" ...  # issue 34's study
 
 The rows with speed limits depend on the CPU: the CMA-ES of mpc and oracle draws from the
 eigenvectors LAPACK returns, and OpenBLAS picks its kernel by CPU, so on another machine the search
@@ -36,35 +37,55 @@ RUNS = {  # name: (policy, vsl)
     "oracle-360s metering": ("oracle-360s", False),
     "oracle-360s metering+vsl": ("oracle-360s", True),
 }
+#: The search study of issue 34 (docs/vsl.md), run only when named: not in docs/hegyi_vsl.json.
+STUDY_RUNS = {
+    "mpc-80s metering": ("mpc-80s", False),
+    "mpc-80s metering+vsl": ("mpc-80s", True),
+    "oracle-wide metering": ("oracle-wide", False),
+    "oracle-wide metering+vsl": ("oracle-wide", True),
+    "oracle-wide-200s metering": ("oracle-wide-200s", False),
+}
+
+
+#: The non-default planners of the rows: name -> MpcParams or OracleParams.
+PLANNERS = {
+    "mpc-dark": MpcParams(allow_dark=True),  # the planner may also switch the signal dark (rate 1), as Hegyi's r in [0, 1]
+    "mpc-80s": MpcParams(replan_cycles=2),  # replans every 80 s (2 cycles), not 320 s; sym-metanet's replans every 60 s
+    "oracle-360s": OracleParams(block_s=360.0),  # blocks of 360 s (9 cycles; the mpc plans 320 s blocks): 25 over the day
+    "oracle-wide": OracleParams(popsize=512, generations=40),  # 16 x the population, half the generations: 8 x the samples
+    "oracle-wide-200s": OracleParams(block_s=200.0, popsize=512, generations=40),  # and 45 blocks of 200 s
+}
 
 
 def policy(name: str) -> Policy:
-    if name == "mpc-dark":  # the planner may also switch the signal dark (rate 1), as Hegyi's r in [0, 1]
-        return Policy(name, {}, lambda venv, seeds: MpcActor(venv, seeds, MpcParams(allow_dark=True)), privileged=True)
-    if name == "oracle-360s":  # blocks of 360 s (9 cycles; the mpc plans 320 s blocks): 25 over the day, not 15
-        return Policy(name, {}, lambda venv, seeds: OracleActor(venv, seeds, OracleParams(block_s=360.0)),
-                      privileged=True, causal=False)
+    """The policy of a row: a planner of :data:`PLANNERS`, else the registry's."""
+    params = PLANNERS.get(name)
+    if isinstance(params, MpcParams):
+        return Policy(name, {}, lambda venv, seeds: MpcActor(venv, seeds, params), privileged=True)
+    if isinstance(params, OracleParams):
+        return Policy(name, {}, lambda venv, seeds: OracleActor(venv, seeds, params), privileged=True, causal=False)
     return resolve_policy(name, "hegyi2005")
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("runs", nargs="*", help=f"rows to run (default all): {list(RUNS)}")
+    ap.add_argument("runs", nargs="*", help=f"rows to run (default all of {list(RUNS)}; also, by name: {list(STUDY_RUNS)})")
     ap.add_argument("--out", default="results/hegyi_vsl.json", help="JSON of the rows and the machine")
     args = ap.parse_args(argv)
-    unknown = [r for r in args.runs if r not in RUNS]
+    valid = {**RUNS, **STUDY_RUNS}
+    unknown = [r for r in args.runs if r not in valid]
     if unknown:
-        ap.error(f"unknown run(s) {unknown}; valid: {list(RUNS)}")
+        ap.error(f"unknown run(s) {unknown}; valid: {list(valid)}")
     from agents import files
     from ramp_env.road.provenance import machine
 
     rows = []
     for label in args.runs or RUNS:
-        name, vsl = RUNS[label]
-        t0 = time.perf_counter()
+        name, vsl = valid[label]
+        t0, cpu0 = time.perf_counter(), time.process_time()
         rec = run_policy(policy(name), RunSpec.of_scenario("hegyi2005", plant="metanet", vsl=vsl), [0])[0][0]
         rows.append({"run": label, "tts_vehh": round(rec["tts"], 2), "max_queue_veh": round(rec["max_queue"], 1),
-                     "wall_s": round(time.perf_counter() - t0, 1)})
+                     "wall_s": round(time.perf_counter() - t0, 1), "cpu_s": round(time.process_time() - cpu0, 1)})
         print(json.dumps(rows[-1]), flush=True)
         files.write_json(Path(args.out), {"machine": machine(), "runs": rows})  # after every row: a long run keeps what it has
     return 0

@@ -382,3 +382,17 @@ def test_the_symmetanet_script_parses_its_bounds():
                 ["--rate-bounds", "a,b"], ["--queue-max", "0"], ["--queue-max", "nan"]):
         with pytest.raises(SystemExit):
             script.parse_args(bad)
+
+
+@pytest.mark.slow
+def test_the_hegyi_study_rows_run_by_name_only(tmp_path):
+    """scripts/hegyi_vsl_benchmark.py: issue 34's study rows run when named and never by default (the
+    shipped docs/hegyi_vsl.json's command is unchanged); the mpc replanning every 80 s is that planner."""
+    from tests.conftest import load_script
+
+    script = load_script("hegyi_vsl_benchmark")
+    assert not set(script.STUDY_RUNS) & set(script.RUNS)
+    assert script.PLANNERS["mpc-80s"].replan_cycles == 2
+    assert script.main(["--out", str(tmp_path / "h.json"), "mpc-80s metering"]) == 0
+    (row,) = json.loads((tmp_path / "h.json").read_text())["runs"]
+    assert row["run"] == "mpc-80s metering" and 1400.0 < row["tts_vehh"] < 1490.71  # below no control's
