@@ -25,7 +25,7 @@ import time
 
 import numpy as np
 
-from ramp_env.signals import SIGNAL
+from ramp_env.road.signals import SIGNAL
 
 
 def rate_bounds(text: str) -> tuple[float, float]:
