@@ -18,7 +18,7 @@ from baselines.mpc import ModelPredictiveControl, MpcParams
 from baselines.oracle import OracleParams, plan_task
 from baselines.tuned import TUNED, is_available
 from ramp_env.task.actions import OccupancySetpoint
-from ramp_env.task.metering import EnvConfig
+from ramp_env.task.config import EnvConfig
 from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 #: The classical (causal, field-measurement) controllers the oracle warm-starts from; the tuned

@@ -44,7 +44,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ramp_env.plants.simulator import Simulator
-from ramp_env.task.metering import EnvConfig
+from ramp_env.task.config import EnvConfig
 from ramp_env.units import SECONDS_PER_HOUR, VEHICLE_LENGTH_KM
 
 #: Congested: cycle-mean density above this multiple of the critical density.

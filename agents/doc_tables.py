@@ -4,7 +4,7 @@ Each generator returns a MyST Markdown snippet; :data:`GENERATED` names them, an
 (``docs/conf.py``) writes every one to ``docs/_generated/<name>.md`` for the pages to include, so a
 page never carries a hand-typed copy of a table the code holds:
 
-* ``options``: the env options, from the :class:`ramp_env.task.metering.EnvConfig` dataclass (type, default)
+* ``options``: the env options, from the :class:`ramp_env.task.config.EnvConfig` dataclass (type, default)
   and its fields' metadata (unit, allowed values, meaning: :mod:`ramp_env.options`);
 * ``observation-default``, ``observation-rich``: the observation entries, from ``observation_layout()``;
 * ``actions``: the action kinds, from :data:`ramp_env.task.actions.ACTION_TYPES` (space, parameters);
@@ -26,7 +26,7 @@ from ramp_env.task.actions import ACTION_TYPES
 from ramp_env.task.info import ENTRIES
 from ramp_env.options import spec_of
 from ramp_env.suite import TASKS
-from ramp_env.task.metering import EnvConfig
+from ramp_env.task.config import EnvConfig
 
 
 #: Unit and meaning of every info key: the entries of :data:`ramp_env.task.info.ENTRIES`, then the keys the
@@ -76,7 +76,7 @@ def table(header: tuple[str, ...], rows: list[tuple]) -> str:
 
 def options_table() -> str:
     """Every env option: name, type and default, unit, allowed values and meaning, from the
-    :class:`ramp_env.task.metering.EnvConfig` dataclass and its fields' :class:`ramp_env.options.OptionSpec`."""
+    :class:`ramp_env.task.config.EnvConfig` dataclass and its fields' :class:`ramp_env.options.OptionSpec`."""
     missing = [f.name for f in dataclasses.fields(EnvConfig) if spec_of(f) is None]
     if missing:
         raise ValueError(f"env option(s) {missing} have no OptionSpec: declare them with ramp_env.options.option or forward")

@@ -15,7 +15,7 @@ from agents.registry import resolve_policy
 from agents.rollout import Policy, RunSpec, run_policy
 from baselines.tuned import TUNED, is_available
 from ramp_env.suite import SuiteTask, context_key
-from ramp_env.task.metering import EnvConfig
+from ramp_env.task.config import EnvConfig
 
 
 def run_task(policy: Policy | str, task: SuiteTask | str, seeds: Sequence[int], trace: bool = False,

@@ -360,7 +360,7 @@ def write_day_figures(traces: Mapping[tuple[str, str], dict[str, np.ndarray]], s
     """The per-day figures (:func:`plot_day`) into ``out/figures`` of every run label of ``traces``
     (keyed by (label, policy); a label is a scenario or a task; ``specs``: each label's run), its
     policies overlaid; ValueError if ``day`` is not run."""
-    from ramp_env.task.metering import EnvConfig
+    from ramp_env.task.config import EnvConfig
 
     if day not in seeds:
         raise ValueError(f"--day {day} is not among the seeds run ({seeds[0]}..{seeds[-1]})")
@@ -382,7 +382,7 @@ def learning_curve_figures(res: Path, out: Path, references: Sequence[str]) -> l
     from agents.rollout import RunSpec
     from agents.statistics import BASELINE
     from ramp_env.suite import get_task, task_of
-    from ramp_env.task.metering import EnvConfig
+    from ramp_env.task.config import EnvConfig
 
     runs: dict[tuple, dict[str, tuple[Path, dict]]] = {}
     for npz in sorted(res.glob("**/eval/evaluations.npz")):

@@ -16,7 +16,7 @@ import numpy as np
 from agents.registry import resolve_policy
 from agents.rollout import RunSpec, run_policy
 from agents.statistics import BASELINE, mean_ci, paired_difference, share_of_oracle_gain
-from ramp_env.task.metering import EnvConfig
+from ramp_env.task.config import EnvConfig
 from ramp_env.road.sizing import critical_merge
 
 DEFAULT_SCALES = (0.8, 0.9, 0.95, 1.0, 1.05, 1.1, 1.2)

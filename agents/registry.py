@@ -24,7 +24,7 @@ from agents.model_folder import load_trained, read_meta
 from agents.rollout import ActorBuild, Policy
 from baselines import CONTROLLERS
 from ramp_env.suite import ACTUATOR_OPTIONS, AGENT_OPTIONS
-from ramp_env.task.metering import EnvConfig
+from ramp_env.task.config import EnvConfig
 from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 #: The model-based planners, names every policy list accepts.

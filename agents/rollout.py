@@ -20,7 +20,7 @@ import numpy as np
 
 from ramp_env.plants.simulator import Simulator
 from ramp_env.suite import ACTUATOR_OPTIONS, AGENT_OPTIONS, SuiteTask, get_task, task_of
-from ramp_env.task.metering import EnvConfig
+from ramp_env.task.config import EnvConfig
 from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 #: What builds a policy's actor for a vector env whose episodes were just reset: ``build(venv, seeds)``.

@@ -46,7 +46,7 @@ def context_of(env_options: Mapping[str, Any]) -> str:
     """The traffic context ``env_options`` describe (the parameter files' key); ValueError where
     none can ship (a scenario file, another network, options no task has)."""
     from ramp_env.suite import context_key
-    from ramp_env.task.metering import EnvConfig
+    from ramp_env.task.config import EnvConfig
 
     key = context_key(EnvConfig(**env_options))
     if not key:
@@ -58,7 +58,7 @@ def context_of(env_options: Mapping[str, Any]) -> str:
 def readings(env_options: Mapping[str, Any]) -> tuple[str, ...]:
     """What the scenario of ``env_options`` lets an operator read beyond the detectors: ``"weather"``
     (a weather model), ``"calendar"`` (a calendar), ``"roadworks"`` (a published lane closure)."""
-    from ramp_env.task.metering import EnvConfig
+    from ramp_env.task.config import EnvConfig
 
     scenario = EnvConfig(**env_options).network_and_scenario()[1]
     return tuple(k for k in ("weather", "calendar", "roadworks") if getattr(scenario, k) is not None)

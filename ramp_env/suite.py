@@ -33,7 +33,7 @@ AGENT_OPTIONS = frozenset({"observation", "history_cycles", "action", "metering"
 @dataclass(frozen=True)
 class SuiteTask:
     """One suite task: ``name`` (the CLI's ``--task``), its Gymnasium ``env_id``, its env ``options``
-    (:class:`ramp_env.task.metering.EnvConfig` fields), what it ``tests`` and its ``sizing`` rule (one line
+    (:class:`ramp_env.task.config.EnvConfig` fields), what it ``tests`` and its ``sizing`` rule (one line
     each), and whether it is a ``do_no_harm`` task (scored by TTS change vs dark signals, %). Not
     :class:`ramp_env.task.metering.MeteringTask`, the env's core (spaces, actions, reward) every face shares."""
 
@@ -142,7 +142,7 @@ TASKS: dict[str, SuiteTask] = {t.name: t for t in (
 #: name like the suite's, never among :data:`TASKS` (``all`` is the suite).
 FILE_TASKS: dict[str, SuiteTask] = {}
 #: A task file's keys (TOML), with what each holds; ``[options]`` holds env options
-#: (:class:`ramp_env.task.metering.EnvConfig` fields), paths relative to the task file.
+#: (:class:`ramp_env.task.config.EnvConfig` fields), paths relative to the task file.
 TASK_FILE_KEYS = {
     "name": "required: the task's name (letters, digits, '-', '_'; not a suite task's): in records, file names, --task",
     "tests": "what the task tests (one line)",
@@ -175,7 +175,7 @@ def load_task_file(path: str | Path) -> SuiteTask:
     import tomllib
 
     from ramp_env.road.network import no_unknown_keys
-    from ramp_env.task.metering import EnvConfig
+    from ramp_env.task.config import EnvConfig
 
     path = Path(path)
     if not path.is_file():
@@ -228,12 +228,12 @@ def _traffic(options: Mapping[str, Any], config: Any) -> dict[str, Any]:
 
 def traffic_options(config: Any) -> dict[str, Any]:
     """The traffic-context options (all but :data:`AGENT_OPTIONS`) of ``config`` (an
-    :class:`ramp_env.task.metering.EnvConfig`) that differ from their defaults."""
+    :class:`ramp_env.task.config.EnvConfig`) that differ from their defaults."""
     return _traffic({f.name: getattr(config, f.name) for f in fields(config)}, config)
 
 
 def task_of(config: Any) -> SuiteTask | None:
-    """The suite task ``config`` (an :class:`ramp_env.task.metering.EnvConfig`) runs: the one whose options
+    """The suite task ``config`` (an :class:`ramp_env.task.config.EnvConfig`) runs: the one whose options
     equal its traffic options (:func:`traffic_options`; agent-side options may differ), or None."""
     mine = traffic_options(config)
     # the task's options through the config class, so that normalised values (sensor_faults=True) compare equal

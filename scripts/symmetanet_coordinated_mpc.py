@@ -77,7 +77,7 @@ def main(argv: list[str] | None = None) -> None:
         rho0, v0, flow_eq = [22, 22, 22.5, 24, 30, 32], [80, 80, 78, 72.5, 66, 62], "out"
     else:
         from ramp_env.plants.simulator import SimConfig, Simulator
-        from ramp_env.task.metering import EnvConfig
+        from ramp_env.task.config import EnvConfig
 
         net_, scen = EnvConfig(scenario="hegyi2005").network_and_scenario()
         sim = Simulator(net_, scen, SimConfig(plant="metanet", dt_s=10.0), n=1)

@@ -16,7 +16,7 @@ from baselines import ControllerContext, Measurements, make_controller
 from ramp_env.envs.env import RampMeteringEnv
 from ramp_env.task.history import History
 from ramp_env.envs.sb3_vec_env import RampMeteringVecEnv
-from ramp_env.task.metering import sub_env_seeds
+from ramp_env.task.draws import sub_env_seeds
 from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 SEEDS = [11, 12]

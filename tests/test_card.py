@@ -9,7 +9,7 @@ import pytest
 
 from agents.card import TARGETS, measure, run_days
 from agents.cli import main
-from ramp_env.task.metering import EnvConfig
+from ramp_env.task.config import EnvConfig
 
 DAYS = range(100, 120)  # validation days
 #: Targets the shipped METANET plant misses (docs/traffic_model.md, ramp_env/plants/metanet.py): it breaks down only at a 5-min

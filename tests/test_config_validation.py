@@ -2,7 +2,7 @@
 field and its allowed range (unknown names list the valid ones), for the signals
 (:class:`~ramp_env.road.signals.SignalConfig`), each plant's parameters (:class:`~ramp_env.plants.CtmParams`,
 :class:`~ramp_env.plants.MetanetParams`), the simulator (:class:`~ramp_env.plants.simulator.SimConfig`, CFL
-on a network) and the env options (:class:`~ramp_env.task.metering.EnvConfig`, through the env)."""
+on a network) and the env options (:class:`~ramp_env.task.config.EnvConfig`, through the env)."""
 
 from __future__ import annotations
 

@@ -23,7 +23,8 @@ from ramp_env.envs.env import RampMeteringEnv
 from ramp_env.road.scenarios import load_scenario
 from ramp_env.road.sizing import merge_sizing
 from ramp_env.suite import get_task
-from ramp_env.task.metering import EnvConfig, sub_env_seeds
+from ramp_env.task.config import EnvConfig
+from ramp_env.task.draws import sub_env_seeds
 from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 TASK = get_task("corridor")

@@ -20,7 +20,7 @@ from ramp_env.task.actions import ACTION_TYPES
 from ramp_env.envs.env import RampMeteringEnv
 from ramp_env.task.observations import OBSERVATION_TYPES
 from ramp_env.options import spec_of
-from ramp_env.task.metering import EnvConfig
+from ramp_env.task.config import EnvConfig
 
 from conftest import doc_pages, load_script
 

@@ -15,7 +15,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 import ramp_env
 from ramp_env.envs.env import RampMeteringEnv
 from ramp_env.envs.sb3_vec_env import RampMeteringVecEnv
-from ramp_env.task.metering import sub_env_seeds
+from ramp_env.task.draws import sub_env_seeds
 from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 IDS = ["ramp_env/RampMetering-v2", "ramp_env/RampMeteringLaneDrop-v2"]

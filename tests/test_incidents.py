@@ -14,7 +14,8 @@ from ramp_env.road.incidents import HCM2010_EXHIBIT_10_17, Incident, IncidentMod
 from ramp_env.road.network import paper_network
 from ramp_env.road.scenarios import load_scenario, scenario_from_dict
 from ramp_env.suite import get_task
-from ramp_env.task.metering import EnvConfig, MeteringTask
+from ramp_env.task.config import EnvConfig
+from ramp_env.task.metering import MeteringTask
 
 NET = paper_network()
 SCEN = load_scenario("incident")

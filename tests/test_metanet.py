@@ -12,7 +12,7 @@ from ramp_env.road.diagrams import MetanetSegment
 from ramp_env.plants import MetanetParams
 from ramp_env.road.network import paper_network
 from ramp_env.road.scenarios import load_scenario
-from ramp_env.task.metering import EnvConfig
+from ramp_env.task.config import EnvConfig
 
 HEGYI = {"tau_s": 18.0, "nu_km2ph": 60.0, "kappa_vehpkmpl": 40.0, "delta": 0.0122, "rho_max_vehpkmpl": 180.0}
 #: Hegyi (2004, Section 6.1.2)'s initial state, per lane (veh/km/lane, km/h), as the scenario ships it.

@@ -17,7 +17,8 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import ramp_env
 from ramp_env.envs.env import RampMeteringEnv
-from ramp_env.task.metering import UnknownOptionError, sub_env_seeds
+from ramp_env.task.config import UnknownOptionError
+from ramp_env.task.draws import sub_env_seeds
 from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 ID = "ramp_env/RampMetering-v2"

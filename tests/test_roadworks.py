@@ -201,7 +201,8 @@ def test_the_roadworks_page_quotes_its_tuning_files_and_the_capacity_left():
 def test_mpc_plans_with_the_published_closure_and_holds_an_overrun():
     from conftest import mpc_plans_until
 
-    from ramp_env.task.metering import EnvConfig, MeteringTask
+    from ramp_env.task.config import EnvConfig
+    from ramp_env.task.metering import MeteringTask
 
     task = MeteringTask(EnvConfig(scenario="roadworks"), 1)
     task.reset(np.array([0]), [np.random.default_rng(5)])  # S2, published 06:31, lifted 19 min late
@@ -233,7 +234,8 @@ def test_the_roadworks_page_quotes_the_protocol_study_and_says_there_is_no_room(
 def test_mpc_plans_an_on_time_pick_up_as_published():
     from conftest import mpc_plans_until
 
-    from ramp_env.task.metering import EnvConfig, MeteringTask
+    from ramp_env.task.config import EnvConfig
+    from ramp_env.task.metering import MeteringTask
 
     task = MeteringTask(EnvConfig(scenario="roadworks"), 1)
     task.reset(np.array([0]), [np.random.default_rng(5)])

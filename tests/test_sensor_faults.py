@@ -17,7 +17,9 @@ from ramp_env.envs.parallel_env import RampMeteringParallelEnv
 from ramp_env.envs.sb3_vec_env import RampMeteringVecEnv
 from ramp_env.task.sensor_faults import DROPOUT, OK, STUCK, SensorFaults
 from ramp_env.suite import get_task
-from ramp_env.task.metering import EnvConfig, MeteringTask, sub_env_seeds
+from ramp_env.task.config import EnvConfig
+from ramp_env.task.draws import sub_env_seeds
+from ramp_env.task.metering import MeteringTask
 
 #: Short faults, so that a few dozen cycles see onsets and recoveries.
 BUSY = {"dropout_share": 0.3, "dropout_mean_min": 4.0, "stuck_share": 0.1, "stuck_mean_min": 4.0}

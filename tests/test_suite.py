@@ -25,7 +25,7 @@ from agents.rollout import RunSpec, run_policy
 from agents.statistics import summarize
 from baselines import ControllerContext, make_controller
 from ramp_env.suite import AGENT_OPTIONS, TASKS, context_key, get_task, task_names, task_of, tasks_markdown
-from ramp_env.task.metering import EnvConfig
+from ramp_env.task.config import EnvConfig
 from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "tasks.md"

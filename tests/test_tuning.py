@@ -20,7 +20,7 @@ from agents.rollout import RunSpec, run_policy
 from baselines import CONTROLLERS, ControllerContext, make_controller
 from baselines.tuned import TUNABLE, TUNED, INFORMED_TUNED, tunable_policies
 from ramp_env.suite import context_key
-from ramp_env.task.metering import EnvConfig
+from ramp_env.task.config import EnvConfig
 from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "my_motorway"

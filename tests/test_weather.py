@@ -164,7 +164,8 @@ def test_weather_controller_at_its_defaults_is_the_tuned_controller():
 
 
 def test_mpc_sees_the_rain_only_once_it_falls():
-    from ramp_env.task.metering import EnvConfig, MeteringTask
+    from ramp_env.task.config import EnvConfig
+    from ramp_env.task.metering import MeteringTask
 
     task = MeteringTask(EnvConfig(scenario="rain"), 1)
     task.reset(np.array([0]), [np.random.default_rng(4)])

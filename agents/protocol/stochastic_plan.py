@@ -31,7 +31,7 @@ from baselines.oracle import OracleParams, OracleResult, plan_task
 from baselines.tuned import TUNED, is_available
 from ramp_env.road.provenance import machine
 from ramp_env.suite import TASKS, SuiteTask, context_key, get_task
-from ramp_env.task.metering import EnvConfig
+from ramp_env.task.config import EnvConfig
 from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 #: Where the grid references ship (one JSON and one plan file per task) and where a run writes by default.

@@ -7,7 +7,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from ramp_env.task.metering import EnvConfig, MeteringTask
+from ramp_env.task.config import EnvConfig
+from ramp_env.task.metering import MeteringTask
 
 RENDER_MODES = ["rgb_array", "ansi"]
 
@@ -94,14 +95,14 @@ class RampMeteringEnv(gym.Env):
 
     ## Arguments
     ``gym.make("ramp_env/RampMetering-v2", **options)`` or ``RampMeteringEnv(config_dict)``: the
-    options of :class:`ramp_env.task.metering.EnvConfig` (their types, defaults, units and ranges: the
+    options of :class:`ramp_env.task.config.EnvConfig` (their types, defaults, units and ranges: the
     documentation's env API page, generated from the code); unknown names raise
-    :class:`ramp_env.task.metering.UnknownOptionError` (a ``TypeError`` and a ``ValueError``).
+    :class:`ramp_env.task.config.UnknownOptionError` (a ``TypeError`` and a ``ValueError``).
     ``reset`` options: ``demand_seed``, ``nominal_day``, ``scenario`` (field overrides for one
     episode), ``draw`` (an int >= 0: the day's luck). ``reset(seed=day, options={"draw": k})`` is
     the case (day, k) of score version 2: the demand is the day's (the same for every k), the
     breakdown flows, the incident, sensor noise and detector faults come from draw k
-    (:func:`ramp_env.task.metering.luck_generator`); draw 0, the default, is ``reset(seed=day)`` as before.
+    (:func:`ramp_env.task.draws.luck_generator`); draw 0, the default, is ``reset(seed=day)`` as before.
 
     ## Version history
 
@@ -110,7 +111,7 @@ class RampMeteringEnv(gym.Env):
       (a = 3, critical density from capacity); ``hegyi2005`` starts from Hegyi's initial state; the
       KPIs in ``info["kpis"]`` (``info["episode"]`` left to the wrappers); ``plant=`` (``model=`` a
       deprecated alias); Gymnasium's three autoreset modes on the native vector env; unknown options
-      raise :class:`ramp_env.task.metering.UnknownOptionError`. METANET numbers are not comparable with v1;
+      raise :class:`ramp_env.task.config.UnknownOptionError`. METANET numbers are not comparable with v1;
       Godunov numbers move only on days with a breakdown draw below the floor.
     * v1 (ramp-env 0.2): stochastic breakdown by default (a Weibull breakdown flow per bottleneck
       and day, a 5-min window trigger, hysteresis; ``breakdown="deterministic"`` restores the

@@ -37,7 +37,9 @@ from pettingzoo import ParallelEnv
 
 from ramp_env.envs.env import RENDER_MODES, check_render_mode
 from ramp_env.task.observations import ObservationEntry
-from ramp_env.task.metering import RESET_OPTIONS, EnvConfig, MeteringTask
+from ramp_env.task.config import EnvConfig
+from ramp_env.task.draws import RESET_OPTIONS
+from ramp_env.task.metering import MeteringTask
 from ramp_env.units import SECONDS_PER_HOUR, density_vehpkm
 
 SCOPES = ("local", "neighbours", "global")

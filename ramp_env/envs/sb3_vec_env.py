@@ -12,7 +12,9 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from ramp_env.envs.env import check_render_mode
 from ramp_env.plants.kpis import row_of
-from ramp_env.task.metering import EnvConfig, MeteringTask, sub_env_seeds
+from ramp_env.task.config import EnvConfig
+from ramp_env.task.draws import sub_env_seeds
+from ramp_env.task.metering import MeteringTask
 
 
 class RampMeteringVecEnv(VecEnv):

@@ -10,7 +10,9 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ramp_env.envs.env import RENDER_MODES, check_render_mode
-from ramp_env.task.metering import EnvConfig, MeteringTask, sub_env_seeds
+from ramp_env.task.config import EnvConfig
+from ramp_env.task.draws import sub_env_seeds
+from ramp_env.task.metering import MeteringTask
 
 
 class RampMeteringVectorEnv(VectorEnv):

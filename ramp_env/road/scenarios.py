@@ -18,7 +18,7 @@ Scenario TOML schema::
     noise_sd = 0.05          # relative sd of per-cycle noise, AR(1) in time
     noise_corr = 0.8         # AR(1) correlation of the noise from one cycle to the next
     noise_source = "day"     # optional: "day" (the noise is the day's, as its scale and shift) or "luck"
-                             # (drawn anew for each luck draw >= 1 of the day: ramp_env.task.metering.noise_generator)
+                             # (drawn anew for each luck draw >= 1 of the day: ramp_env.task.draws.noise_generator)
     [[lane_changes]]         # the paper's "sudden change"
     segment = "S2"
     lanes = 2

@@ -11,7 +11,7 @@ import numpy as np
 
 class History:
     """Last ``k`` rows of width ``width`` per slot, ``(n, k, width)``, oldest first (``k``: the
-    ``history_cycles`` option, checked by :class:`ramp_env.task.metering.EnvConfig`)."""
+    ``history_cycles`` option, checked by :class:`ramp_env.task.config.EnvConfig`)."""
 
     def __init__(self, n: int, k: int, width: int):
         self.rows = np.zeros((n, int(k), width))

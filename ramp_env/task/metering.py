@@ -1,4 +1,5 @@
-"""The metering task shared by every env face: options, spaces, actions, observations, reward, info.
+"""The metering task shared by every env face: spaces, actions, observations, reward, info (its
+options: :mod:`ramp_env.task.config`; its seeds and draws: :mod:`ramp_env.task.draws`).
 
 :class:`MeteringTask` wraps one batched :class:`ramp_env.plants.simulator.Simulator`; the single env
 (n = 1), the native Gymnasium vector env and the SB3 VecEnv (n = num_envs) are thin faces over it,
@@ -8,226 +9,31 @@ so they produce the same numbers for the same seeds.
 from __future__ import annotations
 
 import math
-import warnings
-from dataclasses import dataclass, fields, replace
-from pathlib import Path
+from dataclasses import replace
 from typing import Any, Mapping
 
 import numpy as np
 from gymnasium import spaces
-
 from gymnasium.error import ResetNeeded
 from numba import njit
 
-from ramp_env.task.actions import parse_action
+from ramp_env.plants.base import CycleOutput
+from ramp_env.plants.kpis import row_of
 from ramp_env.plants.simulator import SimConfig, Simulator
+from ramp_env.road.network import Network
+from ramp_env.road.scenarios import Scenario
+from ramp_env.task.actions import parse_action
+from ramp_env.task.config import EnvConfig
+from ramp_env.task.draws import RESET_OPTIONS, check_draws, luck_generator, noise_generator
 from ramp_env.task.history import History
 from ramp_env.task.info import InfoBlock
-from ramp_env.plants.kpis import row_of
 from ramp_env.task.measurements import MeasurementBlock
-from ramp_env.road.network import Network, load_network, paper_network
 from ramp_env.task.observations import (OBSERVATION_TYPES, READING_ENTRIES, SPEED_LIMIT, ObservationEntry, fault_flags,
-                                   stacked_records)
-from ramp_env.options import check_options, documented, forward, option, owned
-from ramp_env.plants import CtmParams, MetanetParams, plant_class
-from ramp_env.plants.base import CycleOutput
-from ramp_env.task.rendering import space_time_image, text_summary
-from ramp_env.road.scenarios import BUILTIN_SCENARIOS, Scenario, load_scenario
-from ramp_env.task.sensor_faults import DetectorFaults, SensorFaults
+                                        stacked_records)
 from ramp_env.task.operator_info import readings_for
+from ramp_env.task.rendering import space_time_image, text_summary
+from ramp_env.task.sensor_faults import DetectorFaults
 from ramp_env.task.speed_limit_actions import FORM_OF_KIND, joint_space
-
-
-REWARD_BASELINES = (None, "no-metering")
-
-
-class UnknownOptionError(TypeError, ValueError):
-    """An unknown env option: a ``TypeError`` like Python's "unexpected keyword argument" (what
-    clients such as torchrl probe for) and a ``ValueError`` (this project's bad-input error)."""
-
-
-#: The reward weights' valid range (per veh h, per % point).
-_WEIGHT = {"low": 0.0, "high": 1e6}
-
-
-@documented
-@dataclass(frozen=True)
-class EnvConfig:
-    """Keyword options of every env face (``gym.make(id, **options)``).
-
-    Each option's default, unit, valid values and meaning are in its field's metadata
-    (:class:`ramp_env.options.OptionSpec`): the one source of its generic checks, of the list below
-    and of the docs' options table (docs/env_api.md). Options of the simulator, the plant, the
-    scenario and the network are forwarded from the class that uses them
-    (:func:`ramp_env.options.forward`).
-    """
-
-    scenario: str | Path | Scenario = option(
-        "nominal", doc="the demand day (and incidents) the episode runs",
-        allowed=", ".join(f"`{name}`" for name in BUILTIN_SCENARIOS) + ", a scenario TOML path or a `Scenario`")
-    network: str | Path | Network | None = option(
-        None, doc="the motorway (None: the scenario's own network if its file names one, else the paper's)",
-        allowed="a network TOML path or a `Network`", optional=True)
-    plant: str = forward(SimConfig, "plant", doc="the simulator: Godunov LWR with stochastic breakdown (`ramp_env.plants.ctm`), "
-                         "or second-order METANET (`ramp_env.plants.metanet`; the breakdown options do not apply)")
-    model: str | None = option(None, doc="deprecated name of `plant` (a DeprecationWarning; accepted for one more version)",
-                               allowed="as `plant`", optional=True)
-    metanet: Mapping[str, float] | None = option(None, doc="METANET's parameters (`plant=\"metanet\"` only)",
-                                                 owner=MetanetParams, mapping=True, optional=True)
-    demand_scale: float = forward(Scenario, "demand_scale", doc="every demand profile multiplied by this factor, on top of "
-                                  "the scenario's own `demand_scale` (their product, too, in the range)")
-    breakdown: str = forward(CtmParams, "breakdown")
-    breakdown_shape: float = forward(CtmParams, "breakdown_shape")
-    breakdown_scale: float = forward(CtmParams, "breakdown_scale")
-    capacity_drop: float = forward(CtmParams, "capacity_drop")
-    sensor_noise: float = option(0.0, doc="detector noise on occupancy, speed and flow (0: none)", unit="relative sd",
-                                 low=0.0, high=1.0)
-    sensor_faults: bool | Mapping[str, Any] | SensorFaults | None = option(
-        None, doc="mainline detector stations that drop out (held, flagged) or stick (unflagged): `ramp_env.task.sensor_faults`, "
-        "[the sensor-faults task](tasks_sensor_faults.md); on, the observation ends with a fault flag per segment "
-        "and the info has `detector_fault`",
-        allowed="None (off), True (the field-based defaults), a dict of `SensorFaults` fields, or a `SensorFaults`")
-    observation: str = option("default", choices=OBSERVATION_TYPES,
-                              doc="what the agent sees (`ramp_env.task.observations`; `rich` adds speeds, flows, ramp "
-                              "demands and ramp flows)")
-    history_cycles: int = option(1, doc="stack the observations of the last k cycles, oldest first", unit="cycles",
-                                 low=1, high=64, integer=True)
-    action: str | Mapping[str, Any] = option(
-        "normalized", doc="what an action sets (`ramp_env.task.actions`)",
-        allowed="a kind's name or `{\"type\": kind, **params}` (the action kinds' table)")
-    metering: bool = forward(SimConfig, "metering",
-                             doc="False: signals dark (the no-metering reference; actions validated, then ignored)")
-    reward_scale: float = option(0.1, doc="reward = −reward_scale × TTS of the cycle (veh·h) − penalties",
-                                 unit="per veh·h", **_WEIGHT)
-    storage_penalty: float = option(0.0, doc="weight of the veh·h of queue above storage in the cycle",
-                                    unit="per veh·h", **_WEIGHT)
-    congestion_penalty: float = option(0.0, doc="weight of a shaping term: detector occupancy above critical, summed over "
-                                       "segments (0: the reward is the TTS alone)", unit="per % point", **_WEIGHT)
-    reward_baseline: str | None = option(
-        None, choices=REWARD_BASELINES,
-        doc="`no-metering` subtracts, each cycle, the TTS of the same day (same demand and breakdown draws) without "
-        "metering, run in a shadow simulator: the reward becomes −reward_scale × (TTS − TTS without metering), an "
-        "action-independent baseline, so the optimal policy is unchanged and most of the day-to-day variance goes "
-        "(the KPIs in `info[\"kpis\"]` are unchanged)")
-    demand_variation: bool = option(True, choices=(True, False), doc="False: the nominal demand day on every reset")
-    cell_length_km: float | None = forward(Network, "cell_length_km", default=None, optional=True,
-                                           doc="target cell length of the discretisation (0: one cell per segment; "
-                                           "None: the network file's own, 0.5 km for the paper's motorway)")
-    dt_s: float = forward(SimConfig, "dt_s")
-    override_fraction: float | None = forward(SimConfig, "override_fraction")
-    vsl: bool = option(False, choices=(True, False), allowed="True needs a network with a `[vsl]` table of gantries",
-                       doc="variable speed limits on the network's gantries beside the ramp signals: one action entry per "
-                       "gantry (its form follows `action`: `ramp_env.task.speed_limit_actions`), one observation entry "
-                       "per gantry (its shown limit / the highest), `info[\"speed_limit_kmh\"]` "
-                       "([variable speed limits](vsl.md))")
-
-    @classmethod
-    def from_kwargs(cls, config: Mapping[str, Any] | None = None, **kwargs: Any) -> "EnvConfig":
-        """Merge an RLlib-style ``config`` dict with keywords; unknown names raise
-        :class:`UnknownOptionError` (both TypeError and ValueError), listing the valid ones."""
-        merged = {**dict(config or {}), **kwargs}
-        valid = [f.name for f in fields(cls)]
-        unknown = sorted(set(merged) - set(valid))
-        if unknown:
-            more = f" (unknown: {unknown})" if len(unknown) > 1 else ""
-            raise UnknownOptionError(f"ramp_env got an unexpected keyword argument {unknown[0]!r}{more}; valid options: {valid}")
-        return cls(**merged)
-
-    def __post_init__(self) -> None:
-        if self.model is not None:
-            warnings.warn("the env option 'model' is deprecated: use 'plant' ('model' is accepted for one more version)",
-                          DeprecationWarning, stacklevel=3)
-            if self.plant not in (SimConfig.plant, self.model):  # the plant at its default, or the same
-                raise ValueError(f"plant={self.plant!r} and its deprecated alias model={self.model!r} disagree")
-            object.__setattr__(self, "plant", self.model)
-            object.__setattr__(self, "model", None)
-        check_options(self)
-        object.__setattr__(self, "sensor_faults", SensorFaults.from_option(self.sensor_faults))
-        parse_action(self.action)
-
-    @property
-    def action_kind(self) -> str:
-        """The name of the action kind (the ``action`` option's name or its ``type``)."""
-        return parse_action(self.action)[0].name
-
-    def network_and_scenario(self) -> tuple[Network, Scenario]:
-        """The network (with the cell length asked for) and the scenario (with ``demand_scale``)."""
-        scen = self.scenario if isinstance(self.scenario, Scenario) else load_scenario(self.scenario)
-        if isinstance(self.network, Network):
-            net = self.network
-        elif self.network is not None:
-            net = load_network(self.network)
-        elif scen.network is not None:  # the scenario names the network it runs on
-            net = load_network(scen.network)
-        else:
-            net = paper_network()
-        if self.cell_length_km is not None:
-            net = net.with_cells(self.cell_length_km)
-        if self.demand_scale != 1.0:
-            scen = scen.with_overrides(demand_scale=scen.demand_scale * self.demand_scale)
-        return net, scen
-
-    def sim_config(self) -> SimConfig:
-        """The simulator configuration these options describe: the options that go to
-        :class:`SimConfig` and to the plant's ``Params`` (:func:`ramp_env.options.owned`)."""
-        params = plant_class(self.plant).Params
-        return SimConfig(params=params(**owned(self, params)), **owned(self, SimConfig))
-
-    def build(self, n: int) -> Simulator:
-        """The batched simulator these options describe, for ``n`` scenarios."""
-        net, scen = self.network_and_scenario()
-        return Simulator(net, scen, self.sim_config(), n=n)
-
-
-RESET_OPTIONS = ("demand_seed", "nominal_day", "scenario", "draw")
-#: The spawn-key elements that mark a day's luck generators (:func:`luck_generator`) and its
-#: demand-noise generators (:func:`noise_generator`).
-LUCK_KEY, NOISE_KEY = 0x1CC, 0x401
-
-
-def _derived(day_rng: np.random.Generator, key: int, draw: int) -> np.random.Generator:
-    seq = day_rng.bit_generator.seed_seq
-    return np.random.default_rng(np.random.SeedSequence(seq.entropy, spawn_key=(*seq.spawn_key, key, int(draw))))
-
-
-def luck_generator(day_rng: np.random.Generator, draw: int) -> np.random.Generator:
-    """Draw ``draw`` (>= 1) of a day's luck: a generator derived from the day's seed (the seed
-    sequence of ``day_rng``, with spawn key ``(..., LUCK_KEY, draw)``), nothing drawn from ``day_rng``.
-    It draws what a causal controller cannot know ahead: the breakdown flows, the incident, the
-    sensor noise and the detector faults; the demand of the day stays ``day_rng``'s."""
-    return _derived(day_rng, LUCK_KEY, draw)
-
-
-def noise_generator(day_rng: np.random.Generator, draw: int) -> np.random.Generator:
-    """Draw ``draw`` (>= 1) of a day's per-cycle demand noise, where the scenario's
-    ``variation.noise_source`` is ``"luck"``: spawn key ``(..., NOISE_KEY, draw)`` of the day's seed,
-    apart from :func:`luck_generator`'s (the breakdowns and the rest of the luck stay as they are)."""
-    return _derived(day_rng, NOISE_KEY, draw)
-
-
-def check_draws(value: Any, n: int) -> list[int]:
-    """The ``draw`` reset option as one non-negative int per slot reset (``n``): an int for all,
-    or a sequence of ``n``; ValueError otherwise."""
-    draws = [value] * n if isinstance(value, (int, np.integer)) and not isinstance(value, bool) else value
-    if not isinstance(draws, (list, tuple, np.ndarray)) or len(draws) != n or not all(
-            isinstance(d, (int, np.integer)) and not isinstance(d, bool) and d >= 0 for d in draws):
-        raise ValueError(f"reset option draw: an int >= 0 or a list of {n} ints >= 0 (one per sub-env reset), got {value!r}")
-    return [int(d) for d in draws]
-
-
-def sub_env_seeds(seed: int | list[int] | None, n: int) -> list[int | None]:
-    """Integer seeds of ``n`` sub-envs: ``SeedSequence(seed).generate_state(n)`` for an int, the list
-    itself for a list, None (fresh OS entropy) for None. ``RampMeteringEnv.reset(seed=seeds[i])``
-    reproduces sub-env i of a vector env reset with ``seed``.
-    """
-    if seed is None:
-        return [None] * n
-    if isinstance(seed, (list, tuple, np.ndarray)):
-        if len(seed) != n:
-            raise ValueError(f"seed: {len(seed)} seeds for {n} sub-envs")
-        return [None if s is None else int(s) for s in seed]
-    return [int(x) for x in np.random.SeedSequence(int(seed)).generate_state(n)]
-
 
 #: The action dtypes :func:`_finite_copy` is compiled for; the other numeric ones are converted first.
 _COMPILED_DTYPES = frozenset(np.dtype(t) for t in (np.float64, np.float32, np.int64))

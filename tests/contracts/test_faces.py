@@ -18,7 +18,7 @@ from ramp_env.envs.env import RampMeteringEnv
 from ramp_env.envs.parallel_env import RampMeteringParallelEnv
 from ramp_env.plants import PLANTS
 from ramp_env.envs.sb3_vec_env import RampMeteringVecEnv
-from ramp_env.task.metering import sub_env_seeds
+from ramp_env.task.draws import sub_env_seeds
 from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
 SEED, N = 11, 2
