@@ -10,7 +10,8 @@ names the types' modules; a tuple holding a named tuple from outside the package
 elsewhere, a test's toy plant) is compiled in the process only, so that the cache never names a
 module another process may not import. numba unpickles that index before it checks that the
 index is fresh, so an index naming a type that a later version removed cannot be loaded (an
-``AttributeError`` or ``ImportError``): the constructor is then compiled in the process.
+``AttributeError`` or ``ImportError``): the index is then emptied and the constructor compiled
+into it anew (in the process only, where the index cannot be written).
 """
 
 from __future__ import annotations
@@ -72,13 +73,24 @@ def _package_types(items) -> bool:
     return True
 
 
+def _refilled(items):
+    """The bundle compiled into an emptied on-disk index (numba's ``Cache.flush``), so that a stale
+    index (one naming a module a later version moved) costs one compile, not one per process; in
+    the process only where the index cannot be emptied."""
+    try:
+        _cached._cache.flush()
+        return _cached(items)
+    except (AttributeError, ImportError, OSError):
+        return _in_process(items)
+
+
 def bundle(items: tuple) -> Bundle:
     """A :class:`Bundle` over ``items`` (compiled once per tuple type; cached on disk for the package's types)."""
     if _package_types(items):
         try:
             b = _cached(items)
-        except (AttributeError, ImportError):  # a stale on-disk index (module docstring)
-            b = _in_process(items)
+        except (AttributeError, ImportError):  # a stale on-disk index (module docstring): emptied once, then refilled
+            b = _refilled(items)
     else:
         b = _in_process(items)
     b.items = items
