@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from agents.evaluation import evaluate
+from agents.rollout import RunSpec
 from agents.seeds import VALIDATION
 from agents.training import train
 
@@ -59,7 +60,7 @@ def main() -> None:
     args = ap.parse_args()
     days = list(VALIDATION[:20])
     refs = {}
-    for r in evaluate(["no-metering", "alinea", "pi-alinea", "ip", "mpc"], [args.scenario], days):
+    for r in evaluate(["no-metering", "alinea", "pi-alinea", "ip", "mpc"], [RunSpec.of_scenario(args.scenario)], days):
         refs.setdefault(r["policy"], []).append(r["tts"])
     refs = {k: float(np.mean(v)) for k, v in refs.items()}
     chosen = range(len(TRIALS)) if args.trials == "all" else [int(i) for i in args.trials.split(",")]
