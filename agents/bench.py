@@ -209,7 +209,7 @@ def kernel_cycles_per_s(n: int, repeats: int = 20) -> float:
         for name, a in arrays.items():
             a[...] = saved[name]
         t0 = time.thread_time()
-        block(sim._args, 0, n)
+        block(sim.kernel_args, 0, n)
         if k:
             best = min(best, time.thread_time() - t0)
     return n / best

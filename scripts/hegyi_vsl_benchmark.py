@@ -48,7 +48,7 @@ STUDY_RUNS = {
 
 
 #: The non-default planners of the rows: name -> MpcParams or OracleParams.
-PLANNERS = {
+PLANNER_PARAMS = {
     "mpc-dark": MpcParams(allow_dark=True),  # the planner may also switch the signal dark (rate 1), as Hegyi's r in [0, 1]
     "mpc-80s": MpcParams(replan_cycles=2),  # replans every 80 s (2 cycles), not 320 s; sym-metanet's replans every 60 s
     "oracle-360s": OracleParams(block_s=360.0),  # blocks of 360 s (9 cycles; the mpc plans 320 s blocks): 25 over the day
@@ -58,8 +58,8 @@ PLANNERS = {
 
 
 def policy(name: str) -> Policy:
-    """The policy of a row: a planner of :data:`PLANNERS`, else the registry's."""
-    params = PLANNERS.get(name)
+    """The policy of a row: a planner of :data:`PLANNER_PARAMS`, else the registry's."""
+    params = PLANNER_PARAMS.get(name)
     if isinstance(params, MpcParams):
         return Policy(name, {}, lambda venv, seeds: MpcActor(venv, seeds, params), privileged=True)
     if isinstance(params, OracleParams):

@@ -39,8 +39,8 @@ def main() -> None:
     for name in args.policies.split(","):
         tts[name] = {}
         for key, task in tasks.items():
-            options = {k: v for k, v in task.options.items() if k != "scenario"}
-            records, _ = run_policy(resolve_policy(name, task.scenario), RunSpec(options), seeds)
+            spec = RunSpec.of_task(task)
+            records, _ = run_policy(resolve_policy(name, spec.scenario, task=spec.task), spec, seeds)
             tts[name][key] = np.array([r["tts"] for r in records])
     dark = tts.get("no-metering")
     print(f"Days {args.seeds} (n = {len(seeds)}); mean ± 95 % CI across days, paired on the same days.\n")

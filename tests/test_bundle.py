@@ -53,3 +53,9 @@ def test_an_index_that_cannot_be_emptied_falls_back_to_compiling_in_the_process(
     items = (np.zeros(3),)
     assert np.shares_memory(B.bundle(items).items[0], items[0])
     assert stale.flushes == 1 and stale.stale
+
+
+def test_the_cached_constructor_has_the_index_the_stale_case_empties():
+    # numba's Dispatcher keeps its on-disk cache as `_cache` (a FunctionCache with `flush`); should a
+    # numba release rename it, a stale index would fall back to compiling in every process: this says so
+    assert callable(getattr(getattr(B._cached, "_cache", None), "flush", None))

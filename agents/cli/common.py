@@ -109,7 +109,7 @@ def road_options(p: argparse.ArgumentParser) -> None:
 
 
 def run_options(p: argparse.ArgumentParser) -> None:
-    """What one run is on: ``--scenario``, ``--task``, ``--network`` and ``--plant`` (read by :func:`task_options`)."""
+    """What one run is on: ``--scenario``, ``--task``, ``--network`` and ``--plant`` (read by :func:`run_spec`)."""
     scenario_option(p)
     task_option(p)
     road_options(p)

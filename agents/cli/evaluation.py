@@ -207,7 +207,7 @@ def add_map(add_parser: AddParser) -> None:
     run_options(p)
     p.add_argument("--scales", default="0.8,0.9,0.95,1.0,1.05,1.1,1.2", help="comma-separated demand scales")
     p.add_argument("--policies", default="fixed-time,alinea-critical,alinea,pi-alinea,ip,mpc,oracle",
-                   help="comma-separated policies (no-metering is always run: it is the reference)")
+                   help="comma-separated policies (no-metering is always run: it is the baseline)")
     p.add_argument("--seeds", default="0-19", help="demand-day seeds (default 0-19)")
     p.add_argument("--out", default="results/map", help="folder for summary.md (the map table), map.png, runs.json, runs.csv")
     no_progress_option(p, "messages")

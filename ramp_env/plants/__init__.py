@@ -2,7 +2,10 @@
 
 * :mod:`ramp_env.plants.ctm`: Godunov/CTM discretisation of LWR with stochastic breakdown (default);
 * :mod:`ramp_env.plants.metanet`: the second-order METANET model;
-* :mod:`ramp_env.plants.cycle`: what every plant kernel does around its physics in one cycle.
+* :mod:`ramp_env.plants.cycle`: what every plant kernel does around its physics in one cycle;
+
+and what runs them: :mod:`ramp_env.plants.simulator` (SimConfig, the batched Simulator over a
+plant's kernels) and :mod:`ramp_env.plants.kpis` (the episode sums the kernels accumulate).
 """
 
 from __future__ import annotations

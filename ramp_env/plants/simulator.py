@@ -389,6 +389,12 @@ class Simulator:
         return self.out
 
     # ------------------------------------------------------------------ planners
+    @property
+    def kernel_args(self):
+        """The plant kernels' one argument (:mod:`ramp_env.bundle`) over this simulator's arrays, for
+        a caller that runs a kernel itself: ``plant.kernels[0](sim.kernel_args, lo, hi)`` (a benchmark)."""
+        return self._args
+
     def row_arrays(self) -> dict[str, np.ndarray]:
         """Every array with one row per scenario, by name: state, inputs, KPI sums, outputs."""
         inputs = ("initial_vehicles", "demand_days", "lanes_schedules", "breakdown_fraction",
