@@ -392,7 +392,7 @@ def test_the_hegyi_study_rows_run_by_name_only(tmp_path):
 
     script = load_script("hegyi_vsl_benchmark")
     assert not set(script.STUDY_RUNS) & set(script.RUNS)
-    assert script.PLANNERS["mpc-80s"].replan_cycles == 2
+    assert script.PLANNER_PARAMS["mpc-80s"].replan_cycles == 2
     assert script.main(["--out", str(tmp_path / "h.json"), "mpc-80s metering"]) == 0
     (row,) = json.loads((tmp_path / "h.json").read_text())["runs"]
     assert row["run"] == "mpc-80s metering" and 1400.0 < row["tts_vehh"] < 1490.71  # below no control's
