@@ -291,21 +291,30 @@ def write(data: dict, plan: dict[str, np.ndarray], directory: Path = REFERENCES_
     return js, npz
 
 
+def read_pair(js: Path, npz: Path, fmt: int, missing: Callable[[], str]) -> tuple[dict, dict[str, np.ndarray]]:
+    """A shipped JSON file and every array of its ``.npz``, checked: ValueError with the message
+    ``missing()`` where the JSON is absent, and where its format is not ``fmt`` or the two files hold other days."""
+    if not js.is_file():
+        raise ValueError(missing())
+    data = json.loads(js.read_text())
+    if data.get("format") != fmt:
+        raise ValueError(f"{js}: format {data.get('format')!r}, this code reads format {fmt}")
+    with np.load(npz) as f:
+        arrays = {k: f[k] for k in f.files}
+    if list(arrays["days"]) != data["days"]:
+        raise ValueError(f"{npz}: days differ from {js}")
+    return data, arrays
+
+
 def load(name: str, directory: Path = REFERENCES_DIR) -> tuple[dict, dict[str, np.ndarray]]:
     """A task's shipped references (its data, its plan :data:`PLAN_KEYS` -> (days, cycles, ...));
     ValueError naming the tasks that have them when this one has none."""
     js, npz = paths(name, directory)
-    if not js.is_file():
-        have = sorted(p.stem for p in directory.glob("*.json")) if directory.is_dir() else []
-        raise ValueError(f"no references for task {name!r} (no file {js}); shipped for: {have}; make them with "
-                         f"`ramp-env references --tasks {name}`")
-    data = json.loads(js.read_text())
-    if data.get("format") != FORMAT:
-        raise ValueError(f"{js}: format {data.get('format')!r}, this code reads format {FORMAT}")
-    with np.load(npz) as f:
-        if list(f["days"]) != data["days"]:
-            raise ValueError(f"{npz}: days differ from {js}")
-        return data, {k: f[k] for k in PLAN_KEYS if k in f}
+    data, arrays = read_pair(js, npz, FORMAT, lambda: (
+        f"no references for task {name!r} (no file {js}); shipped for: "
+        f"{sorted(p.stem for p in directory.glob('*.json')) if directory.is_dir() else []}; "
+        f"make them with `ramp-env references --tasks {name}`"))
+    return data, {k: arrays[k] for k in PLAN_KEYS if k in arrays}
 
 
 def shipped_tasks(directory: Path = REFERENCES_DIR) -> list[str]:

@@ -14,7 +14,6 @@ every test draw of the day. Not an optimum: a policy that reacts well can score 
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -25,7 +24,7 @@ from agents import files
 from agents.actors import CLASSICAL, MTFC_CONTROLLERS, PLAN_KEYS, ReplayActor, plan_of
 from agents.evaluation import run_task
 from agents.protocol import DATA_DIR
-from agents.protocol.references import canonical, fingerprint, fingerprint_mismatch, task_options
+from agents.protocol.references import canonical, fingerprint, fingerprint_mismatch, read_pair, task_options
 from agents.rollout import Policy
 from baselines.oracle import OracleParams, OracleResult, plan_task
 from baselines.tuned import TUNED, is_available
@@ -152,18 +151,12 @@ def load(stem: str, directory: Path = GRID_DIR) -> tuple[dict, dict[str, np.ndar
     """Grid references ``stem`` of ``directory`` (their records rebuilt from the arrays: policy, task,
     seed, draw and :data:`RECORD_KEYS`); ValueError naming the tasks that have them when it has none."""
     js, npz = paths(stem, directory)
-    if not js.is_file():
-        have = sorted(p.stem for p in Path(directory).glob("*.json") if p.stem != "protocol") if Path(directory).is_dir() else []
-        raise ValueError(f"no grid references {stem!r} in {directory} (have: {have}); make them with "
-                         f"`ramp-env references --grid --tasks {stem}`")
-    data = json.loads(js.read_text())
-    if data.get("format") != FORMAT:
-        raise ValueError(f"{js}: format {data.get('format')!r}, this code reads grid format {FORMAT}")
-    with np.load(npz) as f:
-        if list(f["days"]) != data["days"]:
-            raise ValueError(f"{npz}: days differ from {js}")
-        kpis = {k: f[f"kpi_{k}"] for k in data["record_keys"]}
-        plan = {k: f[k] for k in PLAN_KEYS if k in f}
+    data, arrays = read_pair(js, npz, FORMAT, lambda: (
+        f"no grid references {stem!r} in {directory} (have: "
+        f"{sorted(p.stem for p in Path(directory).glob('*.json') if p.stem != 'protocol') if Path(directory).is_dir() else []}); "
+        f"make them with `ramp-env references --grid --tasks {stem}`"))
+    kpis = {k: arrays[f"kpi_{k}"] for k in data["record_keys"]}
+    plan = {k: arrays[k] for k in PLAN_KEYS if k in arrays}
     data["records"] = [{"policy": p, "task": data["task"], "seed": d, "draw": w,
                         **{k: float(kpis[k][i, j, m]) for k in kpis}}
                        for i, p in enumerate([*data["policies"], STOCHASTIC_PLAN])
