@@ -77,12 +77,12 @@ def test_local_rewards_split_the_mainline_tts_by_segment():
     env.reset(seed=2)
     for _ in range(200):
         _, rewards, *_ , info = env.step({a: np.zeros(1, np.float32) for a in env.agents})
-    out = env.task.sim.out
+    out, net = env.task.sim.out, env.task.network
     # per-segment TTS from the cell occupancies adds up to the kernel's mainline TTS of the cycle
-    mean_rho = density_vehpkm(out.cell_occupancy_pct[0], env._cell_lanes)
-    per_cell = 40.0 / 3600.0 * mean_rho * env._cell_length
+    mean_rho = density_vehpkm(out.cell_occupancy_pct[0], net.cell_lanes)
+    per_cell = 40.0 / 3600.0 * mean_rho * net.cell_length_km_array
     assert per_cell.sum() == pytest.approx(out.tts_vehh[0, 0], rel=1e-9)
-    seg = np.bincount(env._cell_segment, per_cell)
+    seg = np.bincount(net.cell_segment, per_cell)
     assert rewards["R2"] == pytest.approx(-0.1 * (out.tts_vehh[0, 3] + seg[[2, 3, 4]].sum()), rel=1e-9)
     assert rewards["R1"] == pytest.approx(-0.1 * (out.tts_vehh[0, 2] + seg[[0, 1]].sum()), rel=1e-9)
 
