@@ -19,7 +19,7 @@ import json
 import math
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -61,6 +61,18 @@ def submission_path(policy: str, directory: Path = SUBMISSIONS_DIR) -> Path:
     return Path(directory) / f"{policy}.json"
 
 
+def submission_label(policy: str, name: str | None, shipped: Sequence[str]) -> str:
+    """The name a submission of ``policy`` carries: ``policy`` itself, one of the ``shipped``
+    agents' names, without ``name``; else ``name`` (:func:`check_name`). ValueError otherwise."""
+    if name is None:
+        if policy not in shipped:
+            raise ValueError(f"submission: {policy!r} is not a shipped policy name to submit; valid: {list(shipped)} "
+                             "(or give --name NAME for your own method)")
+        return policy
+    check_name(name)
+    return name
+
+
 def submission(policy: str, records: Sequence[dict], skipped: Sequence[str], env_options: dict[str, Any] | None = None,
                command: str | None = None, references: Path = REFERENCES_DIR) -> dict:
     """The submission of ``policy`` (a name or model folder ``resolve_policy`` accepts) from its run
@@ -77,26 +89,24 @@ def write_submission(policy: str, records: Sequence[dict], skipped: Sequence[str
     policy that is not one of the references' warm starts (:func:`submittable`), as
     ``<policy>.json``. With ``name``: any method (a model folder, ``MODULE:FACTORY``), its records
     and file named ``name`` (:func:`check_name`)."""
+    label = submission_label(policy, name, submittable())
     if name is None:
-        if policy not in submittable():
-            raise ValueError(f"submission: {policy!r} is not a shipped policy name to submit; valid: {submittable()} "
-                             "(or give --name NAME for your own method)")
         return files.write_json(submission_path(policy, directory), submission(policy, records, skipped, command=command))
-    check_name(name)
-    data = submission(policy, [{**r, "policy": name} for r in records], skipped, command=command, references=references)
-    return files.write_json(submission_path(name, directory), {**data, "policy": name})
+    data = submission(policy, [{**r, "policy": label} for r in records], skipped, command=command, references=references)
+    return files.write_json(submission_path(label, directory), {**data, "policy": label})
 
 
 def check_name(name: str) -> None:
     """ValueError unless ``name`` can name a submission: letters, digits, ``.``, ``_``, ``-``, and
-    none of the names the shipped references' and submissions' rows already carry."""
+    none of the names the shipped references' (both score versions') and submissions' rows already carry."""
     import re
 
     from agents.actors import CLASSICAL, MTFC_CONTROLLERS
     from agents.protocol.references import REFERENCE
+    from agents.protocol.stochastic_plan import STOCHASTIC_PLAN
     from agents.registry import policy_names
 
-    taken = {*policy_names(), *CLASSICAL, *MTFC_CONTROLLERS, REFERENCE}
+    taken = {*policy_names(), *CLASSICAL, *MTFC_CONTROLLERS, REFERENCE, STOCHASTIC_PLAN}
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}", name):
         raise ValueError(f"--name: {name!r}: letters, digits, '.', '_', '-' (at most 64, a letter or digit first)")
     if name in taken:
@@ -120,18 +130,33 @@ def load_submission(policy: str, directory: Path = SUBMISSIONS_DIR) -> dict:
         raise ValueError(f"{path}: not JSON ({err})") from None
 
 
-def _format_problem(data: Any) -> str | None:
+def key_problem(data: Any, keys: dict[str, type | tuple[type, ...]], where: str = "") -> str | None:
+    """Why ``data`` is not an object with every key of ``keys`` of its type (``where``: the object's
+    place, for the message), or None."""
     if not isinstance(data, dict):
-        return "not a JSON object"
-    for key, kind in KEYS.items():
+        return f"{where or 'the file'} is not a JSON object"
+    for key, kind in keys.items():
         if key not in data:
-            return f"no {key!r} key"
+            return f"no {key!r} key{f' in {where}' if where else ''}"
         if not isinstance(data[key], kind):
-            return f"{key!r} is a {type(data[key]).__name__}"
-    if data["format"] != FORMAT:
-        return f"format {data['format']}, this code reads format {FORMAT}"
+            return f"{where + '.' if where else ''}{key!r} is a {type(data[key]).__name__}"
+    return None
+
+
+def method_problem(data: dict) -> str | None:
+    """Why a submission's ``method`` is not ``{"policy": str, "env_options": object}``, or None."""
     if not isinstance(data["method"].get("policy"), str) or not isinstance(data["method"].get("env_options", {}), dict):
         return "'method' needs 'policy' (a string) and 'env_options' (an object)"
+    return None
+
+
+def _format_problem(data: Any) -> str | None:
+    why = key_problem(data, KEYS)
+    if why is None and data["format"] != FORMAT:
+        why = f"format {data['format']}, this code reads format {FORMAT}"
+    why = why or method_problem(data)
+    if why is not None:
+        return why
     for i, r in enumerate(data["records"]):
         if not isinstance(r, dict):
             return f"records[{i}] is not an object"
@@ -145,11 +170,31 @@ def _format_problem(data: Any) -> str | None:
     return None
 
 
-def _sample(data: dict, task: str, days: Sequence[int], k: int) -> list[int]:
-    """``k`` of ``days``, drawn by a generator seeded from the records' digest: any edit of a record moves the sample."""
+def sample(data: dict, task: str, n: int, k: int) -> list[int]:
+    """``k`` of the indices ``range(n)``, sorted, drawn by a generator seeded from the digest of
+    ``data``'s records and ``task``: any edit of a record moves the sample."""
     digest = hashlib.sha256(json.dumps(data["records"], sort_keys=True).encode() + task.encode()).digest()
     rng = np.random.default_rng(int.from_bytes(digest[:8], "little"))
-    return sorted(int(d) for d in rng.choice(np.asarray(days), size=min(k, len(days)), replace=False))
+    return sorted(int(i) for i in rng.choice(n, size=min(k, n), replace=False))
+
+
+def replay_rtol(machine_then: Any) -> float:
+    """:data:`REPLAY_RTOL` of records made on ``machine_then`` (:func:`ramp_env.road.provenance.machine`) replayed here."""
+    return REPLAY_RTOL["same machine" if machine_then == machine() else "other machine"]
+
+
+def rerun_method(method: dict, task: str, seeds: Sequence[int], draws: Sequence[int] | None = None) -> tuple[list[dict], str | None]:
+    """The records of a submission's ``method`` (``policy``, agent-side ``env_options``) rerun on
+    ``task``'s ``seeds`` (with ``draws``: those (day, draw) cases), or no records and why it does not run."""
+    try:
+        policy, skip = resolve_on(method["policy"], get_task(task))
+    except ValueError as err:
+        return [], f"its method: {err}"
+    if policy is None:
+        return [], f"task {task!r}: the method does not run there ({skip})"
+    if method.get("env_options"):  # Policy refuses any but the agent-side options
+        policy = dataclasses.replace(policy, env_options={**policy.env_options, **method["env_options"]})
+    return run_task(policy, get_task(task), list(seeds), draws=None if draws is None else list(draws))[0], None
 
 
 def check_submission(data: Any, replay: int = REPLAY_DAYS, references: Path = REFERENCES_DIR,
@@ -161,7 +206,7 @@ def check_submission(data: Any, replay: int = REPLAY_DAYS, references: Path = RE
     why = _format_problem(data)
     if why is not None:
         return why
-    rtol = REPLAY_RTOL["same machine" if data["machine"] == machine() else "other machine"]
+    rtol = replay_rtol(data["machine"])
     for name, sha in data["tasks"].items():
         if tasks is not None and name not in tasks:
             continue
@@ -178,24 +223,23 @@ def check_submission(data: Any, replay: int = REPLAY_DAYS, references: Path = RE
         if sorted(tts) != ref_data["days"] or len(tts) != sum(r["task"] == name for r in data["records"]):
             return f"task {name!r}: records on days {sorted(tts)}, the references' days are {ref_data['days']} (once each)"
         if replay:
-            try:
-                policy, skip = resolve_on(data["method"]["policy"], get_task(name))
-            except ValueError as err:
-                return f"its method: {err}"
-            if policy is None:
-                return f"task {name!r}: the method does not run there ({skip})"
-            if data["method"].get("env_options"):  # Policy refuses any but the agent-side options
-                policy = dataclasses.replace(policy, env_options={**policy.env_options, **data["method"]["env_options"]})
-            days = _sample(data, name, ref_data["days"], replay)
-            for r in run_task(policy, get_task(name), days)[0]:
+            days = [ref_data["days"][i] for i in sample(data, name, len(ref_data["days"]), replay)]
+            rerun, why = rerun_method(data["method"], name, days)
+            if why is not None:
+                return why
+            for r in rerun:
                 if abs(r["tts"] - tts[r["seed"]]) > rtol * tts[r["seed"]]:
                     return (f"task {name!r} day {r['seed']}: replayed TTS {r['tts']:.2f} veh h, recorded "
                             f"{tts[r['seed']]:.2f} (tolerance {rtol:g} relative)")
     return None
 
 
+#: A submission check: (data, replay, references' folder, tasks or None) -> why it fails, or None.
+Check = Callable[[Any, int, Path, "Sequence[str] | None"], "str | None"]
+
+
 @lru_cache(maxsize=None)
-def _checked(path: str, digest: str, replay: int, references: str, tasks: tuple[str, ...] | None
+def _checked(check: Check, path: str, digest: str, replay: int, references: str, tasks: tuple[str, ...] | None
              ) -> tuple[dict | None, str | None]:
     try:
         data = json.loads(Path(path).read_text())
@@ -203,18 +247,19 @@ def _checked(path: str, digest: str, replay: int, references: str, tasks: tuple[
         return None, f"not JSON ({err})"
     if tasks is not None and isinstance(data, dict) and isinstance(data.get("tasks"), dict) and not set(data["tasks"]) & set(tasks):
         return None, None  # none of the tasks shown: nothing to check, nothing to show
-    why = check_submission(data, replay, Path(references), tasks)
+    why = check(data, replay, Path(references), tasks)
     return (None, why) if why is not None else (data, None)
 
 
 def verified_submissions(directory: Path = SUBMISSIONS_DIR, replay: int = REPLAY_DAYS, references: Path = REFERENCES_DIR,
-                         tasks: Sequence[str] | None = None) -> tuple[list[dict], list[str]]:
-    """The submissions in ``directory`` that pass :func:`check_submission` against the references
-    in ``references`` (on ``tasks``, default all of theirs; a submission for none of ``tasks`` is
-    passed over), and for each that does not, ``"<file>: <why>"`` (checked once per file content and process)."""
+                         tasks: Sequence[str] | None = None, check: Check = check_submission) -> tuple[list[dict], list[str]]:
+    """The submissions in ``directory`` that pass ``check`` (score 1's :func:`check_submission` by
+    default) against the references in ``references`` (on ``tasks``, default all of theirs; a
+    submission for none of ``tasks`` is passed over), and for each that does not, ``"<file>: <why>"``
+    (checked once per file content and process)."""
     good, left_out = [], []
     for path in sorted(Path(directory).glob("*.json")):
-        data, why = _checked(str(path), hashlib.sha256(path.read_bytes()).hexdigest(), replay, str(references),
+        data, why = _checked(check, str(path), hashlib.sha256(path.read_bytes()).hexdigest(), replay, str(references),
                              None if tasks is None else tuple(tasks))
         if data is None and why is None:
             continue
@@ -225,21 +270,30 @@ def verified_submissions(directory: Path = SUBMISSIONS_DIR, replay: int = REPLAY
     return good, left_out
 
 
-def leaderboard_rows(tasks: Sequence[str], directories: Sequence[Path] = (SUBMISSIONS_DIR,), replay: int = REPLAY_DAYS,
-                     references: Path = REFERENCES_DIR) -> tuple[list[dict], list[str]]:
-    """Score rows of every policy in the references' records (``references``: the shipped ones by
-    default) and in the verified submissions of ``directories`` (the shipped folder, and yours) on
-    ``tasks`` (no runs but the checks' replays), and the files left out with why
-    (:func:`verified_submissions`; a name already shown is left out too)."""
+def shown_submissions(tasks: Sequence[str], directories: Sequence[Path], replay: int, references: Path,
+                      check: Check = check_submission) -> tuple[list[dict], list[str]]:
+    """The verified submissions of ``directories`` on ``tasks`` (:func:`verified_submissions` with
+    ``check``), the first of a name in the order of ``directories``, and the files left out with why
+    (a name already shown is left out too)."""
     subs, left_out = [], []
     for directory in directories:
-        good, bad = verified_submissions(Path(directory), replay, references, tasks)
+        good, bad = verified_submissions(Path(directory), replay, references, tasks, check)
         left_out += bad
         for sub in good:
             if any(s["policy"] == sub["policy"] for s in subs):
                 left_out.append(f"{submission_path(sub['policy'], directory)}: the name {sub['policy']!r} is shown already")
             else:
                 subs.append(sub)
+    return subs, left_out
+
+
+def leaderboard_rows(tasks: Sequence[str], directories: Sequence[Path] = (SUBMISSIONS_DIR,), replay: int = REPLAY_DAYS,
+                     references: Path = REFERENCES_DIR) -> tuple[list[dict], list[str]]:
+    """Score rows of every policy in the references' records (``references``: the shipped ones by
+    default) and in the verified submissions of ``directories`` (the shipped folder, and yours) on
+    ``tasks`` (no runs but the checks' replays), and the files left out with why
+    (:func:`shown_submissions`)."""
+    subs, left_out = shown_submissions(tasks, directories, replay, references)
     rows = []
     for name in tasks:
         data = load(name, references)[0]
