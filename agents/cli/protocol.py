@@ -110,8 +110,9 @@ def add_score(add_parser: AddParser) -> None:
     p.add_argument("--json", action="store_true", help="print the scores as JSON instead of a markdown table")
     p.add_argument("--out", default=None, help="also write the records (runs.json, runs.csv) and the table here")
     p.add_argument("--submit", action="store_true", help="write the records as a verifiable submission: of a shipped "
-                   "agent (ppo-shared, recurrent-ppo or ppo-residual) into agents/protocol/data/submissions/, or with "
-                   "--name of your own method into --submissions")
+                   "agent into the shipped folder (score 2: agents/protocol/data/submissions_v2/, any agent, the tasks "
+                   "run replacing the file's; score 1: data/submissions/, ppo-shared, recurrent-ppo or ppo-residual), "
+                   "or with --name of your own method into --submissions")
     p.add_argument("--name", default=None, help="with --submit: the name your method's submission and rows carry")
     p.add_argument("--references", default=None, help="the references' folder (default: the shipped ones; a task "
                    "file's: ramp-env references --tasks FILE --out DIR)")
@@ -143,9 +144,28 @@ def _scores(run_scores: Callable[..., tuple[list[dict], list[dict], list[str]]],
     return rows, records, skipped, table
 
 
+def check_submit(args: argparse.Namespace, policies: list[str], submittable: list[str], shipped: Path) -> Path:
+    """The folder ``--submit`` writes to (``shipped``, or with ``--name`` ``--submissions``, never the
+    shipped one); ValueError, before anything runs, unless one ``submittable`` policy is given (with
+    ``--name``: one policy of any kind, the name free)."""
+    from agents.protocol.leaderboard import check_name
+
+    if args.name is None:
+        if len(policies) != 1 or policies[0] not in submittable:
+            raise ValueError(f"--submit: one shipped policy name of {submittable}, got {policies} "
+                             "(your own method: --submit --name NAME)")
+        return shipped
+    if len(policies) != 1:
+        raise ValueError(f"--submit --name: one policy, got {policies}")
+    check_name(args.name)
+    if Path(args.submissions).resolve() == shipped.resolve():
+        raise ValueError(f"--submissions: {args.submissions} is the shipped submissions' folder; your method's goes elsewhere")
+    return Path(args.submissions)
+
+
 def cmd_score(args: argparse.Namespace) -> int:
     """Run ``score`` under score version 1 (the test days, against the best known plan), or 2 (:func:`cmd_grid_score`)."""
-    from agents.protocol.leaderboard import check_name, submittable, write_submission
+    from agents.protocol.leaderboard import SUBMISSIONS_DIR, submittable, write_submission
     from agents.protocol.references import REFERENCES_DIR, shipped_tasks
     from agents.protocol.score import aggregate, markdown, run_scores
     from ramp_env.suite import task_names
@@ -155,13 +175,8 @@ def cmd_score(args: argparse.Namespace) -> int:
     references = Path(args.references or REFERENCES_DIR)
     tasks = shipped_tasks(references) if args.tasks == "shipped" else task_names(args.tasks)
     policies = [p for p in args.policy.split(",") if p]
-    if args.submit and args.name is None and (len(policies) != 1 or policies[0] not in submittable()):
-        raise ValueError(f"--submit: one shipped policy name of {submittable()}, got {policies} "
-                         "(your own method: --submit --name NAME)")
-    if args.submit and args.name is not None:
-        if len(policies) != 1:
-            raise ValueError(f"--submit --name: one policy, got {policies}")
-        check_name(args.name)
+    if args.submit:
+        check_submit(args, policies, submittable(), SUBMISSIONS_DIR)
     rows, records, skipped, table = _scores(run_scores, markdown, policies, tasks, args, references=references)
     if args.submit:
         if args.name is None:
@@ -176,16 +191,21 @@ def cmd_score(args: argparse.Namespace) -> int:
 
 def cmd_grid_score(args: argparse.Namespace) -> int:
     """``score`` under score version 2 (the default): the (day, draw) grid, against the stochastic plan."""
-    from agents.protocol import grid_score, stochastic_plan
+    from agents.protocol import grid_leaderboard, grid_score, stochastic_plan
     from ramp_env.suite import task_names
 
-    if args.submit:
-        raise ValueError("--submit: submissions and the leaderboard are still score version 1's; add --score-version 1")
     directory = Path(args.references) if args.references else stochastic_plan.GRID_DIR
     tasks = stochastic_plan.shipped_tasks(directory) if args.tasks == "shipped" else task_names(args.tasks)
     policies = [p for p in args.policy.split(",") if p]
-    rows, _, skipped, table = _scores(grid_score.run_scores, grid_score.markdown, policies, tasks, args,
-                                      directory=directory)
+    if args.submit:  # the target checked before anything runs
+        folder = check_submit(args, policies, grid_leaderboard.submittable(), grid_leaderboard.SUBMISSIONS_DIR)
+        grid_leaderboard.target(policies[0], args.name, folder, references=directory)
+    rows, records, skipped, table = _scores(grid_score.run_scores, grid_score.markdown, policies, tasks, args,
+                                            directory=directory)
+    if args.submit:
+        path, note = grid_leaderboard.write_submission(policies[0], records, folder, command_line(args), args.name, directory)
+        print(f"wrote {path} ({note}; show it with ramp-env leaderboard --score-version 2"
+              f"{'' if args.name is None else ' --submissions ' + str(folder)})", file=sys.stderr)
     print(json.dumps({"score_version": 2, "tasks": rows, "aggregate": grid_score.aggregate(rows), "skipped": skipped})
           if args.json else table)
     return 0
@@ -193,12 +213,17 @@ def cmd_grid_score(args: argparse.Namespace) -> int:
 
 def add_leaderboard(add_parser: AddParser) -> None:
     """``leaderboard``: the scores of every shipped policy and submission."""
-    from agents.protocol.references import REFERENCES_DIR
-
-    p = add_parser("leaderboard", help="scores of every shipped policy from the shipped references (no runs)")
+    p = add_parser("leaderboard", help="scores of every shipped policy and verified submission from the shipped "
+                                       "references (no runs but the submissions' sampled replays)")
     p.add_argument("--tasks", default="shipped", help="comma-separated task names, 'all', or 'shipped' (default)")
-    p.add_argument("--out", default="results/leaderboard", help="folder for leaderboard.md, .json, .png")
-    p.add_argument("--references", default=str(REFERENCES_DIR), help="the references' folder (default: the shipped ones)")
+    p.add_argument("--score-version", type=int, choices=(1, 2), default=1, help="1 (default): the test days against "
+                   "the best known plan, submissions of agents/protocol/data/submissions/; 2: the (day, draw) grid "
+                   "against the stochastic plan, beside each task's best classical controller, submissions of "
+                   "data/submissions_v2/")
+    p.add_argument("--out", default=None, help="folder for leaderboard.md, .json, .png (default results/leaderboard, "
+                   "with --score-version 2 results/leaderboard_v2)")
+    p.add_argument("--references", default=None, help="the references' folder (default: the shipped ones of the score "
+                   "version)")
     p.add_argument("--submissions", action="append", default=[], metavar="DIR",
                    help="also the submissions in DIR (ramp-env score --submit --name ...), checked like the shipped "
                         "ones; repeatable")
@@ -206,26 +231,29 @@ def add_leaderboard(add_parser: AddParser) -> None:
 
 
 def cmd_leaderboard(args: argparse.Namespace) -> int:
-    """Run ``leaderboard``: write and print the table, its JSON and its figure."""
-    from agents.protocol.leaderboard import SUBMISSIONS_DIR, leaderboard_rows
-    from agents.protocol.references import shipped_tasks
-    from agents.protocol.score import markdown, plot_scores
+    """Run ``leaderboard``: write and print the table, its JSON and its figure (score 1's, or with
+    ``--score-version 2`` score 2's: :mod:`agents.protocol.grid_leaderboard`)."""
+    from agents.protocol import grid_leaderboard, grid_score, leaderboard, references as refs, score, stochastic_plan
     from ramp_env.suite import task_names
 
-    references = Path(args.references)
-    tasks = shipped_tasks(references) if args.tasks == "shipped" else task_names(args.tasks)
+    v2 = args.score_version == 2
+    where = Path(args.references or (stochastic_plan.GRID_DIR if v2 else refs.REFERENCES_DIR))
+    tasks = (stochastic_plan if v2 else refs).shipped_tasks(where) if args.tasks == "shipped" else task_names(args.tasks)
     if not tasks:
-        raise ValueError(f"no references in {references}: make them with `ramp-env references --tasks ...`")
-    rows, left_out = leaderboard_rows(tasks, [SUBMISSIONS_DIR, *(Path(d) for d in args.submissions)],
-                                      references=references)
+        raise ValueError(f"no references in {where}: make them with `ramp-env references{' --grid' * v2} --tasks ...`")
+    board = grid_leaderboard if v2 else leaderboard
+    rows, left_out = board.leaderboard_rows(tasks, [board.SUBMISSIONS_DIR, *(Path(d) for d in args.submissions)],
+                                            references=where)
     for why in left_out:
         print(f"left out {why}", file=sys.stderr)
-    out = Path(args.out)
+    out = Path(args.out or f"results/leaderboard{'_v2' * v2}")
     out.mkdir(parents=True, exist_ok=True)
-    table = markdown(rows)
+    table = (grid_leaderboard if v2 else score).markdown(rows)
     (out / "leaderboard.md").write_text(table)
-    (out / "leaderboard.json").write_text(json.dumps(rows, indent=1) + "\n")
-    plot_scores(rows, out / "leaderboard.png")
+    (out / "leaderboard.json").write_text(json.dumps({"score_version": 2, "tasks": rows, "aggregate": grid_score.aggregate(rows)}
+                                                     if v2 else rows, indent=1) + "\n")
+    score.plot_scores(rows, out / "leaderboard.png", "Score version 2: against the demand-knowing stochastic plan "
+                      "(0 dark signals, 1 the plan)" if v2 else None)
     print(table)
     print(f"wrote {out / 'leaderboard.md'}, {out / 'leaderboard.json'}, {out / 'leaderboard.png'}", file=sys.stderr)
     return 0

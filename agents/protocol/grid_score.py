@@ -22,7 +22,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -138,8 +138,11 @@ def run_scores(policies: Sequence[str], tasks: Sequence[str], progress: Callable
     return rows, records, skipped
 
 
-def shipped_rows(tasks: Sequence[str], directory: Path = GRID_DIR) -> list[dict]:
-    """Rows of every controller whose records ship in the grid references (no runs)."""
+def shipped_rows(tasks: Sequence[str], directory: Path = GRID_DIR,
+                 extra: Mapping[str, Mapping[str, np.ndarray]] | None = None) -> list[dict]:
+    """Rows of every controller whose records ship in the grid references (no runs), each task's
+    followed by those of ``extra``'s policies there ({task: {policy: TTS (veh h) on the task's grid
+    (days, draws)}}: score 2's submissions, :mod:`agents.protocol.grid_leaderboard`)."""
     proto = protocol(Path(directory) / "protocol.json")
     rows = []
     for name in tasks:
@@ -147,6 +150,8 @@ def shipped_rows(tasks: Sequence[str], directory: Path = GRID_DIR) -> list[dict]
         bound = hindsight_bound(name, data, proto)
         for p in [*data["policies"], STOCHASTIC_PLAN]:
             rows.append(score_task(name, p, grid(data["records"], p, data["days"], data["draws"]), data, proto, bound))
+        for p, tts in (extra or {}).get(name, {}).items():
+            rows.append(score_task(name, p, np.asarray(tts, dtype=float), data, proto, bound))
     return rows
 
 

@@ -151,6 +151,8 @@ def method_problem(data: dict) -> str | None:
 
 
 def _format_problem(data: Any) -> str | None:
+    if isinstance(data, dict) and data.get("score_version", 1) != 1:
+        return f"a score-version-{data['score_version']} submission (ramp-env leaderboard --score-version {data['score_version']})"
     why = key_problem(data, KEYS)
     if why is None and data["format"] != FORMAT:
         why = f"format {data['format']}, this code reads format {FORMAT}"
