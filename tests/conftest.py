@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from baselines.oracle import OracleParams
 from ramp_env.road.diagrams import Diagram, triangular
 from dataclasses import fields
 
@@ -182,6 +183,29 @@ def make_sim(network, scenario, **config) -> Simulator:
 def run_cycles(sim: Simulator, n: int, green_s: float = 29.0) -> None:
     for _ in range(n):
         sim.step(np.full((sim.n, len(sim.network.onramps)), green_s))
+
+
+#: The toy grid's search (one generation of four plans) and its cases: two validation days x three draws.
+TINY = OracleParams(popsize=4, generations=1, runs=1, seeds=1, start_margin=0.05, boundary="reflect")
+DAYS, DRAWS = [150, 151], [0, 1, 2]
+
+
+@pytest.fixture(scope="session")
+def toy_grid(tmp_path_factory) -> tuple[Path, dict]:
+    """Score 2's grid references of nominal on :data:`DAYS` x :data:`DRAWS` (a :data:`TINY` search) and a toy
+    protocol scoring nominal as a share against hero-tuned, in a temporary folder: (the folder, the protocol)."""
+    import json
+
+    from agents.protocol.stochastic_plan import compute_day, join, write
+    from ramp_env.suite import get_task
+
+    folder = tmp_path_factory.mktemp("grid")
+    task = get_task("nominal")
+    write(*join([compute_day(task, d, DRAWS, search=TINY, plan_draws=(1000, 1001)) for d in DAYS]), folder)
+    proto = {"version": 2, "test_days": "150-151", "test_draws": 3, "hindsight_days": "0-19", "hindsight_draw": 0,
+             "tasks": {"nominal": {"scored_as": "share", "comparison": "hero-tuned"}}}
+    (folder / "protocol.json").write_text(json.dumps(proto))
+    return folder, proto
 
 
 @pytest.fixture

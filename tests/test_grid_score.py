@@ -1,35 +1,15 @@
 """Score version 2 on a toy grid: a tiny search on two validation days, scored against a toy protocol."""
 
-import json
-
 import numpy as np
 import pytest
 
 from agents.protocol import grid_score, stochastic_plan
-from agents.protocol.stochastic_plan import STOCHASTIC_PLAN, compute_day, join, load, replay_on_draws, write
-from baselines.oracle import OracleParams
-
-TINY = OracleParams(popsize=4, generations=1, runs=1, seeds=1, start_margin=0.05, boundary="reflect")
-DAYS, DRAWS = [150, 151], [0, 1, 2]
+from agents.protocol.stochastic_plan import STOCHASTIC_PLAN, join, load, replay_on_draws, write
+from conftest import TINY
 
 
-@pytest.fixture(scope="module")
-def toy(tmp_path_factory):
-    from ramp_env.suite import get_task
-
-    folder = tmp_path_factory.mktemp("grid")
-    task = get_task("nominal")
-    parts = [compute_day(task, d, DRAWS, search=TINY, plan_draws=(1000, 1001)) for d in DAYS]
-    data, plan = join(parts)
-    write(data, plan, folder)
-    proto = {"version": 2, "test_days": "150-151", "test_draws": 3, "hindsight_days": "0-19", "hindsight_draw": 0,
-             "tasks": {"nominal": {"scored_as": "share", "comparison": "hero-tuned"}}}
-    (folder / "protocol.json").write_text(json.dumps(proto))
-    return folder, proto
-
-
-def test_the_plan_is_one_and_dark_signals_zero(toy):
-    folder, proto = toy
+def test_the_plan_is_one_and_dark_signals_zero(toy_grid):
+    folder, proto = toy_grid
     data, _ = load("nominal", folder)
     rows = {r["policy"]: r for r in grid_score.shipped_rows(["nominal"], folder)}
     assert rows[STOCHASTIC_PLAN]["score"] == pytest.approx(1.0)
@@ -40,18 +20,18 @@ def test_the_plan_is_one_and_dark_signals_zero(toy):
     assert hero["comparison"] == "hero-tuned" and hero["score_version"] == 2
 
 
-def test_a_policy_scored_live_matches_its_shipped_records(toy):
-    folder, _ = toy
+def test_a_policy_scored_live_matches_its_shipped_records(toy_grid):
+    folder, _ = toy_grid
     live = grid_score.run_scores(["alinea"], ["nominal"], directory=folder)[0][0]
     shipped = next(r for r in grid_score.shipped_rows(["nominal"], folder) if r["policy"] == "alinea")
     assert live["score"] == pytest.approx(shipped["score"], rel=1e-9)
     assert live["diff_vs_comparison_vehh"] == pytest.approx(shipped["diff_vs_comparison_vehh"], rel=1e-9)
 
 
-def test_the_plan_replays_from_its_file(toy):
+def test_the_plan_replays_from_its_file(toy_grid):
     from agents.evaluation import run_task
 
-    folder, _ = toy
+    folder, _ = toy_grid
     data, plan = load("nominal", folder)
     seeds, draws = stochastic_plan.cases(data["days"], data["draws"])
     recs = run_task(replay_on_draws(plan, len(data["draws"])), "nominal", seeds, draws=draws)[0]
@@ -64,8 +44,8 @@ def test_a_missing_case_is_named():
         grid_score.grid([{"policy": "p", "seed": 5, "draw": 0, "tts": 1.0}], "p", [5], [0, 1])
 
 
-def test_days_computed_apart_join_only_when_they_agree(toy):
-    folder, _ = toy
+def test_days_computed_apart_join_only_when_they_agree(toy_grid):
+    folder, _ = toy_grid
     day = load("nominal", folder)
     with pytest.raises(ValueError, match="twice"):
         join([day, day])
@@ -74,8 +54,8 @@ def test_days_computed_apart_join_only_when_they_agree(toy):
         join([day, other])
 
 
-def test_shipping_refuses_to_replace_other_grid_references(toy, tmp_path):
-    folder, _ = toy
+def test_shipping_refuses_to_replace_other_grid_references(toy_grid, tmp_path):
+    folder, _ = toy_grid
     stochastic_plan.ship("nominal", folder, tmp_path)
     data, plan = load("nominal", folder)
     data["records"][-1] = {**data["records"][-1], "tts": data["records"][-1]["tts"] + 1.0}
@@ -118,8 +98,8 @@ def test_the_aggregate_pools_the_tasks_intervals():
     assert half == pytest.approx(1.96 * (2 ** 0.5) / 2) and agg["significant"]
 
 
-def test_the_readme_tables_name_every_task_and_policy(toy):
-    folder, _ = toy
+def test_the_readme_tables_name_every_task_and_policy(toy_grid):
+    folder, _ = toy_grid
     rows = grid_score.shipped_rows(["nominal"], folder)
     table = grid_score.task_table(rows)
     assert table.count("\n| nominal |") == 1 and "hero-tuned: " in table and "40 × 64" not in table and "2 × 3" in table
