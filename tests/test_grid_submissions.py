@@ -151,7 +151,7 @@ def test_a_resubmission_replaces_its_tasks_and_keeps_the_others(tmp_path):
     path, note = grid_leaderboard.write_submission("ppo", records, tmp_path)
     assert note == f"heavy replaced; 8 tasks kept ({', '.join(t for t in _shipped('ppo')['tasks'] if t != 'heavy')})"
     new = json.loads(path.read_text())
-    assert new["records"]["heavy"][0][0] == records[0]["tts"] and set(new["tasks"]) == set(_shipped("ppo")["tasks"])
+    assert new["records"]["heavy"][0][0] == records[0]["tts"] and list(new["tasks"]) == list(_shipped("ppo")["tasks"])  # in the file's order
     assert new["records"]["nominal"] == _shipped("ppo")["records"]["nominal"]
 
 

@@ -119,8 +119,9 @@ def add_score(add_parser: AddParser) -> None:
     p.add_argument("--score-version", type=int, choices=(1, 2), default=2, help="2 (default): the (day, draw) grid "
                    "against the demand-knowing stochastic plan (docs/protocol.md); 1: the test days against the best "
                    "known plan (docs/references_and_score.md)")
-    p.add_argument("--submissions", default="results/submissions", help="with --submit --name: the folder of the "
-                   "submission (default results/submissions; show it with ramp-env leaderboard --submissions DIR)")
+    p.add_argument("--submissions", default=None, help="with --submit --name: the folder of the submission (default "
+                   "results/submissions_v2, with --score-version 1 results/submissions; show it with ramp-env "
+                   "leaderboard --submissions DIR)")
     no_progress_option(p, "messages")
     p.set_defaults(func=cmd_score)
 
@@ -145,9 +146,9 @@ def _scores(run_scores: Callable[..., tuple[list[dict], list[dict], list[str]]],
 
 
 def check_submit(args: argparse.Namespace, policies: list[str], submittable: list[str], shipped: Path) -> Path:
-    """The folder ``--submit`` writes to (``shipped``, or with ``--name`` ``--submissions``, never the
-    shipped one); ValueError, before anything runs, unless one ``submittable`` policy is given (with
-    ``--name``: one policy of any kind, the name free)."""
+    """The folder ``--submit`` writes to (``shipped``, or with ``--name`` ``--submissions``, by default
+    ``results/<the shipped folder's name>``, never the shipped one); ValueError, before anything
+    runs, unless one ``submittable`` policy is given (with ``--name``: one policy of any kind, the name free)."""
     from agents.protocol.leaderboard import check_name
 
     if args.name is None:
@@ -158,9 +159,10 @@ def check_submit(args: argparse.Namespace, policies: list[str], submittable: lis
     if len(policies) != 1:
         raise ValueError(f"--submit --name: one policy, got {policies}")
     check_name(args.name)
-    if Path(args.submissions).resolve() == shipped.resolve():
-        raise ValueError(f"--submissions: {args.submissions} is the shipped submissions' folder; your method's goes elsewhere")
-    return Path(args.submissions)
+    folder = Path(args.submissions or Path("results") / shipped.name)
+    if folder.resolve() == shipped.resolve():
+        raise ValueError(f"--submissions: {folder} is the shipped submissions' folder; your method's goes elsewhere")
+    return folder
 
 
 def cmd_score(args: argparse.Namespace) -> int:
@@ -175,15 +177,14 @@ def cmd_score(args: argparse.Namespace) -> int:
     references = Path(args.references or REFERENCES_DIR)
     tasks = shipped_tasks(references) if args.tasks == "shipped" else task_names(args.tasks)
     policies = [p for p in args.policy.split(",") if p]
-    if args.submit:
-        check_submit(args, policies, submittable(), SUBMISSIONS_DIR)
+    folder = check_submit(args, policies, submittable(), SUBMISSIONS_DIR) if args.submit else None
     rows, records, skipped, table = _scores(run_scores, markdown, policies, tasks, args, references=references)
     if args.submit:
         if args.name is None:
             path = write_submission(policies[0], records, skipped, command=command_line(args))
         else:
-            path = write_submission(policies[0], records, skipped, Path(args.submissions), command_line(args),
-                                    name=args.name, references=references)
+            path = write_submission(policies[0], records, skipped, folder, command_line(args), name=args.name,
+                                    references=references)
         print(f"wrote {path}", file=sys.stderr)
     print(json.dumps({"tasks": rows, "aggregate": aggregate(rows), "skipped": skipped}) if args.json else table)
     return 0

@@ -127,9 +127,10 @@ def write_submission(policy: str, records: Sequence[dict], directory: Path = SUB
     with files.locked(directory):
         path, method, old = target(policy, name, directory, references)
         new = submission(records, method, path.stem, command, references)
-        kept = {t: e for t, e in old.get("tasks", {}).items() if t not in new["tasks"]}
-        files.write_json(path, {**new, "tasks": {**kept, **new["tasks"]},
-                                "records": {**{t: old["records"][t] for t in kept}, **new["records"]}})
+        kept = [t for t in old.get("tasks", {}) if t not in new["tasks"]]
+        order = [*old.get("tasks", {}), *(t for t in new["tasks"] if t not in old.get("tasks", {}))]  # the file's first
+        files.write_json(path, {**new, **{key: {t: (old if t in kept else new)[key][t] for t in order}
+                                          for key in ("tasks", "records")}})
     said = {t: "new" if t not in old.get("records", {}) else "unchanged" if old["records"][t] == new["records"][t]
             else "replaced" for t in new["tasks"]}
     note = "; ".join(f"{', '.join(t for t in said if said[t] == how)} {how}" for how in ("new", "replaced", "unchanged")
