@@ -36,8 +36,6 @@ ROOT = Path(__file__).resolve().parents[1]
 #: The classical controllers tuned on validation days (baselines/params), and the agent trained on METANET.
 TUNED_CLASSICAL = ("alinea-tuned", "pi-alinea-tuned", "ip-tuned", "hero-tuned")
 METANET_AGENT = "agents/models/metanet-nominal"
-#: The shipped learning agents.
-LEARNERS = ("ppo", "ppo-residual", "recurrent-ppo", "ppo-shared")
 #: The policies of each table, in the order of its rows (Results) or columns (maps, METANET).
 #: Add a policy to a table here, one line each.
 POLICIES: dict[str, tuple[str, ...]] = {
@@ -48,8 +46,6 @@ POLICIES: dict[str, tuple[str, ...]] = {
                         "ppo", METANET_AGENT),
     "map-metanet": ("fixed-time", "alinea-critical", "alinea", "pi-alinea", "ip", "hero", *TUNED_CLASSICAL, "mpc", "oracle"),
     "learning-curves": ("no-metering", "hero-tuned", "alinea-tuned"),  # the levels drawn on the learning curves
-    "score-v2": LEARNERS,  # run on score 2's grid (the controllers' records ship with its references)
-    "score-v2-aggregate": LEARNERS,
 }
 #: How the tables mark the references (as agents.results.MARKS) and name the Godunov-trained agent on METANET.
 MARKS = {"mpc": "‡", "oracle": "†"}
@@ -181,36 +177,30 @@ def leaderboard_aggregate(out: Path) -> str:
     return aggregate_markdown(read(out / "leaderboard.json"))
 
 
-def _score_v2_rows(out: Path) -> tuple[list[dict], list[dict]]:
-    """(the shipped grid references' rows on every task whose references ship, the learners' rows of
-    a ``ramp-env score`` run: none on a task where no learner runs)."""
+def score_v2_blocks(rows: list[dict]) -> tuple[str, str]:
+    """docs/score_v2.md's tables and the README's score-2 aggregate from the rows of ``ramp-env
+    leaderboard --score-version 2`` (the grid references' and the shipped submissions'): per task the
+    references; per task and submitted learner the score and paired difference; per policy the
+    aggregate, the best classical controllers' beside the learners'."""
     sys.path.insert(0, str(ROOT))
-    from agents.protocol.grid_score import shipped_rows
-    from agents.protocol.stochastic_plan import shipped_tasks
+    from agents.protocol.grid_leaderboard import SUBMISSIONS_DIR
+    from agents.protocol.grid_score import aggregate, aggregate_markdown, markdown, task_table
 
-    return shipped_rows(shipped_tasks()), read(out / "runs.json")["summary"]
-
-
-def _score_v2_aggregate(shipped: list[dict], learned: list[dict]) -> str:
-    from agents.protocol.grid_score import aggregate, aggregate_markdown
-
-    classical = [r for r in shipped if r["policy"] in {s["comparison"] for s in shipped}]
-    return aggregate_markdown(aggregate([*classical, *learned]))
+    submitted = {p.stem for p in SUBMISSIONS_DIR.glob("*.json")}
+    shipped, learned = [r for r in rows if r["policy"] not in submitted], [r for r in rows if r["policy"] in submitted]
+    comparisons = {r["comparison"] for r in shipped}
+    summary = aggregate_markdown(aggregate([*(r for r in shipped if r["policy"] in comparisons), *learned]))
+    return "\n".join([task_table(shipped), markdown(learned), summary]), summary
 
 
 def score_v2_table(out: Path) -> str:
-    """docs/score_v2.md's tables: per task the shipped grid references; per task and learner (run by
-    ``ramp-env score``) the score and paired difference; per policy the aggregate, the best classical
-    controllers' beside the learners'."""
-    from agents.protocol.grid_score import markdown, task_table
-
-    shipped, learned = _score_v2_rows(out)
-    return "\n".join([task_table(shipped), markdown(learned), _score_v2_aggregate(shipped, learned)])
+    """docs/score_v2.md's tables (:func:`score_v2_blocks`)."""
+    return score_v2_blocks(read(out / "leaderboard.json")["tasks"])[0]
 
 
 def score_v2_aggregate(out: Path) -> str:
-    """The README's score-2 table: the aggregate of :func:`score_v2_table`."""
-    return _score_v2_aggregate(*_score_v2_rows(out))
+    """The README's score-2 table (:func:`score_v2_blocks`)."""
+    return score_v2_blocks(read(out / "leaderboard.json")["tasks"])[1]
 
 
 #: The page name of the README (outside docs/).
@@ -249,10 +239,10 @@ TABLES: dict[str, Table] = {
     # the per-task table is written at every docs build (agents/doc_tables.py); the README has the aggregate
     "leaderboard": Table("ramp-env leaderboard --out {out}", "", "leaderboard", leaderboard_aggregate,
                          (("leaderboard.png", "leaderboard.png"),), page=README),
-    "score-v2": Table("ramp-env score --policy {policies} --tasks shipped --out {out} --no-progress", "", "score_v2",
-                      score_v2_table, page="score_v2.md"),
-    "score-v2-aggregate": Table("ramp-env score --policy {policies} --tasks shipped --out {out} --no-progress", "",
-                                "score_v2", score_v2_aggregate, page=README),
+    "score-v2": Table("ramp-env leaderboard --score-version 2 --out {out}", "", "leaderboard_v2", score_v2_table,
+                      page="score_v2.md"),
+    "score-v2-aggregate": Table("ramp-env leaderboard --score-version 2 --out {out}", "", "leaderboard_v2",
+                                score_v2_aggregate, page=README),
     "learning-curves": Table("ramp-env plot agents/models --out {out} --references {policies}", "", "learning_curves", None,
                              tuple((f"learning_curves_{k}.png", f"agents/learning_curves_{k}.png")
                                    for k in ("nominal", "nominal-metanet", "lane-drop", "heavy", "incident", "sensor-faults",

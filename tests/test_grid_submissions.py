@@ -151,7 +151,8 @@ def test_a_resubmission_replaces_its_tasks_and_keeps_the_others(tmp_path):
     path, note = grid_leaderboard.write_submission("ppo", records, tmp_path)
     assert note == f"heavy replaced; 8 tasks kept ({', '.join(t for t in _shipped('ppo')['tasks'] if t != 'heavy')})"
     new = json.loads(path.read_text())
-    assert new["records"]["heavy"][0][0] == records[0]["tts"] and list(new["tasks"]) == list(_shipped("ppo")["tasks"])  # in the file's order
+    assert new["records"]["heavy"][0][0] == records[0]["tts"]
+    assert list(new["tasks"]) == list(_shipped("ppo")["tasks"])  # in the file's order
     assert new["records"]["nominal"] == _shipped("ppo")["records"]["nominal"]
 
 
@@ -159,3 +160,17 @@ def test_the_leaderboard_without_grid_references_says_so(tmp_path, capsys):
     assert cli.main(["leaderboard", "--score-version", "2", "--references", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert f"no references in {tmp_path}" in err and "ramp-env references --grid --tasks" in err
+
+
+@pytest.mark.slow
+def test_the_readme_and_docs_score_2_tables_are_the_shipped_submissions():
+    from conftest import ROOT, load_script
+    from agents.protocol.stochastic_plan import shipped_tasks
+
+    docs, readme = load_script("readme_tables").score_v2_blocks(leaderboard_rows(shipped_tasks(), replay=0)[0])
+    block = (lambda text, name: text.split(f"<!-- table: {name} -->\n")[1].split("<!-- /table -->")[0])
+    assert block((ROOT / "README.md").read_text(), "score-v2-aggregate") == readme, (
+        "README.md's score-2 table differs from the shipped submissions: python scripts/readme_tables.py "
+        "--only score-v2-aggregate --write")
+    assert block((ROOT / "docs" / "score_v2.md").read_text(), "score-v2") == docs, (
+        "docs/score_v2.md's tables differ from the shipped submissions: python scripts/readme_tables.py --only score-v2 --write")

@@ -8,7 +8,9 @@ shown :func:`check_submission` checks the file's format, that its fingerprints a
 shipped references and that it covers every test day, and replays :data:`REPLAY_DAYS` sampled
 days per task (the sample seeded by the records' own digest) within :data:`REPLAY_RTOL` of the
 recorded TTS. A file that fails is named with its reason and left out; the rest of the leaderboard
-still builds (:func:`leaderboard_rows`).
+still builds (:func:`leaderboard_rows`). This is score version 1's; score version 2's
+(:mod:`agents.protocol.grid_leaderboard`) shares its pieces (names, layout checks, the sample, the
+replay and its tolerance, the verified files of a folder).
 """
 
 from __future__ import annotations
@@ -258,9 +260,9 @@ def verified_submissions(directory: Path = SUBMISSIONS_DIR, replay: int = REPLAY
     """The submissions in ``directory`` that pass ``check`` (score 1's :func:`check_submission` by
     default) against the references in ``references`` (on ``tasks``, default all of theirs; a
     submission for none of ``tasks`` is passed over), and for each that does not, ``"<file>: <why>"``
-    (checked once per file content and process)."""
+    (checked once per file content and process), in the order of their names."""
     good, left_out = [], []
-    for path in sorted(Path(directory).glob("*.json")):
+    for path in sorted(Path(directory).glob("*.json"), key=lambda p: p.stem):  # by name: ppo before ppo-residual
         data, why = _checked(check, str(path), hashlib.sha256(path.read_bytes()).hexdigest(), replay, str(references),
                              None if tasks is None else tuple(tasks))
         if data is None and why is None:
