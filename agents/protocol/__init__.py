@@ -7,13 +7,15 @@
   stochastic plan on the grid of (test day, draw) cases;
 - :mod:`~agents.protocol.grid_score`: score version 2, against the stochastic plan and the frozen
   protocol (docs/protocol.md);
-- :mod:`~agents.protocol.leaderboard`: the submissions, checked, and the leaderboard;
+- :mod:`~agents.protocol.leaderboard`: score version 1's submissions, checked, and its leaderboard;
+- :mod:`~agents.protocol.grid_leaderboard`: score version 2's;
 - :mod:`~agents.protocol.fanout`: the references' days run serially or as Ray tasks.
 
 The shipped data lie beside the code, in :data:`DATA_DIR`: ``data/references/`` (score version
 1's references, ``<task>.json`` and ``<task>_plan.npz``), ``data/grid/`` (score version 2's grid
-references, the same two files a task, and the frozen protocol ``protocol.json``) and
-``data/submissions/`` (``<policy>.json``: the shipped agents' submissions).
+references, the same two files a task, and the frozen protocol ``protocol.json``),
+``data/submissions/`` (``<policy>.json``: the shipped agents' score-1 submissions) and
+``data/submissions_v2/`` (their score-2 submissions).
 
 The tasks are the env's (:mod:`ramp_env.suite`). The protocol depends on the env, the baselines and
 the harness (:mod:`agents.rollout`, :mod:`agents.actors`, :mod:`agents.registry`,
