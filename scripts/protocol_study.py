@@ -116,7 +116,7 @@ def page(proto: dict, study: dict) -> str:
         "page comes before the one that adds the test references (`git log -- agents/references/grid "
         "agents/protocol/data/grid`: the folder moved into the protocol package).", "",
         "## The cases", "",
-        f"A test case is a (demand day, draw) pair: the day fixes the demand (`reset(seed=day)`), the draw the day's "
+        "A test case is a (demand day, draw) pair: the day fixes the demand (`reset(seed=day)`), the draw the day's "
         "luck (`reset(options={'draw': k})`: breakdown flows, the incident, sensor noise and faults; draw 0 is the day's own "
         "stream, as ramp-env drew it before draws existed). Every policy runs the same cases.", "",
         f"- test days **{proto['test_days']}**, draws **0-{proto['test_draws'] - 1}** on each: "
