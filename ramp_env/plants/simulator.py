@@ -154,10 +154,12 @@ class Simulator:
         self.inflow_hist = np.zeros((self.n, nc, plant.window_cycles))
         self.speed = np.zeros((self.n, nc))
         self.initial_vehicles = np.zeros(self.n)
-        self.demand_days = np.zeros((self.n, self.n_cycles, 1 + nr))
+        # (n, cycles, ...) views of cycle-major arrays: a cycle's rows of all scenarios lie together, where
+        # scenario-major ones put each scenario's row of a cycle on a page of its own (a TLB miss each)
+        self.demand_days = np.zeros((self.n_cycles, self.n, 1 + nr)).transpose(1, 0, 2)
         self.breakdown_fraction = np.stack([plant.breakdown_fractions(None, nc)] * self.n)
         base_lanes = scenario.lanes_schedule(network, config.cycle_s)
-        self.lanes_schedules = np.broadcast_to(base_lanes, (self.n, *base_lanes.shape)).copy()
+        self.lanes_schedules = np.broadcast_to(base_lanes[:, None], (self.n_cycles, self.n, nc)).copy().transpose(1, 0, 2)
         self.incidents: list = [None] * self.n
         self.forecasts: list = [None] * self.n
         self.calendar_days: list = [None] * self.n
