@@ -83,7 +83,7 @@ BREAKDOWN_MODELS = ("stochastic", "deterministic")
 #: saturation flow (veh/h), merge priority (-1: demand-proportional), override threshold and storage (veh).
 CtmStatic = namedtuple("CtmStatic", ("length", "table", "critical_cell", "capacity_lane", "segment_free_speed", "ramp_at",
                                      "split", "cell_segment", "detector_weights", "saturation_vehph", "ramp_priority",
-                                     "override_veh", "storage_veh"))
+                                     "override_veh", "storage_veh", "special_interfaces"))
 #: The CTM kernel's numbers: the signal's, eps, the stochastic model or not, the breakdown floor
 #: (fraction of capacity), 1 / grid step (1/%), occupancy % per veh/km and lane.
 CtmConsts = namedtuple("CtmConsts", (*SIGNAL_CONSTS, "capacity_drop", "stochastic", "breakdown_floor", "inv_grid_step",
@@ -102,7 +102,7 @@ def ctm_block(args, lo, hi):  # pragma: no cover - compiled by numba
     demand_days, lanes_sched, bd_frac = a.inputs.demand_days, a.inputs.lanes_schedules, a.inputs.breakdown_fraction
     vlim = a.inputs.speed_limit
     length, table, crit_cell, cap_lane, ramp_at = st.length, st.table, st.critical_cell, st.capacity_lane, st.ramp_at
-    split, ramp_p, cell_seg = st.split, st.ramp_priority, st.cell_segment
+    split, ramp_p, cell_seg, special = st.split, st.ramp_priority, st.cell_segment, st.special_interfaces
     cycle_s, n_sub, eps, stochastic, floor = c.cycle_s, c.n_sub, c.capacity_drop, c.stochastic, c.breakdown_floor
     inv_step, occ_per_rho = c.inv_grid_step, c.occ_per_rho
     window_in, cell_occ = a.outs.window_inflow_vehph, a.outs.cell_occupancy_pct
@@ -118,73 +118,84 @@ def ctm_block(args, lo, hi):  # pragma: no cover - compiled by numba
     x_max = n_intervals - 1e-9
     if past_horizon(a, lo, hi):
         return False
-    ramp_w, cell_w, dens = work_buffers(2, n_ramps, 9, n_cells, a.outs.occupancy_pct.shape[1])
+    ramp_w, cell_w, dens = work_buffers(2, n_ramps, 13, n_cells, a.outs.occupancy_pct.shape[1])
     rate, acc_r = ramp_w[0], ramp_w[1]
-    occ_fac, x_fac, len_fac, acc_rho, acc_q, acc_in, cap_out, lanes, cap_v = (
-        cell_w[0], cell_w[1], cell_w[2], cell_w[3], cell_w[4], cell_w[5], cell_w[6], cell_w[7], cell_w[8])
+    occ_fac, x_fac, len_fac, acc_rho, acc_q, acc_in, cap_out, lanes, cap_v, dem, sup, inflow, outflow = (
+        cell_w[0], cell_w[1], cell_w[2], cell_w[3], cell_w[4], cell_w[5], cell_w[6], cell_w[7], cell_w[8], cell_w[9],
+        cell_w[10], cell_w[11], cell_w[12])
     rho_per_x = 1.0 / (inv_step * occ_per_rho)  # veh/km/lane per occupancy grid step
+    for c in range(n_cells):
+        len_fac[c] = dt_h / length[c]
     for s in range(lo, hi):
         if not active[s]:
             continue
         kc = k[s]
         begin_cycle(s, a, rate, acc_r)
+        limited = False  # a speed limit in a cell of this scenario
         for c in range(n_cells):
             lanes[c] = lanes_sched[s, kc, c]
             occ_fac[c] = occ_per_rho / lanes[c]
             x_fac[c] = occ_fac[c] * inv_step  # density -> occupancy in grid steps
-            len_fac[c] = dt_h / length[c]
             acc_rho[c] = 0.0
             acc_q[c] = 0.0
             acc_in[c] = 0.0
             # a broken bottleneck discharges at most (1 - eps) of its capacity
             cap_out[c] = (1.0 - eps) * lanes[c] * cap_lane[c] if stochastic and broken[s, c] else big
-            cap_v[c] = lanes[c] * limited_capacity(table, cell_seg[c], vlim[s, c] * rho_per_x) if vlim[s, c] < big else big
+            cap_v[c] = big
+            if vlim[s, c] < big:
+                cap_v[c] = lanes[c] * limited_capacity(table, cell_seg[c], vlim[s, c] * rho_per_x)
+                limited = True
+        rho_s, queue_s, vlim_s, demand_s = rho[s], queue[s], vlim[s], demand_days[s, kc]
         tts_origin = 0.0
         exited = 0.0
         excess_s = 0.0
         for _ in range(n_sub):
             tts_origin += queue_tts(s, a, dt_h)
-            # One pass over interfaces i = 0 (origin -> cell 0) .. n_cells (last cell -> exit). Cell i's
-            # demand/supply are read before it is updated; cell i-1 is updated once both its fluxes are known.
-            dem_prev = 0.0
+            # Godunov is explicit: every cell's demand and supply from the state at the step's start, the flows
+            # across the interfaces i = 0 (origin -> cell 0) .. n_cells (last cell -> exit), then the update
+            for i in range(n_cells):
+                rc = rho_s[i]
+                x = rc * x_fac[i]  # occupancy in grid steps
+                if x > x_max:
+                    x = x_max
+                j = int(x)
+                f = x - j
+                row = cell_seg[i]  # diagrams are per segment
+                ln = lanes[i]
+                dem_i = ln * (table[row, j, 0] + f * table[row, j, 1])
+                sup_i = ln * (table[row, j, 2] + f * table[row, j, 3])
+                if limited and cap_v[i] < big:  # a speed limit: D_v = min(D, v rho, C_v), S_v = min(S, C_v)
+                    dem_i = min(dem_i, vlim_s[i] * rc, cap_v[i])
+                    sup_i = min(sup_i, cap_v[i])
+                if dem_i > cap_out[i]:
+                    dem_i = cap_out[i]
+                dem[i] = dem_i
+                sup[i] = sup_i
+            for i in range(1, n_cells):  # an interface with no ramp and no split passes min(D, S)
+                outflow[i - 1] = min(dem[i - 1], sup[i])
+                inflow[i] = outflow[i - 1] + 0.0  # as the general case's fm + fr: the same bits
             cong_prev = False
             overloaded = False  # was the merge into cell i-1 overloaded? (deterministic model)
-            in_prev = 0.0
-            for i in range(n_cells + 1):
+            for i in special:  # ascending: the origin, the ramps, the splits, the exit (every one, deterministic)
                 if i < n_cells:
-                    rc = rho[s, i]
-                    acc_rho[i] += rc
-                    x = rc * x_fac[i]  # occupancy in grid steps
-                    cong_i = not stochastic and x > crit_cell[i]  # only the deterministic model needs it
-                    if x > x_max:
-                        x = x_max
-                    j = int(x)
-                    f = x - j
-                    row = cell_seg[i]  # diagrams are per segment
-                    ln = lanes[i]
-                    dem_i = ln * (table[row, j, 0] + f * table[row, j, 1])
-                    sup = ln * (table[row, j, 2] + f * table[row, j, 3])
-                    if cap_v[i] < big:  # a speed limit: D_v = min(D, v rho, C_v), S_v = min(S, C_v)
-                        dem_i = min(dem_i, vlim[s, i] * rc, cap_v[i])
-                        sup = min(sup, cap_v[i])
-                    if not stochastic and eps > 0.0 and i > 0 and (cong_prev or overloaded) and not cong_i:
-                        sup *= 1.0 - eps
-                    if dem_i > cap_out[i]:
-                        dem_i = cap_out[i]
+                    sup_i = sup[i]
+                    if not stochastic:  # cell i-1 at the head of a queue or an overloaded merge into it
+                        cong_i = rho_s[i] * x_fac[i] > crit_cell[i]
+                        if eps > 0.0 and i > 0 and (cong_prev or overloaded) and not cong_i:
+                            sup_i *= 1.0 - eps
+                        cong_prev = cong_i
                 else:
-                    dem_i = 0.0
-                    cong_i = False
-                    sup = big
-                up = demand_days[s, kc, 0] + origin_queue[s] * inv_dt_h if i == 0 else dem_prev
+                    sup_i = big
+                up = demand_s[0] + origin_queue[s] * inv_dt_h if i == 0 else dem[i - 1]
                 b = split[i]
                 cont = up * (1.0 - b) if b > 0.0 else up
                 r = ramp_at[i]
                 fr = 0.0
                 overloaded = False
                 if r >= 0:
-                    d_r = demand_days[s, kc, 1 + r]
-                    rd = min(d_r + queue[s, r] * inv_dt_h, rate[r])
-                    if cont + rd <= sup:
+                    d_r = demand_s[1 + r]
+                    rd = min(d_r + queue_s[r] * inv_dt_h, rate[r])
+                    if cont + rd <= sup_i:
                         fm = cont
                         fr = rd
                     else:
@@ -192,32 +203,32 @@ def ctm_block(args, lo, hi):  # pragma: no cover - compiled by numba
                         p = ramp_p[r]
                         if p < 0.0:
                             p = rd / (cont + rd)
-                        fr = max(min(rd, sup - cont), min(max(rd, sup - cont), p * sup))  # mid(rd, sup-cont, p sup)
-                        fm = sup - fr
-                    queue[s, r] += dt_h * (d_r - fr)
-                    if queue[s, r] < 0.0:
-                        queue[s, r] = 0.0
+                        fr = max(min(rd, sup_i - cont), min(max(rd, sup_i - cont), p * sup_i))  # mid(rd, sup-cont, p sup)
+                        fm = sup_i - fr
+                    q_r = queue_s[r] + dt_h * (d_r - fr)
+                    queue_s[r] = 0.0 if q_r < 0.0 else q_r
                     acc_r[r] += fr
                 else:
-                    fm = min(cont, sup)
+                    fm = min(cont, sup_i)
                 if i == 0:
-                    origin_queue[s] += dt_h * (demand_days[s, kc, 0] - fm)
-                    if origin_queue[s] < 0.0:
-                        origin_queue[s] = 0.0
+                    q_o = origin_queue[s] + dt_h * (demand_s[0] - fm)
+                    origin_queue[s] = 0.0 if q_o < 0.0 else q_o
                 else:
                     out = fm
                     if b > 0.0:
                         out = fm / (1.0 - b)
                         exited += dt_h * (out - fm)
-                    rho[s, i - 1] += len_fac[i - 1] * (in_prev - out)
-                    acc_q[i - 1] += in_prev + out
+                    outflow[i - 1] = out
                 if i == n_cells:
                     exited += dt_h * fm
                 else:
-                    acc_in[i] += fm + fr
-                in_prev = fm + fr
-                dem_prev = dem_i
-                cong_prev = cong_i
+                    inflow[i] = fm + fr
+            for i in range(n_cells):
+                rc = rho_s[i]
+                acc_rho[i] += rc
+                rho_s[i] = rc + len_fac[i] * (inflow[i] - outflow[i])
+                acc_q[i] += inflow[i] + outflow[i]
+                acc_in[i] += inflow[i]
             excess_s += queue_step(s, a, dt_s)
         end_cycle(s, a, kc, exited, excess_s, tts_origin, acc_r, acc_rho, acc_q, occ_fac, dens)
         # breakdown state of bottleneck cells: the inflow over the last n_window cycles
@@ -359,10 +370,14 @@ class CtmPlant(Plant):
         table = np.ascontiguousarray(np.stack([dem[:, :-1], np.diff(dem), sup[:, :-1], np.diff(sup)], axis=-1))
         crit = np.array([d.critical_occupancy_pct for d in diagrams]) / GRID_STEP_PCT
         cap = np.array([d.capacity_vehph_per_lane for d in diagrams])
+        # the interfaces where more than min(D, S) passes: the origin, ramps, splits, the exit (all, deterministic)
+        plain = (net.ramp_interface < 0) & (net.offramp_split <= 0.0) & (p.breakdown == "stochastic")
+        plain[[0, -1]] = False
+        special = np.flatnonzero(~plain).astype(np.int64)
         return CtmStatic(net.cell_length_km_array.astype(float), table, crit[net.cell_segment], cap[net.cell_segment],
                          np.array([d.free_speed_kmh for d in diagrams]), net.ramp_interface, net.offramp_split,
                          net.cell_segment.astype(np.int64), net.detector_weights, self.saturation_vehph, ramp_p,
-                         self.override_veh, self.storage_veh)
+                         self.override_veh, self.storage_veh, special)
 
     def constants(self, signal: tuple) -> tuple:
         p = self.params
