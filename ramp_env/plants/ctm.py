@@ -80,7 +80,8 @@ BREAKDOWN_MODELS = ("stochastic", "deterministic")
 #: table [D_i, D_(i+1) - D_i, S_i, S_(i+1) - S_i] (veh/h/lane); per cell its critical occupancy (grid
 #: steps) and capacity (veh/h/lane); per segment its free-flow speed (km/h); per interface its
 #: on-ramp (or -1) and off-ramp split; each cell's segment and detector weight; per ramp its
-#: saturation flow (veh/h), merge priority (-1: demand-proportional), override threshold and storage (veh).
+#: saturation flow (veh/h), merge priority (-1: demand-proportional), override threshold and storage (veh);
+#: the interfaces (ascending) where more than min(D, S) may pass, which the kernel's general code handles.
 CtmStatic = namedtuple("CtmStatic", ("length", "table", "critical_cell", "capacity_lane", "segment_free_speed", "ramp_at",
                                      "split", "cell_segment", "detector_weights", "saturation_vehph", "ramp_priority",
                                      "override_veh", "storage_veh", "special_interfaces"))
