@@ -16,10 +16,12 @@ from ramp_env.road import diagrams
 
 from agents import cli
 from agents.evaluation import run_task
+from agents.protocol.grid_leaderboard import SUBMISSIONS_DIR as SUBMISSIONS_V2
 from agents.protocol.leaderboard import REPLAY_RTOL, leaderboard_rows, load_submission, submitted
 from agents.protocol.references import (DARK, REFERENCE, RTOL_ELSEWHERE, fingerprint, fingerprint_mismatch, load, machine,
                                merge_best, replay_reference, shipped_policies, shipped_tasks, task_policy)
 from agents.protocol.score import aggregate, aggregate_markdown, bootstrap_ci, markdown, resolve_on, run_scores, score_records, task_score
+from agents.protocol.stochastic_plan import shipped_tasks as grid_shipped_tasks
 from agents.registry import agent_kinds
 from agents.shipped_agents import SHARED_FOLDER
 from baselines.cmaes import BatchedCMAES, reflect
@@ -332,10 +334,14 @@ def test_shipped_submissions_are_for_the_shipped_references_and_replay(policy):
 
 @pytest.mark.parametrize("policy", ["recurrent-ppo", "ppo-residual"])
 def test_the_per_task_models_of_a_submission_ship_with_it(policy):
+    """Each score version's submission covers every task whose model ships and which has that version's references."""
     folder = agent_kinds()[policy].model_folder
     shipped = {t for t in TASKS if (folder(t) / "model.zip").is_file()}
     tasks = set(load_submission(policy)["tasks"]) if policy in submitted() else set()
-    assert shipped == tasks
+    assert shipped & set(shipped_tasks()) == tasks
+    grid = SUBMISSIONS_V2 / f"{policy}.json"
+    grid_tasks = set(json.loads(grid.read_text())["tasks"]) if grid.is_file() else set()
+    assert shipped & set(grid_shipped_tasks()) == grid_tasks
 
 
 @pytest.mark.slow
