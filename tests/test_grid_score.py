@@ -137,5 +137,9 @@ def test_the_docs_score_2_prose_quotes_its_table():
     assert "**1.44** [1.36, 1.54]" in prose and "| corridor | 40 × 64 | share | 2.94 [2.55, 3.27] | 2.69 [2.02, 4.13] | hero-tuned: 1.44 [1.36, 1.54] |" in block
     assert "`pi-alinea-tuned` 0.76 [0.62, 0.90]" in prose and "| rain | 40 × 64 | share | 2.82 [2.15, 3.55] | 2.38 [1.63, 4.08] | pi-alinea-tuned: 0.76 [0.62, 0.90] |" in block
     assert "**1.03** [0.97, 1.09]" in prose and "hero-calendar-tuned: 1.03 [0.97, 1.09] |" in block
-    assert "**2.38 %** [1.77, 3.05]" in prose and "| snow | 40 × 64 | do no harm | 2.67 [2.02, 3.38] | — | hero-weather-tuned: +2.38 % [+1.77, +3.05] (do no harm) |" in block
+    assert "**2.38 %** [1.77, 3.05]" in prose and "| snow | 40 × 64 | do no harm | 2.67 [2.02, 3.38] | +6.47 % [+3.44, +10.30] gain vs dark | hero-weather-tuned: +2.38 % [+1.77, +3.05] (do no harm) |" in block
+    assert "by 0.26–0.39 % of dark TTS on the last three" in prose and all(row in block for row in (
+        "| rain | ppo-residual | 0.65 [0.53, 0.79] | +0.29 [+0.04, +0.58] * |",
+        "| snow | ppo-residual | +1.99 % [+1.39, +2.67] (do no harm) | +0.39 [+0.14, +0.70] * |",
+        "| calendar | ppo-residual | 0.96 [0.88, 1.02] | +0.26 [+0.03, +0.55] * |"))
     assert "**0.78 %** [0.13, 1.43]" in prose and "| roadworks | 40 × 64 | do no harm | 0.96 [0.50, 1.52] | — | hero-tuned: +0.78 % [+0.13, +1.43] (do no harm) |" in block

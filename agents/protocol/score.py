@@ -234,7 +234,7 @@ def training_note(policy: str, tasks: Sequence[str]) -> str:
     minutes = sorted(m["wall_time_s"] / 60.0 for m in metas.values())
     untrained = [t for t, m in metas.items()
                  if m.get("selected", {}).get("timestep", math.inf) <= m.get("actor_warmup_steps", 0)]
-    note = (f"; {', '.join(untrained)}: the shipped checkpoint ends the critic-only warm-up, its actor untrained"
+    note = (f"; {', '.join(untrained)}: critic-only warm-up, actor untrained"
             if untrained else "")
     if len(metas) == 1:
         return f"1 model, {steps[0]:.1f} M steps, {minutes[0]:.0f} min{note}"
