@@ -10,27 +10,46 @@ from gymnasium import spaces
 from stable_baselines3.common.distributions import DiagGaussianDistribution, StateDependentNoiseDistribution
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import FlattenExtractor, MlpExtractor
+from stable_baselines3.sac.policies import SACPolicy
+from stable_baselines3.td3.policies import TD3Policy
 
 
-def actor_chain(model) -> Callable[[th.Tensor], th.Tensor] | None:
-    """The deterministic actor of an SB3 feed-forward Gaussian actor-critic on flat Box spaces as one
-    torch function of a float32 (rows, features) tensor: the modules ``model.predict`` runs, without its
-    per-call checks and distribution objects (the Gaussian's mode is its mean, so the same bits).
-    None for any other model (recurrent, squashed, image, dict spaces): :func:`predict_rows` then calls
-    ``model.predict``."""
-    policy = getattr(model, "policy", None)
-    if (type(policy) is not ActorCriticPolicy or policy.squash_output
-            or not isinstance(policy.action_space, spaces.Box) or not isinstance(policy.observation_space, spaces.Box)
-            or len(policy.observation_space.shape) != 1 or not isinstance(policy.pi_features_extractor, FlattenExtractor)
-            or not isinstance(policy.mlp_extractor, MlpExtractor)
-            or type(policy.action_dist) not in (DiagGaussianDistribution, StateDependentNoiseDistribution)):
+def actor_modules(policy) -> list[th.nn.Module] | None:
+    """The torch modules of a flat-Box SB3 policy's deterministic actor, in order: a feed-forward
+    Gaussian actor-critic's (PPO: its mean, unsquashed), SAC's (the mean, then tanh: its squashed
+    Gaussian's mode) or TD3's (ending in tanh); None for any other policy (recurrent, image, dict spaces)."""
+    if (not isinstance(getattr(policy, "action_space", None), spaces.Box)
+            or not isinstance(policy.observation_space, spaces.Box) or len(policy.observation_space.shape) != 1):
         return None
-    modules = [*policy.mlp_extractor.policy_net, policy.action_net]
+    if type(policy) is ActorCriticPolicy:
+        if (policy.squash_output or not isinstance(policy.pi_features_extractor, FlattenExtractor)
+                or not isinstance(policy.mlp_extractor, MlpExtractor)
+                or type(policy.action_dist) not in (DiagGaussianDistribution, StateDependentNoiseDistribution)):
+            return None
+        return [*policy.mlp_extractor.policy_net, policy.action_net]
+    if type(policy) in (SACPolicy, TD3Policy) and isinstance(policy.actor.features_extractor, FlattenExtractor):
+        actor = policy.actor
+        return [*actor.latent_pi, actor.mu, th.nn.Tanh()] if type(policy) is SACPolicy else [*actor.mu]
+    return None
 
-    def actor(x: th.Tensor) -> th.Tensor:
+
+def actor_chain(model) -> Callable[[th.Tensor], np.ndarray] | None:
+    """The deterministic actor of an SB3 feed-forward model on flat Box spaces (:func:`actor_modules`)
+    as one function of a float32 (rows, features) tensor to its actions: the modules ``model.predict``
+    runs and its last step (a squashed actor's rescale onto the action space, else the clip to it),
+    without its per-call checks and distribution objects (a Gaussian's mode is its mean, so the same
+    bits). None for any other model: :func:`predict_rows` then calls ``model.predict``."""
+    policy = getattr(model, "policy", None)
+    modules = actor_modules(policy)
+    if modules is None:
+        return None
+    space = policy.action_space
+    finish = policy.unscale_action if policy.squash_output else lambda a: np.clip(a, space.low, space.high)
+
+    def actor(x: th.Tensor) -> np.ndarray:
         for m in modules:
             x = m(x)
-        return x
+        return finish(x.numpy().reshape(-1, *space.shape))
 
     policy.set_training_mode(False)
     return actor
@@ -42,8 +61,8 @@ def predict_rows(model, obs: np.ndarray, state: tuple[np.ndarray, ...] | None = 
     network's float32 output can move in its last bit with the batch's size (the BLAS kernel
     depends on the shape), and one episode's actions must not depend on how many run beside it.
     ``state``: a recurrent model's (layers, rows, units) arrays, split and joined by row.
-    A feed-forward Gaussian policy runs its actor's modules row by row (:func:`actor_chain`, the same
-    bits as ``predict``, about ten times faster)."""
+    A feed-forward policy (PPO's Gaussian, SAC's, TD3's) runs its actor's modules row by row
+    (:func:`actor_chain`, the same bits as ``predict``, about ten times faster)."""
     actor = actor_chain(model) if state is None else None
     if actor is not None:
         space = model.policy.action_space
@@ -51,8 +70,8 @@ def predict_rows(model, obs: np.ndarray, state: tuple[np.ndarray, ...] | None = 
         out = np.empty((x.shape[0], *space.shape), dtype=np.float32)
         with th.no_grad():
             for i in range(x.shape[0]):
-                out[i] = actor(x[i:i + 1]).numpy().reshape(space.shape)
-        return np.clip(out, space.low, space.high), None
+                out[i] = actor(x[i:i + 1])[0]
+        return out, None
     actions, states = [], []
     for i in range(obs.shape[0]):
         row_state = None if state is None else tuple(s[:, i:i + 1] for s in state)

@@ -26,9 +26,13 @@ TRAIN_ENV_OPTIONS: dict[str, Any] = {"observation": "default", "action": "normal
 #: The algorithms a model folder's ``algo`` names (and :func:`agents.training.fit` trains): name
 #: -> (module, class, policy, default policy_kwargs); ``recurrent-ppo`` (sb3-contrib) adds an LSTM
 #: to the actor and the critic, for partial observability (faulty detectors, incidents); 32 units,
-#: not sb3-contrib's 256: about 5x faster on 2 cores, for an observation of 56 entries.
+#: not sb3-contrib's 256: about 5x faster on 2 cores, for an observation of 56 entries. ``sac`` and
+#: ``td3`` are off-policy (a replay buffer; :data:`agents.training.OFF_POLICY`), with PPO's 64 x 64
+#: layers, not SB3's 256 x 256: a gradient step (batch 256) 2.5x cheaper on one core.
 ALGORITHMS = {"ppo": ("stable_baselines3", "PPO", "MlpPolicy", {}),
-              "recurrent-ppo": ("sb3_contrib", "RecurrentPPO", "MlpLstmPolicy", {"lstm_hidden_size": 32})}
+              "recurrent-ppo": ("sb3_contrib", "RecurrentPPO", "MlpLstmPolicy", {"lstm_hidden_size": 32}),
+              "sac": ("stable_baselines3", "SAC", "MlpPolicy", {"net_arch": [64, 64]}),
+              "td3": ("stable_baselines3", "TD3", "MlpPolicy", {"net_arch": [64, 64]})}
 
 
 def algorithm_class(algo: str):

@@ -396,7 +396,7 @@ def learning_curve_figures(res: Path, out: Path, references: Sequence[str]) -> l
             task = task_of(EnvConfig(**{**options, "scenario": meta.get("scenario", "nominal")}))
             key = ("tasks", (task.name,), days) if task is not None else \
                 ("scenario", str(meta.get("scenario", "nominal")), str(options.get("plant", "ctm")), days)
-        kind = {"recurrent-ppo": "RecurrentPPO"}.get(meta.get("algo", "ppo"), "PPO") + (
+        kind = {"recurrent-ppo": "RecurrentPPO", "sac": "SAC", "td3": "TD3"}.get(meta.get("algo", "ppo"), "PPO") + (
             ", per-ramp" if "tasks" in meta else "") + (f", residual on {meta['residual']['base']}" if "residual" in meta else "")
         runs.setdefault(key, {})[f"{kind}: {npz.parent.parent.name}"] = (npz, meta)
     paths = []

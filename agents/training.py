@@ -1,5 +1,5 @@
 """PPO training (stable-baselines3) on the batched SB3 VecEnv, into a model folder (loaded by
-:mod:`agents.model_folder`).
+:mod:`agents.model_folder`); RecurrentPPO, SAC and TD3 the same way (:data:`OFF_POLICY`).
 
 A trained model folder holds ``model.zip`` (the PPO policy), ``vecnormalize.pkl`` (observation
 statistics) and ``meta.json`` (scenario, env options, preset, timesteps, seed, wall time), plus
@@ -32,6 +32,8 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from agents import files, seeds as seed_ranges
 from agents.model_folder import ALGORITHMS, TRAIN_ENV_OPTIONS, algorithm_class
 
@@ -53,6 +55,21 @@ PRESETS: dict[str, dict[str, Any]] = {
                          "policy_kwargs": {"log_std_init": -1.0}}},
 }
 
+#: The off-policy algorithms' keyword arguments: they replace a preset's PPO ones (the preset keeps its
+#: env options and envs). Every env step (all the envs at once: 64 transitions on the presets'
+#: 64 envs) is followed by 4 gradient steps on batches of 256 from a replay buffer of 1 M
+#: transitions (an update per 16 transitions: the gradient steps, not the env, set the wall time),
+#: from the first step on (``learning_starts`` 0: the actor's own noisy actions, never SB3's uniform
+#: warm-up ones, which for a residual agent are ±7 s corrections); gamma 0.99. SAC tunes its entropy
+#: coefficient (SB3's ``auto``); TD3 explores with Gaussian noise of std ``action_noise_std`` in the
+#: action's [-1, 1] (drawn per env: :func:`off_policy_kwargs`).
+OFF_POLICY: dict[str, dict[str, Any]] = {
+    "sac": {"buffer_size": 1_000_000, "batch_size": 256, "learning_starts": 0, "train_freq": 1, "gradient_steps": 4,
+            "gamma": 0.99, "learning_rate": 3e-4, "tau": 0.005},
+    "td3": {"buffer_size": 1_000_000, "batch_size": 256, "learning_starts": 0, "train_freq": 1, "gradient_steps": 4,
+            "gamma": 0.99, "learning_rate": 3e-4, "tau": 0.005, "action_noise_std": 0.1},
+}
+
 SELECTIONS = ("best", "last")
 
 
@@ -72,10 +89,10 @@ def train(scenario: str = "nominal", timesteps: int = 2_000_000, preset: str = "
     """
     from ramp_env.envs.sb3_vec_env import RampMeteringVecEnv
 
-    n_envs, ppo_kwargs, options = preset_settings(preset, env_options, ppo_overrides)
+    n_envs, ppo_kwargs, options = preset_settings(preset, env_options, ppo_overrides, algo)
     options["scenario"] = scenario
     check_run(timesteps, select)
-    algorithm_class(algo)
+    check_algo(algo, ppo_kwargs, actor_warmup_steps, resume)
     if residual is not None:
         from agents.residual import BASE_ACTION
 
@@ -115,13 +132,43 @@ def unfinished_run(out_dir: str | Path, resume: bool) -> dict[str, Any]:
     return {}
 
 
-def preset_settings(preset: str, env_options: dict[str, Any] | None = None, ppo_overrides: dict[str, Any] | None = None
-                    ) -> tuple[int, dict[str, Any], dict[str, Any]]:
-    """(number of envs, PPO keyword arguments, env options) of ``preset`` with the overrides on top."""
+def preset_settings(preset: str, env_options: dict[str, Any] | None = None, ppo_overrides: dict[str, Any] | None = None,
+                    algo: str = "ppo") -> tuple[int, dict[str, Any], dict[str, Any]]:
+    """(number of envs, the algorithm's keyword arguments, env options) of ``preset`` with the overrides
+    on top; an off-policy ``algo``'s keyword arguments are its :data:`OFF_POLICY` ones, not the preset's."""
     if preset not in PRESETS:
         raise ValueError(f"unknown preset {preset!r}; valid: {list(PRESETS)}")
     cfg = PRESETS[preset]
-    return cfg["n_envs"], {**cfg["ppo"], **(ppo_overrides or {})}, {**TRAIN_ENV_OPTIONS, **cfg["env"], **(env_options or {})}
+    return (cfg["n_envs"], {**OFF_POLICY.get(algo, cfg["ppo"]), **(ppo_overrides or {})},
+            {**TRAIN_ENV_OPTIONS, **cfg["env"], **(env_options or {})})
+
+
+def check_algo(algo: str, kwargs: dict[str, Any], actor_warmup_steps: int = 0, resume: bool = False) -> None:
+    """ValueError naming the field: ``algo`` not one of :data:`~agents.model_folder.ALGORITHMS`; an
+    off-policy one with ``actor_warmup_steps`` or ``resume`` (see :func:`fit`); TD3's ``action_noise_std``
+    not in (0, 1]."""
+    algorithm_class(algo)
+    if algo in OFF_POLICY and (actor_warmup_steps or resume):
+        raise ValueError(f"algo {algo!r}: actor_warmup_steps and resume are for ppo and recurrent-ppo (an off-policy "
+                         "run keeps no replay buffer to resume from, and its critic learns from the first step)")
+    std = kwargs.get("action_noise_std", 0.1) if algo == "td3" else 0.1
+    if not (isinstance(std, (int, float)) and not isinstance(std, bool) and 0.0 < std <= 1.0):
+        raise ValueError(f"action_noise_std: TD3's exploration noise must be in (0, 1] (of the action's [-1, 1]), got {std!r}")
+
+
+def off_policy_kwargs(algo: str, kwargs: dict[str, Any], venv) -> dict[str, Any]:
+    """The SB3 keyword arguments of ``kwargs`` (JSON, as ``meta.json`` keeps them): for ``td3``,
+    ``action_noise_std`` (:func:`check_algo`) becomes a Gaussian action noise drawn apart for each
+    env of ``venv`` and each action entry (one draw shared by all would explore in lockstep)."""
+    if algo != "td3" or "action_noise_std" not in kwargs:
+        return kwargs
+    from stable_baselines3.common.noise import NormalActionNoise, VectorizedActionNoise
+
+    out = dict(kwargs)
+    std = out.pop("action_noise_std")
+    shape = venv.action_space.shape
+    return {**out, "action_noise": VectorizedActionNoise(NormalActionNoise(np.zeros(shape), np.full(shape, float(std))),
+                                                         venv.num_envs)}
 
 
 def check_run(timesteps: int, select: str) -> None:
@@ -147,8 +194,11 @@ def fit(venv, eval_env, eval_episodes: int, ppo_kwargs: dict[str, Any], out_dir:
     facts in ``meta.json``.
     ``actor_warmup_steps``: for the first this many steps only the critic learns (the actor's
     parameters frozen), so that a residual agent's value function knows its base controller's
-    returns before the policy moves. ``resume``: continue the unfinished run in ``out_dir`` from its
-    ``last/`` (module docstring); ``days_drawn_before``: the training days its first part drew."""
+    returns before the policy moves (PPO's actor-critics only). ``resume``: continue the unfinished run in
+    ``out_dir`` from its ``last/`` (module docstring; on-policy runs only: an off-policy run's replay buffer
+    is not kept); ``days_drawn_before``: the training days its first part drew. An off-policy residual
+    agent's actor starts with its output layer zeroed: the untrained agent is its base controller, bit for bit."""
+    check_algo(algo, ppo_kwargs, actor_warmup_steps, resume)
     from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
@@ -231,7 +281,7 @@ def fit(venv, eval_env, eval_episodes: int, ppo_kwargs: dict[str, Any], out_dir:
         on_best.best_step = previous["best_timestep"]
     callbacks = [
         CheckpointCallback(save_freq=max(1, 5 * eval_every_steps // n_envs), save_path=str(out / "checkpoints"),
-                           name_prefix="ppo", save_vecnormalize=True),
+                           name_prefix=algo, save_vecnormalize=True),
         evaluation,
         *([ActorWarmup(actor_warmup_steps)] if actor_warmup_steps > 0 else []),
     ]
@@ -243,7 +293,9 @@ def fit(venv, eval_env, eval_episodes: int, ppo_kwargs: dict[str, Any], out_dir:
                                            verbose=verbose)
     else:
         model = algorithm_class(algo)(ALGORITHMS[algo][2], venv, seed=seed, device="cpu", tensorboard_log=tb,
-                                      verbose=verbose, **ppo_kwargs)
+                                      verbose=verbose, **off_policy_kwargs(algo, ppo_kwargs, venv))
+        if algo in OFF_POLICY and "residual" in meta:
+            zero_output_layer(model)
     t0 = time.perf_counter()
     try:
         model.learn(total_timesteps=timesteps - model.num_timesteps, callback=callbacks, reset_num_timesteps=not previous,
@@ -270,6 +322,19 @@ def fit(venv, eval_env, eval_episodes: int, ppo_kwargs: dict[str, Any], out_dir:
             **({"training_days_drawn": days_drawn_before + raw.days_drawn} if hasattr(raw, "days_drawn") else {})}
     files.write_text(out / "meta.json", json.dumps(meta, indent=2))
     return out
+
+
+def zero_output_layer(model) -> None:
+    """Zero the weights and bias of an SB3 SAC or TD3 actor's last linear layer (its mean's): the
+    deterministic action is then 0 for every observation (tanh(0)), as is its target's (TD3)."""
+    import torch as th
+
+    for actor in (model.actor, getattr(model, "actor_target", None)):
+        if actor is not None:
+            head = [m for m in actor.mu.modules() if isinstance(m, th.nn.Linear)][-1]
+            with th.no_grad():
+                head.weight.zero_()
+                head.bias.zero_()
 
 
 def _has_progress_bar() -> bool:

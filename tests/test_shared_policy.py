@@ -93,5 +93,5 @@ def test_a_recurrent_model_trains_and_runs_through_the_same_harness(tmp_path):
     records, _ = run_task(str(out), "nominal", [0, 1])
     again, _ = run_task(str(out), "nominal", [0, 1])
     assert [r["tts"] for r in records] == [r["tts"] for r in again]
-    with pytest.raises(ValueError, match="algo: unknown value 'sac'.*recurrent-ppo"):
-        train("nominal", 10, "fast", tmp_path / "x", algo="sac")
+    with pytest.raises(ValueError, match="algo: unknown value 'dqn'.*recurrent-ppo.*sac.*td3"):
+        train("nominal", 10, "fast", tmp_path / "x", algo="dqn")

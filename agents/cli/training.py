@@ -56,7 +56,9 @@ def add_train(add_parser: AddParser) -> None:
                    "(give the same options; the training days continue)")
     _seed_option(p)
     p.add_argument("--algo", default="ppo", choices=tuple(ALGORITHMS),
-                   help="ppo (default) or recurrent-ppo (sb3-contrib's RecurrentPPO: an LSTM policy)")
+                   help="ppo (default), recurrent-ppo (sb3-contrib's RecurrentPPO: an LSTM policy), or the off-policy "
+                        "sac or td3 (a replay buffer; the preset's env options and envs, agents.training.OFF_POLICY's "
+                        "keyword arguments)")
     _eval_every_option(p, "timesteps")
     p.add_argument("--action", default=None,
                    help="env action kind (default: the preset's): normalized, seconds, discrete, setpoint, residual, "
