@@ -232,13 +232,14 @@ def fit(venv, eval_env, eval_episodes: int, ppo_kwargs: dict[str, Any], out_dir:
                 **({"training_days_drawn": days_drawn_before + drawn} if drawn is not None else {})}
 
     class SaveNormalization(BaseCallback):
-        """Saves the training env's observation statistics and a meta.json next to each new best model."""
+        """Saves each new best model as ``model.zip``, with the training env's observation statistics and a meta.json."""
 
         def __init__(self, folder: Path):
             super().__init__()
             self.folder = folder
 
         def _on_step(self) -> bool:
+            self.model.save(self.folder / "model.zip")
             self.model.get_vec_normalize_env().save(str(self.folder / "vecnormalize.pkl"))
             self.best_step = self.num_timesteps
             tts = round(-float(evaluation.best_mean_reward) / reward_scale, 1)
@@ -274,7 +275,7 @@ def fit(venv, eval_env, eval_episodes: int, ppo_kwargs: dict[str, Any], out_dir:
     best_dir.mkdir(exist_ok=True)
     on_best = SaveNormalization(best_dir)
     evaluation = EvalCallback(eval_env, n_eval_episodes=eval_episodes, eval_freq=eval_freq, log_path=str(out / "eval"),
-                              best_model_save_path=str(best_dir), callback_on_new_best=on_best, deterministic=True,
+                              callback_on_new_best=on_best, deterministic=True,
                               verbose=verbose, callback_after_eval=SaveLast(out / "last"))
     if previous:  # the best validation so far stays the bar a new best must clear
         evaluation.best_mean_reward = previous["best_validation_reward"]
@@ -309,8 +310,8 @@ def fit(venv, eval_env, eval_episodes: int, ppo_kwargs: dict[str, Any], out_dir:
     model.save(out / "last_model.zip")
     venv.save(str(out / "vecnormalize.pkl"))
     selected = {"model": "last", "timestep": int(model.num_timesteps)}
-    if select == "best" and (best_dir / "best_model.zip").is_file():
-        shutil.copyfile(best_dir / "best_model.zip", out / "model.zip")
+    if select == "best" and (best_dir / "model.zip").is_file():
+        shutil.copyfile(best_dir / "model.zip", out / "model.zip")
         shutil.copyfile(best_dir / "vecnormalize.pkl", out / "vecnormalize.pkl")
         selected = {"model": "best on validation", "timestep": int(on_best.best_step),
                     "validation_tts_vehh": round(-float(evaluation.best_mean_reward) / reward_scale, 1)}

@@ -229,7 +229,8 @@ def test_training_interrupted_by_sigint_keeps_scorable_folders_and_resumes_to_th
     assert kept["complete"] is False and 0 < kept["timesteps"] < 57600
     with pytest.raises(ValueError, match="training incomplete"):
         resolve_policy(str(out), "nominal")
-    assert run_task(str(out / "last"), "nominal", [0])[0][0]["tts"] > 0  # the interrupted run's model scores
+    for kept_model in ("last", "best"):  # the interrupted run's models score
+        assert run_task(str(out / kept_model), "nominal", [0])[0][0]["tts"] > 0
     again = subprocess.run(argv, capture_output=True, text=True)
     assert again.returncode == 2 and "holds a run already" in again.stderr
     resumed = subprocess.run([*argv, "--resume"], capture_output=True, text=True)
