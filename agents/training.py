@@ -151,9 +151,11 @@ def check_algo(algo: str, kwargs: dict[str, Any], actor_warmup_steps: int = 0, r
     if algo in OFF_POLICY and (actor_warmup_steps or resume):
         raise ValueError(f"algo {algo!r}: actor_warmup_steps and resume are for ppo and recurrent-ppo (an off-policy "
                          "run keeps no replay buffer to resume from, and its critic learns from the first step)")
-    std = kwargs.get("action_noise_std", 0.1) if algo == "td3" else 0.1
-    if not (isinstance(std, (int, float)) and not isinstance(std, bool) and 0.0 < std <= 1.0):
-        raise ValueError(f"action_noise_std: TD3's exploration noise must be in (0, 1] (of the action's [-1, 1]), got {std!r}")
+    if algo == "td3" and "action_noise_std" in kwargs:
+        std = kwargs["action_noise_std"]
+        if not (isinstance(std, (int, float)) and not isinstance(std, bool) and 0.0 < std <= 1.0):
+            raise ValueError(f"action_noise_std: TD3's exploration noise must be in (0, 1] (of the action's [-1, 1]), "
+                             f"got {std!r}")
 
 
 def off_policy_kwargs(algo: str, kwargs: dict[str, Any], venv) -> dict[str, Any]:

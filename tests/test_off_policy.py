@@ -1,6 +1,7 @@
 """The off-policy algorithms (``--algo sac|td3``): a tiny run saves a model folder that loads and runs
-in the harness, the same numbers twice; an untrained residual agent is its base controller bit for
-bit; the fast actor path gives ``model.predict``'s bits; bad choices are refused by name."""
+in the harness, the same numbers twice, and the study script (scripts/off_policy_study.py) scores it;
+an untrained residual agent is its base controller bit for bit; the fast actor path gives
+``model.predict``'s bits; bad choices are refused by name."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from agents.inference import actor_chain, predict_rows
 from agents.model_folder import algorithm_class, load_trained
 from agents.residual import ResidualSpec
 from agents.training import OFF_POLICY, off_policy_kwargs, train, zero_output_layer
+from conftest import load_script
 from ramp_env.envs.sb3_vec_env import RampMeteringVecEnv
 
 DAYS = [100, 101]
@@ -26,7 +28,7 @@ def predict_each(model, obs):
 
 
 @pytest.mark.slow
-def test_a_tiny_sac_run_saves_a_model_folder_the_harness_runs(tmp_path):
+def test_a_tiny_sac_run_saves_a_model_folder_the_harness_runs_and_the_study_scores(tmp_path, monkeypatch):
     out = train("nominal", 256, "setpoint", tmp_path / "sac", eval_episodes=1, eval_every_steps=128, progress_bar=False,
                 algo="sac", ppo_overrides=TINY)
     meta = json.loads((out / "meta.json").read_text())
@@ -37,6 +39,14 @@ def test_a_tiny_sac_run_saves_a_model_folder_the_harness_runs(tmp_path):
     records, _ = run_task(str(out), "nominal", DAYS)
     again, _ = run_task(str(out), "nominal", DAYS)
     assert [r["tts"] for r in records] == [r["tts"] for r in again] and records[0]["tts"] > 0
+    script = load_script("off_policy_study")
+    monkeypatch.setattr(script, "DAYS", DAYS)
+    rows = {r["policy"]: r for r in script.study("nominal", [out])}
+    assert list(rows) == ["no-metering", "hero-tuned", "ppo", "ppo-residual", str(out)]
+    assert rows["hero-tuned"]["vs_hero_tuned_pct"] == 0.0 and rows["hero-tuned"]["green_diff_s"] == 0.0
+    mine = rows[str(out)]
+    assert mine["tts_vehh"] == round(float(np.mean([r["tts"] for r in records])), 1)
+    assert (mine["algo"], mine["timesteps"], mine["selected_step"]) == ("sac", 256, meta["selected"]["timestep"])
 
 
 @pytest.mark.slow
