@@ -142,4 +142,4 @@ def test_the_docs_score_2_prose_quotes_its_table():
         "| rain | ppo-residual | 0.65 [0.53, 0.79] | +0.29 [+0.04, +0.58] * |",
         "| snow | ppo-residual | +1.99 % [+1.39, +2.67] (do no harm) | +0.39 [+0.14, +0.70] * |",
         "| calendar | ppo-residual | 0.96 [0.88, 1.02] | +0.26 [+0.03, +0.55] * |"))
-    assert "**0.78 %** [0.13, 1.43]" in prose and "| roadworks | 40 × 64 | do no harm | 0.96 [0.50, 1.52] | — | hero-tuned: +0.78 % [+0.13, +1.43] (do no harm) |" in block
+    assert "**0.78 %** [0.13, 1.43]" in prose and "| roadworks | 40 × 64 | do no harm | 0.96 [0.50, 1.52] | +2.35 % [+0.84, +4.61] gain vs dark | hero-tuned: +0.78 % [+0.13, +1.43] (do no harm) |" in block

@@ -253,7 +253,8 @@ def aggregate_markdown(rows: Sequence[dict]) -> str:
     for a in agg:
         label = f"{a['policy']} †" if a["policy"] == REFERENCE else a["policy"]
         ran = [r["task"] for r in rows if r["policy"] == a["policy"]]
-        lines.append(f"| {label} | {a['mean_score']:.2f} ({a['tasks_with_room']}) | {a['violations']} of "
+        mean = f"{a['mean_score']:.2f}" if math.isfinite(a["mean_score"]) else "—"  # only do-no-harm tasks
+        lines.append(f"| {label} | {mean} ({a['tasks_with_room']}) | {a['violations']} of "
                      f"{a['do_no_harm_tasks']} | {training_note(a['policy'], ran)} |")
     return "\n".join(lines) + "\n"
 
