@@ -114,7 +114,8 @@ TASKS: dict[str, SuiteTask] = {t.name: t for t in (
          "the nominal day with an overnight one-lane closure (HCM 2010 short-term work zone, 1600 pc/h per open lane) "
          "on a segment S1-S7, its published pick-up (06:15-07:00) shown to the controller, lifted late by a random overrun",
          "nominal demand; a closure lifted at 06:37 queues 470-520 veh on S4-S6, one lifted at 07:00 up to 1120 veh "
-         "that meets the peak (D/D/1, no metering) against 400 veh of usable storage (data/scenario_roadworks.toml)"),
+         "that meets the peak (D/D/1, no metering) against 400 veh of usable storage (data/scenario_roadworks.toml)",
+         do_no_harm=True),
     SuiteTask("sensor-faults", "ramp_env/RampMeteringSensorFaults-v2",
          {"scenario": "nominal", "sensor_faults": True, "sensor_noise": 0.05},
          "the nominal day seen through faulty detectors: mainline stations drop out (held, flagged) or stick "

@@ -171,7 +171,8 @@ def test_roadworks_controller_at_its_defaults_is_the_tuned_controller():
 
 def test_roadworks_task_in_the_suite_and_its_sizing_arithmetic():
     task = get_task("roadworks")
-    assert task.options == {"scenario": "roadworks"} and not task.do_no_harm
+    # do no harm: the rule of score 1 on its references (room's CI below 2 %), as score 2's frozen protocol has it
+    assert task.options == {"scenario": "roadworks"} and task.do_no_harm
     model = SCEN.roadworks
     queues = {s: closure_queue(NET, SCEN, Closure(s, 6.0, 7.0, "", model.capacity_fraction(NET, s)))
               for s in ("S4", "S5", "S6")}
