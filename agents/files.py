@@ -4,7 +4,9 @@ Every file a command stores (references, tuned parameters, submissions) is writt
 file in the same folder and renamed over the old one (``os.replace``: a reader sees the old file
 or the new one, never half of one), and a read-merge-write of a folder's data runs under
 :func:`locked`, an exclusive ``flock`` on ``<folder>/.lock``, so two runs that add days to the same
-file both keep theirs.
+file both keep theirs. A long run that keeps checkpoints in its output folder holds
+:func:`sole_run` for its whole length, so a second run on the same folder stops at once instead of
+removing the first one's checkpoints.
 """
 
 from __future__ import annotations
@@ -69,3 +71,24 @@ def locked(directory: Path) -> Iterator[None]:
             yield
         finally:
             fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+@contextlib.contextmanager
+def sole_run(directory: Path, what: str) -> Iterator[None]:
+    """Hold ``<directory>/.run.lock`` for a whole run of ``what`` (e.g. ``ramp-env references``);
+    ValueError at once, nothing touched, where another run holds it (released when that run ends,
+    however it ends: the lock is the open file's, not the file's existence)."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    fh = open(directory / ".run.lock", "a")
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        fh.close()
+        raise ValueError(f"{directory}: another {what} run is writing there (it holds {directory / '.run.lock'}); "
+                         "wait for it to end, or give another --out") from None
+    try:
+        yield
+    finally:
+        fcntl.flock(fh, fcntl.LOCK_UN)
+        fh.close()

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import multiprocessing
+import os
 import shutil
 from pathlib import Path
 
@@ -153,6 +154,36 @@ def test_an_atomic_write_leaves_the_old_file_when_it_fails(tmp_path):
     assert json.loads(path.read_text()) == {"kept": True} and [p.name for p in tmp_path.iterdir()] == ["a.json"]
 
 
+def _hold_run_lock(folder: str, ready, release) -> None:
+    with files.sole_run(Path(folder), "test"):
+        ready.set()
+        release.wait(30)
+
+
+def test_a_second_references_run_on_the_same_out_stops_at_once_and_keeps_the_first_ones_checkpoints(tmp_path, capsys):
+    """Two runs shared one --out: the second stored its tasks and removed the first's checkpoint folders."""
+    kept = files.write_json(references.checkpoint_dir("light", tmp_path) / "day-0.json", {"a checkpoint": True})
+    ctx = multiprocessing.get_context("spawn")
+    ready, release = ctx.Event(), ctx.Event()
+    first = ctx.Process(target=_hold_run_lock, args=(str(tmp_path), ready, release))
+    first.start()
+    try:
+        assert ready.wait(60)
+        argv = ["references", "--tasks", "light", "--days", "0", "--out", str(tmp_path), "--no-progress"]
+        assert cli.main(argv) != 0
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "another ramp-env references run is writing there" in err[0]
+        with pytest.raises(ValueError, match="another ramp-env references --grid run"):
+            from agents.protocol import stochastic_plan
+            stochastic_plan.compute(["light"], [0], [0], out=tmp_path)
+    finally:
+        release.set()
+        first.join(30)
+    assert json.loads(kept.read_text()) == {"a checkpoint": True}
+    with files.sole_run(tmp_path, "test"):  # released when its holder ended
+        pass
+
+
 @pytest.mark.slow
 def test_per_day_references_are_the_batchs(tmp_path):
     task = get_task("light")
@@ -249,6 +280,10 @@ def test_the_data_generators_check_by_default_and_write_only_when_asked(monkeypa
 @pytest.mark.slow
 def test_references_run_on_a_local_ray_cluster_give_the_serial_plans(tmp_path):
     pytest.importorskip("ray")
+    from agents.protocol import fanout
+
+    # its workers run at this process's priority (Ray's default niceness 15 starved them on a busy machine)
+    assert fanout.run(lambda: os.nice(0), [()], lambda a, r: None, address="local", num_cpus=1) == [os.nice(0)]
     references.compute(["light"], [0, 1], TINY, out=tmp_path / "serial")
     references.compute(["light"], [0, 1], TINY, out=tmp_path / "ray-tiny", ray="local")
     serial, ray_ = load("light", tmp_path / "serial"), load("light", tmp_path / "ray-tiny")

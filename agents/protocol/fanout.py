@@ -5,12 +5,14 @@ back as soon as it is done (so a run checkpoints job by job and a lost worker lo
 CPUs (``num_cpus`` of them); any other string joins that running cluster (``ray start --head``,
 then ``--ray auto`` or ``--ray HOST:PORT``). Ray is the ``ray`` extra, imported only when used. A
 job's result does not depend on where it runs: the jobs given here draw nothing from a shared
-generator (each day's search streams come from its own seed).
+generator (each day's search streams come from its own seed). A local Ray's workers run at the
+caller's niceness: Ray's default (15) left them a few percent of a shared machine's cores.
 """
 
 from __future__ import annotations
 
 import logging
+import os
 from typing import Any, Callable, Sequence
 
 LOCAL = "local"
@@ -34,7 +36,14 @@ def run(job: Callable[..., Any], args: Sequence[tuple], done: Callable[[tuple, A
     if started:
         quiet = {"log_to_driver": False, "logging_level": logging.WARNING}
         if address == LOCAL:
-            ray.init(num_cpus=num_cpus, include_dashboard=False, **quiet)
+            # Ray's raylet reads its config from RAY_<name> when it starts, and sets its workers' niceness
+            before = os.environ.get("RAY_worker_niceness")
+            os.environ["RAY_worker_niceness"] = before if before is not None else str(os.nice(0))
+            try:
+                ray.init(num_cpus=num_cpus, include_dashboard=False, **quiet)
+            finally:
+                if before is None:
+                    del os.environ["RAY_worker_niceness"]
         else:
             ray.init(address=address, **quiet)
     try:

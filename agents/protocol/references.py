@@ -361,15 +361,22 @@ def compute(names: Sequence[str], days: Sequence[int], setup: ReferenceSetup | N
     there), then stored in ``out`` (:func:`store`) and, with ``ship``, in the package's
     :data:`REFERENCES_DIR`, each merged with what is there. A day's result does not depend on the
     other days computed with it (per-day search streams, batch-independent policies), so per-day
-    checkpoints give the batch's numbers. ``setup``: default :data:`SETUP`. Returns the files written."""
-    from agents.protocol import fanout
-
+    checkpoints give the batch's numbers. ``setup``: default :data:`SETUP`. Returns the files written.
+    A second run on the same ``out`` while this one runs is refused (:func:`agents.files.sole_run`)."""
     setup = setup or SETUP
-    say = progress or (lambda msg: None)
     tasks = [get_task(n) for n in names]
     from_files = [str(t.source) for t in tasks if t.source is not None]
     if ship and from_files:
         raise ValueError(f"--update-shipped: {from_files} are task files: their references go to --out only")
+    with files.sole_run(Path(out), "ramp-env references"):
+        return _compute(tasks, days, setup, Path(out), ship, progress or (lambda msg: None), ray)
+
+
+def _compute(tasks: Sequence[SuiteTask], days: Sequence[int], setup: ReferenceSetup, out: Path, ship: bool,
+             say: Callable[[str], None], ray: str | None) -> list[tuple[Path, Path]]:
+    """:func:`compute`'s run, under its output folder's :func:`~agents.files.sole_run`."""
+    from agents.protocol import fanout
+
     todo = [(str(t.source) if t.source is not None else t.name, int(d), setup) for t in tasks for d in days
             if not _checkpointed(t, d, setup, checkpoint_dir(t.name, out), say)]
 

@@ -196,11 +196,18 @@ def compute(names: Sequence[str], days: Sequence[int], draws: Sequence[int], out
     ``ray``, an address or ``"local"``: each day a Ray task, :mod:`agents.protocol.fanout`), each finished
     day checkpointed in ``<out>/<task>.days/`` (a rerun resumes there; a checkpoint of another
     fingerprint, draws, policies or search is recomputed), then joined into ``<out>/<task>.json``
-    and ``_plan.npz``. Returns the data files written."""
+    and ``_plan.npz``. Returns the data files written. A second run on the same ``out`` while this
+    one runs is refused (:func:`agents.files.sole_run`)."""
+    with files.sole_run(Path(out), "ramp-env references --grid"):
+        return _compute([get_task(n) for n in names], days, draws, Path(out), extra, progress or (lambda msg: None),
+                        search, plan_draws, ray)
+
+
+def _compute(tasks: Sequence[SuiteTask], days: Sequence[int], draws: Sequence[int], out: Path, extra: Sequence[str],
+             say: Callable[[str], None], search: OracleParams, plan_draws: Sequence[int], ray: str | None) -> list[Path]:
+    """:func:`compute`'s run, under its output folder's :func:`~agents.files.sole_run`."""
     from agents.protocol import fanout
 
-    say = progress or (lambda msg: None)
-    tasks = [get_task(n) for n in names]
     todo = []
     for task in tasks:
         now, folder = fingerprint(task), Path(out) / f"{task.name}.days"
