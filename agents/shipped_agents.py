@@ -1,8 +1,9 @@
 """This project's own agents as registered policies (:func:`agents.registry.register`), each run
 from its shipped model under :data:`MODELS_DIR`: ``ppo`` (one model per task, the references' warm
 start), ``ppo-shared`` (one model at every ramp of any task: :mod:`agents.shared_policy`),
-``recurrent-ppo`` (per task, an LSTM policy) and ``ppo-residual`` (per task, a correction to a
-classical controller: :mod:`agents.residual`), in that order in every list of names. The harness imports this module at
+``recurrent-ppo`` (per task, an LSTM policy), ``ppo-residual`` (per task, a correction to a
+classical controller: :mod:`agents.residual`) and ``es-residual`` (per task, a linear correction
+searched by CMA-ES: :mod:`agents.es_residual`), in that order in every list of names. The harness imports this module at
 its first look-up of a name (:data:`agents.registry.OWN_AGENTS`); the models' code loads only when
 a policy is built."""
 
@@ -90,3 +91,4 @@ register(AgentKind("ppo-shared", lambda scenario, task: model_policy(SHARED_FOLD
                    lambda task: SHARED_FOLDER, shared_actor))
 register(per_task("recurrent-ppo", "-recurrent"))
 register(per_task("ppo-residual", "-residual", model_actor=residual_actor))
+register(per_task("es-residual", "-es", model_actor=residual_actor))

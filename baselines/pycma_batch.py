@@ -18,7 +18,7 @@ from typing import Sequence
 import numpy as np
 
 
-def _normals(rng: np.random.Generator):
+def normals(rng: np.random.Generator):
     """pycma's ``randn(*shape)`` drawing from ``rng``."""
     return lambda *shape: rng.standard_normal(shape)
 
@@ -39,7 +39,7 @@ class PycmaBatch:
                              f"{len(rngs)} generators")
         self.k, self.d, self.lam = m.shape[0], m.shape[1], int(popsize)
         options = {"bounds": [0.0, 1.0], "popsize": self.lam, "verbose": -9, "verb_log": 0, "verb_disp": 0}
-        self.searches = [cma.CMAEvolutionStrategy(m[i], float(sigma0), {**options, "seed": np.nan, "randn": _normals(rng)})
+        self.searches = [cma.CMAEvolutionStrategy(m[i], float(sigma0), {**options, "seed": np.nan, "randn": normals(rng)})
                          for i, rng in enumerate(rngs)]
         self._x: list[list[np.ndarray]] | None = None
 

@@ -1,4 +1,4 @@
-"""The commands that train, tune or ready what runs: ``train``, ``train-shared``, ``tune`` and ``warmup``."""
+"""The commands that train, tune or ready what runs: ``train``, ``train-shared``, ``train-es``, ``tune`` and ``warmup``."""
 
 from __future__ import annotations
 
@@ -131,6 +131,40 @@ def cmd_train_shared(args: argparse.Namespace) -> int:
     out = train_shared(task_names(args.tasks), args.timesteps, args.out, copies=args.copies, seed=args.seed,
                        eval_days_per_task=args.eval_days, eval_every_steps=args.eval_every, progress_bar=not args.no_progress,
                        command=command_line(args), scope=args.scope)
+    _print_meta(out)
+    return 0
+
+
+def add_train_es(add_parser: AddParser) -> None:
+    """``train-es``: a linear correction to a classical controller, searched by CMA-ES (agents/es_residual.py)."""
+    from agents.es_residual import EsConfig
+
+    d = EsConfig()
+    p = add_parser("train-es", help="search a linear correction to a classical controller's greens by CMA-ES on "
+                                    "common random numbers (policy es-residual)")
+    p.add_argument("--task", required=True, help="a suite task without speed limits")
+    p.add_argument("--base", default=None, help="the base controller (default: the task's best classical controller "
+                                                "of score 2's frozen protocol)")
+    p.add_argument("--generations", type=positive_int, default=d.generations, help=f"CMA-ES generations (default {d.generations})")
+    p.add_argument("--cases", type=positive_int, default=d.cases,
+                   help=f"fresh training days per generation, shared by all its candidates (default {d.cases})")
+    p.add_argument("--out", required=True, help="the model folder to write (model.zip, vecnormalize.pkl, meta.json, search.json)")
+    _seed_option(p)
+    no_progress_option(p)
+    p.set_defaults(func=cmd_train_es)
+
+
+def cmd_train_es(args: argparse.Namespace) -> int:
+    """Run ``train-es``."""
+    from agents.es_residual import EsConfig, search
+    from agents.protocol.grid_score import protocol
+    from ramp_env.suite import get_task
+
+    task = get_task(args.task).name
+    base = args.base if args.base is not None else protocol()["tasks"][task]["comparison"]
+    cfg = EsConfig(base=base, generations=args.generations, cases=args.cases, seed=args.seed)
+    out = search(task, cfg, args.out, command=command_line(args),
+                 progress=messages(not args.no_progress) or (lambda msg: None))
     _print_meta(out)
     return 0
 
