@@ -60,6 +60,8 @@ def predict_rows(model, obs: np.ndarray, state: tuple[np.ndarray, ...] | None = 
     """``model.predict(obs, state, episode_start, deterministic=True)`` one row at a time: a
     network's float32 output can move in its last bit with the batch's size (the BLAS kernel
     depends on the shape), and one episode's actions must not depend on how many run beside it.
+    Each row is copied first: a layer with few outputs (a linear actor's 3) gave results that
+    moved in the last bit with where the row sat in memory.
     ``state``: a recurrent model's (layers, rows, units) arrays, split and joined by row.
     A feed-forward policy (PPO's Gaussian, SAC's, TD3's) runs its actor's modules row by row
     (:func:`actor_chain`, the same bits as ``predict``, about ten times faster)."""
@@ -70,7 +72,8 @@ def predict_rows(model, obs: np.ndarray, state: tuple[np.ndarray, ...] | None = 
         out = np.empty((x.shape[0], *space.shape), dtype=np.float32)
         with th.no_grad():
             for i in range(x.shape[0]):
-                out[i] = actor(x[i:i + 1])[0]
+                # a copy: a narrow layer's BLAS result can move with the row's alignment in the batch
+                out[i] = actor(x[i:i + 1].clone())[0]
         return out, None
     actions, states = [], []
     for i in range(obs.shape[0]):

@@ -39,3 +39,16 @@ def test_recurrent_models_keep_predict():
     model, _, _ = load_trained(MODELS_DIR / recurrent[0])
     assert actor_chain(model) is None  # an LSTM carries state: model.predict, row by row
     assert actor_chain(load_trained(MODELS_DIR / "nominal")[0]) is not None
+
+
+def test_a_rows_action_does_not_depend_on_where_it_sits_in_the_batch():
+    """A linear actor's 3 outputs moved in the last bit with the row's offset (its memory alignment)."""
+    linear = [n for n in MODELS if n.endswith("-es")]
+    assert linear, "a linear (es-residual) model ships"
+    model, _, _ = load_trained(MODELS_DIR / linear[0])
+    row = np.random.default_rng(1).normal(0.0, 1.0, (1, *model.observation_space.shape))
+    alone = predict_rows(model, row)[0][0]
+    for offset in range(16):
+        batch = np.zeros((16, *model.observation_space.shape))
+        batch[offset] = row[0]
+        assert np.array_equal(predict_rows(model, batch)[0][offset], alone), offset
