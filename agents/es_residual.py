@@ -24,7 +24,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import multiprocessing
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -145,6 +147,40 @@ def run_heads(task: str, spec: ResidualSpec, mean: np.ndarray, scale: np.ndarray
     return np.array([r["tts"] for r in records], dtype=float).reshape(k, len(days)), actors[0]
 
 
+def candidate_tts(task: str, spec: ResidualSpec, mean: np.ndarray, scale: np.ndarray, heads: np.ndarray,
+                  days: Sequence[int], draws: Sequence[int]) -> np.ndarray:
+    """:func:`run_heads`'s TTS alone (a job for a worker process)."""
+    return run_heads(task, spec, mean, scale, heads, days, draws)[0]
+
+
+class Evaluator:
+    """Candidates' TTS (veh·h) on cases, here or split over ``workers`` processes: by candidates, or
+    by cases for fewer candidates than workers. The same bits either way: a candidate's episodes do
+    not depend on what runs beside them (tested)."""
+
+    def __init__(self, task: str, spec: ResidualSpec, mean: np.ndarray, scale: np.ndarray, workers: int = 1):
+        if not isinstance(workers, int) or workers < 1:
+            raise ValueError(f"workers must be an int >= 1, got {workers!r}")
+        self.args, self.workers = (task, spec, mean, scale), workers
+        self.pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) if workers > 1 else None
+
+    def __call__(self, heads: np.ndarray, days: Sequence[int], draws: Sequence[int]) -> np.ndarray:
+        if self.pool is None:
+            return candidate_tts(*self.args, heads, days, draws)
+        if heads.shape[0] >= self.workers:
+            parts = np.array_split(heads, self.workers)
+            jobs = [self.pool.submit(candidate_tts, *self.args, part, days, draws) for part in parts]
+            return np.concatenate([j.result() for j in jobs], axis=0)
+        cuts = np.array_split(np.arange(len(days)), self.workers)
+        jobs = [self.pool.submit(candidate_tts, *self.args, heads, [days[i] for i in c], [draws[i] for i in c])
+                for c in cuts if c.size]
+        return np.concatenate([j.result() for j in jobs], axis=1)
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.shutdown()
+
+
 def observation_statistics(task: str, cfg: EsConfig) -> tuple[np.ndarray, np.ndarray]:
     """Mean and scale (sqrt(var + epsilon); 1 for an entry constant there) of the residual agent's
     observation under the base controller on the statistics' training days."""
@@ -157,19 +193,31 @@ def observation_statistics(task: str, cfg: EsConfig) -> tuple[np.ndarray, np.nda
     return seen.mean(axis=0), np.where(var > EPSILON, np.sqrt(var + EPSILON), 1.0)
 
 
-def search(task: str, cfg: EsConfig, out: str | Path, command: str | None = None, progress=print) -> Path:
+def search(task: str, cfg: EsConfig, out: str | Path, command: str | None = None, progress=print,
+           workers: int = 1) -> Path:
     """Run the search of ``cfg`` on suite ``task`` and write its model folder into ``out`` (refused
-    where ``out`` holds one): ``model.zip``, ``vecnormalize.pkl``, ``meta.json`` (the config, the
+    where ``out`` holds one; ``workers``: processes that run the candidates, the same result for any
+    number): ``model.zip``, ``vecnormalize.pkl``, ``meta.json`` (the config, the
     selected generation, every validation's TTS, the episodes run and their env steps as
     ``timesteps`` (40 s cycles, PPO's unit), wall time) and ``search.json`` (per generation the
     population's TTS and pycma's step size)."""
-    import cma
-
     out = Path(out)
     if (out / "meta.json").is_file():
         raise ValueError(f"{out} holds a search already (its meta.json): give another --out")
     t0 = time.perf_counter()
     mean, scale = observation_statistics(task, cfg)
+    evaluate = Evaluator(task, cfg.spec, mean, scale, workers)
+    try:
+        return _search(task, cfg, out, command, progress, evaluate, mean, scale, t0)
+    finally:
+        evaluate.close()
+
+
+def _search(task: str, cfg: EsConfig, out: Path, command: str | None, progress, evaluate: Evaluator,
+            mean: np.ndarray, scale: np.ndarray, t0: float) -> Path:
+    """:func:`search`'s generations, validations and model folder."""
+    import cma
+
     n_ramps, width = shape(task)
     dim = n_ramps * (width + 1)
     rng = np.random.default_rng(np.random.SeedSequence(cfg.seed, spawn_key=(0xE5,)))
@@ -184,7 +232,7 @@ def search(task: str, cfg: EsConfig, out: str | Path, command: str | None = None
 
     def validate(generation: int, x: np.ndarray) -> None:
         nonlocal best
-        tts = float(run_heads(task, cfg.spec, mean, scale, x.reshape(1, n_ramps, width + 1), vdays, vdraws)[0].mean())
+        tts = float(evaluate(x.reshape(1, n_ramps, width + 1), vdays, vdraws).mean())
         validations.append({"generation": generation, "tts_vehh": round(tts, 3)})
         if tts < best[0]:
             best = (tts, generation, x.copy())
@@ -195,7 +243,7 @@ def search(task: str, cfg: EsConfig, out: str | Path, command: str | None = None
     for g in range(1, cfg.generations + 1):
         x = np.array(es.ask())
         days = cfg.training_days(g)
-        f = run_heads(task, cfg.spec, mean, scale, x.reshape(-1, n_ramps, width + 1), days, [0] * len(days))[0].mean(axis=1)
+        f = evaluate(x.reshape(-1, n_ramps, width + 1), days, [0] * len(days)).mean(axis=1)
         es.tell(list(x), f.tolist())
         history.append({"generation": g, "tts_min": round(float(f.min()), 3), "tts_median": round(float(np.median(f)), 3),
                         "sigma": float(es.sigma)})
@@ -210,7 +258,7 @@ def search(task: str, cfg: EsConfig, out: str | Path, command: str | None = None
             "validations": validations, "validation_cases": {"days": list(cfg.validation_days),
                                                              "draws": list(cfg.validation_draws)},
             "episodes": episodes, "timesteps": episodes * _env(task).task.horizon,
-            "wall_time_s": round(wall, 1), "command": command, "complete": True}
+            "wall_time_s": round(wall, 1), "workers": evaluate.workers, "command": command, "complete": True}
     write_folder(out, task, cfg.spec, mean, scale, best[2].reshape(n_ramps, width + 1), meta)
     files.write_text(out / "search.json", json.dumps(history, indent=1))
     return out

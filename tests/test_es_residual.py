@@ -31,7 +31,7 @@ def test_candidates_run_on_common_cases_whatever_runs_beside_them():
     spec, mean, scale = ResidualSpec("hero-tuned"), np.zeros(width), np.ones(width)
     together, _ = run_heads("nominal", spec, mean, scale, heads, DAYS, DRAWS)
     alone, _ = run_heads("nominal", spec, mean, scale, heads[1:2], DAYS, DRAWS)
-    assert together[1] == pytest.approx(alone[0], rel=1e-9)
+    assert together[1].tolist() == alone[0].tolist()  # bit for bit: a candidate's days are its own
     # a correction changes the TTS: the heads act
     assert not np.allclose(together[0], together[2])
 
@@ -50,6 +50,18 @@ def test_search_writes_a_folder_that_runs_as_it_validated(tmp_path):
     assert len(json.loads((out / "search.json").read_text())) == 2
     with pytest.raises(ValueError, match="holds a search already"):
         search("nominal", cfg, out, progress=lambda msg: None)
+
+
+@pytest.mark.slow
+def test_two_workers_give_the_serial_search(tmp_path):
+    cfg = EsConfig(generations=2, cases=2, popsize=3, stats_days=2, validate_every=1,
+                   validation_days=(100, 101, 102), validation_draws=(1,))
+    metas = []
+    for workers in (1, 2):
+        out = search("light", cfg, tmp_path / f"w{workers}", progress=lambda msg: None, workers=workers)
+        meta = json.loads((out / "meta.json").read_text())
+        metas.append((meta["validations"], json.loads((out / "search.json").read_text()), (out / "model.zip").is_file()))
+    assert metas[0] == metas[1]
 
 
 @pytest.mark.parametrize("field, value, message", [

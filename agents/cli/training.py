@@ -149,6 +149,8 @@ def add_train_es(add_parser: AddParser) -> None:
     p.add_argument("--cases", type=positive_int, default=d.cases,
                    help=f"fresh training days per generation, shared by all its candidates (default {d.cases})")
     p.add_argument("--out", required=True, help="the model folder to write (model.zip, vecnormalize.pkl, meta.json, search.json)")
+    p.add_argument("--workers", type=positive_int, default=1,
+                   help="processes that run the candidates (default 1; the same result for any number)")
     _seed_option(p)
     no_progress_option(p)
     p.set_defaults(func=cmd_train_es)
@@ -164,7 +166,7 @@ def cmd_train_es(args: argparse.Namespace) -> int:
     base = args.base if args.base is not None else protocol()["tasks"][task]["comparison"]
     cfg = EsConfig(base=base, generations=args.generations, cases=args.cases, seed=args.seed)
     out = search(task, cfg, args.out, command=command_line(args),
-                 progress=messages(not args.no_progress) or (lambda msg: None))
+                 progress=messages(not args.no_progress) or (lambda msg: None), workers=args.workers)
     _print_meta(out)
     return 0
 
