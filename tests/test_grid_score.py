@@ -142,4 +142,7 @@ def test_the_docs_score_2_prose_quotes_its_table():
         "| rain | ppo-residual | 0.65 [0.53, 0.79] | +0.29 [+0.04, +0.58] * |",
         "| snow | ppo-residual | +1.99 % [+1.39, +2.67] (do no harm) | +0.39 [+0.14, +0.70] * |",
         "| calendar | ppo-residual | 0.96 [0.88, 1.02] | +0.26 [+0.03, +0.55] * |"))
+    assert "**1.70** [1.61, 1.81]" in prose and "| corridor | es-residual | 1.70 [1.61, 1.81] | -0.75 [-0.99, -0.52] * |" in block
+    assert "(−0.31 [−0.52, −0.14])" in prose and "| nominal-metanet | es-residual | 0.90 [0.68, 1.01] | -0.31 [-0.52, -0.14] * |" in block
+    assert "(+0.20 [−0.05, +0.51])" in prose and "| calendar | es-residual | 0.97 [0.90, 1.04] | +0.20 [-0.05, +0.51] |" in block
     assert "**0.78 %** [0.13, 1.43]" in prose and "| roadworks | 40 × 64 | do no harm | 0.96 [0.50, 1.52] | +2.35 % [+0.84, +4.61] gain vs dark | hero-tuned: +0.78 % [+0.13, +1.43] (do no harm) |" in block

@@ -308,7 +308,7 @@ def test_a_task_gets_the_tuned_controllers_and_ppo_shipped_for_it_only():
 
 def test_only_a_shipped_submittable_name_is_submitted_and_before_anything_runs(capsys):
     assert cli.main(["score", "--score-version", "1", "--policy", "alinea", "--tasks", "nominal", "--submit"]) != 0
-    assert "--submit: one shipped policy name of ['ppo-shared', 'recurrent-ppo', 'ppo-residual']" in capsys.readouterr().err
+    assert "--submit: one shipped policy name of ['ppo-shared', 'recurrent-ppo', 'ppo-residual', 'es-residual']" in capsys.readouterr().err
 
 
 def test_the_shared_policy_ships_with_its_submission():
@@ -332,7 +332,7 @@ def test_shipped_submissions_are_for_the_shipped_references_and_replay(policy):
             assert tts == pytest.approx(stored[day], rel=REPLAY_RTOL["other machine"]), day
 
 
-@pytest.mark.parametrize("policy", ["recurrent-ppo", "ppo-residual"])
+@pytest.mark.parametrize("policy", ["recurrent-ppo", "ppo-residual", "es-residual"])
 def test_the_per_task_models_of_a_submission_ship_with_it(policy):
     """Each score version's submission covers every task whose model ships and which has that version's references."""
     folder = agent_kinds()[policy].model_folder
