@@ -316,6 +316,51 @@ def agents_table() -> str:
                   "bar met (≥ 0.7 and ≤ −3 %; do no harm ≥ −0.5 %)"), rows)
 
 
+#: Issue 36's bar under score 2: the best agent's paired difference against the task's best classical
+#: controller must have its upper 95 % end below this (% of dark signals' TTS), and on a do-no-harm task
+#: its TTS change against dark signals must be at least ``-AGENT_V2_LIMIT_PCT``.
+AGENT_V2_LIMIT_PCT = 0.5
+
+
+def agents_table_v2() -> str:
+    """Per task of score 2's grid: the best shipped agent (the lowest paired difference against the
+    task's best classical controller of the frozen protocol; the shipped submissions, no runs), that
+    difference with its 95 % CI, and whether it is not significantly worse (upper end below
+    +:data:`AGENT_V2_LIMIT_PCT` %; do no harm: and at least -0.5 % against dark) and significantly
+    ahead (upper end below 0)."""
+    import json
+
+    import numpy as np
+
+    from agents.protocol import stochastic_plan
+    from agents.protocol.grid_leaderboard import SUBMISSIONS_DIR
+    from agents.protocol.grid_score import protocol, score_task
+    from agents.registry import agent_kinds
+
+    proto = protocol()
+    subs = [json.loads(p.read_text()) for p in sorted(SUBMISSIONS_DIR.glob("*.json"))]
+    subs = [s for s in subs if s["policy"] in agent_kinds()]
+    rows = []
+    for name in proto["tasks"]:
+        if not stochastic_plan.paths(name, stochastic_plan.GRID_DIR)[0].is_file():
+            continue
+        data = stochastic_plan.load(name, stochastic_plan.GRID_DIR)[0]
+        scored = [score_task(name, s["policy"], np.asarray(s["records"][name], dtype=float), data, proto)
+                  for s in subs if name in s["records"]]
+        if not scored:
+            rows.append((f"`{name}`", "—", proto["tasks"][name]["comparison"], "", "no agent", ""))
+            continue
+        best = min(scored, key=lambda r: r["diff_vs_comparison_pct"])
+        lo, hi = best["diff_vs_comparison_pct_ci95"]
+        level = hi < AGENT_V2_LIMIT_PCT and (not best["do_no_harm"] or best["delta_tts_pct"] >= -AGENT_V2_LIMIT_PCT)
+        rows.append((f"`{name}`", f"`{best['policy']}`", f"`{best['comparison']}`",
+                     f"{best['diff_vs_comparison_pct']:+.2f} [{lo:+.2f}, {hi:+.2f}]", "yes" if level else "no",
+                     "yes" if hi < 0 else "no"))
+    return table(("task", "best agent (score 2)", "best classical (frozen protocol)",
+                  "agent − classical, % of dark TTS [95 % CI]", f"not significantly worse (upper end < +{AGENT_V2_LIMIT_PCT:g})",
+                  "significantly ahead"), rows)
+
+
 #: Every generated snippet: name (``docs/_generated/<name>.md``) -> its generator.
 GENERATED: dict[str, Callable[[], str]] = {
     "options": options_table,
@@ -336,6 +381,7 @@ GENERATED: dict[str, Callable[[], str]] = {
     "scenario-schema": lambda: toml_schema(importlib.import_module("ramp_env.road.scenarios")),
     "task-file": task_file_table,
     "agents": agents_table,
+    "agents-v2": agents_table_v2,
 }
 
 

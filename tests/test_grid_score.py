@@ -146,3 +146,17 @@ def test_the_docs_score_2_prose_quotes_its_table():
     assert "(−0.31 [−0.52, −0.14])" in prose and "| nominal-metanet | es-residual | 0.90 [0.68, 1.01] | -0.31 [-0.52, -0.14] * |" in block
     assert "(+0.20 [−0.05, +0.51])" in prose and "| calendar | es-residual | 0.97 [0.90, 1.04] | +0.20 [-0.05, +0.51] |" in block
     assert "**0.78 %** [0.13, 1.43]" in prose and "| roadworks | 40 × 64 | do no harm | 0.96 [0.50, 1.52] | +2.35 % [+0.84, +4.61] gain vs dark | hero-tuned: +0.78 % [+0.13, +1.43] (do no harm) |" in block
+
+
+@pytest.mark.slow
+def test_the_agents_score_2_table_is_the_leaderboards_best_learner():
+    from agents.doc_tables import agents_table_v2
+    from agents.protocol.grid_leaderboard import leaderboard_rows
+    from agents.registry import agent_kinds
+
+    line = next(row for row in agents_table_v2().splitlines() if row.startswith("| `corridor` |"))
+    rows = [r for r in leaderboard_rows(["corridor"], replay=0)[0] if r["policy"] in agent_kinds()]
+    best = min(rows, key=lambda r: r["diff_vs_comparison_pct"])
+    lo, hi = best["diff_vs_comparison_pct_ci95"]
+    assert f"| `{best['policy']}` | `hero-tuned` | {best['diff_vs_comparison_pct']:+.2f} [{lo:+.2f}, {hi:+.2f}] |" in line
+    assert line.endswith(f"| {'yes' if hi < 0.5 else 'no'} | {'yes' if hi < 0 else 'no'} |")
