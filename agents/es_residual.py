@@ -23,7 +23,6 @@ model with no hidden layer whose action head is (W, b), ``vecnormalize.pkl`` wit
 from __future__ import annotations
 
 import dataclasses
-import json
 import multiprocessing
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -260,7 +259,7 @@ def _search(task: str, cfg: EsConfig, out: Path, command: str | None, progress, 
             "episodes": episodes, "timesteps": episodes * _env(task).task.horizon,
             "wall_time_s": round(wall, 1), "workers": evaluate.workers, "command": command, "complete": True}
     write_folder(out, task, cfg.spec, mean, scale, best[2].reshape(n_ramps, width + 1), meta)
-    files.write_text(out / "search.json", json.dumps(history, indent=1))
+    files.write_json(out / "search.json", history)
     return out
 
 
