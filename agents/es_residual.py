@@ -28,7 +28,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -153,31 +153,84 @@ def candidate_tts(task: str, spec: ResidualSpec, mean: np.ndarray, scale: np.nda
 
 
 class Evaluator:
-    """Candidates' TTS (veh·h) on cases, here or split over ``workers`` processes: by candidates, or
-    by cases for fewer candidates than workers. The same bits either way: a candidate's episodes do
-    not depend on what runs beside them (tested)."""
+    """Candidates' TTS (veh·h) on cases by ``job(*args, heads, days, draws)`` (a module-level function
+    returning (candidates, cases), such as :func:`candidate_tts`), here or split over ``workers``
+    processes: by candidates, or by cases for fewer candidates than workers. The same bits either
+    way: a candidate's episodes do not depend on what runs beside them (tested)."""
 
-    def __init__(self, task: str, spec: ResidualSpec, mean: np.ndarray, scale: np.ndarray, workers: int = 1):
+    def __init__(self, job: Callable[..., np.ndarray], workers: int = 1):
         if not isinstance(workers, int) or workers < 1:
             raise ValueError(f"workers must be an int >= 1, got {workers!r}")
-        self.args, self.workers = (task, spec, mean, scale), workers
+        self.job, self.workers = job, workers
         self.pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) if workers > 1 else None
 
-    def __call__(self, heads: np.ndarray, days: Sequence[int], draws: Sequence[int]) -> np.ndarray:
+    def __call__(self, args: tuple, heads: np.ndarray, days: Sequence[int], draws: Sequence[int]) -> np.ndarray:
         if self.pool is None:
-            return candidate_tts(*self.args, heads, days, draws)
+            return self.job(*args, heads, days, draws)
         if heads.shape[0] >= self.workers:
             parts = np.array_split(heads, self.workers)
-            jobs = [self.pool.submit(candidate_tts, *self.args, part, days, draws) for part in parts]
+            jobs = [self.pool.submit(self.job, *args, part, days, draws) for part in parts]
             return np.concatenate([j.result() for j in jobs], axis=0)
         cuts = np.array_split(np.arange(len(days)), self.workers)
-        jobs = [self.pool.submit(candidate_tts, *self.args, heads, [days[i] for i in c], [draws[i] for i in c])
+        jobs = [self.pool.submit(self.job, *args, heads, [days[i] for i in c], [draws[i] for i in c])
                 for c in cuts if c.size]
         return np.concatenate([j.result() for j in jobs], axis=1)
 
     def close(self) -> None:
         if self.pool is not None:
             self.pool.shutdown()
+
+
+@dataclass
+class SearchResult:
+    """What :func:`cma_search` found: the best validated point ``x`` (its ``score`` and ``generation``;
+    generation 0 is the start), every validation's record, per generation the population's fitness
+    and pycma's step size, and the population size."""
+
+    x: np.ndarray
+    score: float
+    generation: int
+    validations: list[dict[str, Any]]
+    history: list[dict[str, Any]]
+    popsize: int
+
+
+def cma_search(cfg: EsConfig, dim: int, fitness: Callable[[np.ndarray, int], np.ndarray],
+               validate: Callable[[np.ndarray], tuple[float, dict[str, Any], str]], label: str, progress,
+               t0: float) -> SearchResult:
+    """CMA-ES from 0 in ``dim`` dimensions (``cfg``'s generations, popsize, sigma0, seed):
+    ``fitness(candidates, generation)`` (lower is better, one per row), ``validate(x)`` -> (score,
+    record, text) of the search's mean every ``validate_every`` generations and at 0 and the end;
+    the lowest validated score wins."""
+    import cma
+
+    rng = np.random.default_rng(np.random.SeedSequence(cfg.seed, spawn_key=(0xE5,)))
+    opts = {"verbose": -9, "verb_log": 0, "verb_disp": 0, "seed": np.nan, "randn": normals(rng),
+            **({"popsize": cfg.popsize} if cfg.popsize is not None else {})}
+    es = cma.CMAEvolutionStrategy(np.zeros(dim), cfg.sigma0, opts)
+    history: list[dict[str, Any]] = []
+    validations: list[dict[str, Any]] = []
+    best = (np.inf, 0, np.zeros(dim))
+
+    def check(generation: int, x: np.ndarray) -> None:
+        nonlocal best
+        score, record, text = validate(x)
+        validations.append({"generation": generation, **record})
+        if score < best[0]:
+            best = (score, generation, x.copy())
+        progress(f"{label}: generation {generation}: validation {text} (best at {best[1]}), "
+                 f"sigma {es.sigma:.4f}, {time.perf_counter() - t0:.0f} s")
+
+    check(0, np.zeros(dim))
+    for g in range(1, cfg.generations + 1):
+        x = np.array(es.ask())
+        f = fitness(x, g)
+        es.tell(list(x), f.tolist())
+        history.append({"generation": g, "tts_min": round(float(f.min()), 3), "tts_median": round(float(np.median(f)), 3),
+                        "sigma": float(es.sigma)})
+        if g % cfg.validate_every == 0 or g == cfg.generations:
+            check(g, np.asarray(es.mean, dtype=float))
+    return SearchResult(best[2], float(best[0]), best[1], validations, history, int(es.popsize))
 
 
 def observation_statistics(task: str, cfg: EsConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -205,7 +258,7 @@ def search(task: str, cfg: EsConfig, out: str | Path, command: str | None = None
         raise ValueError(f"{out} holds a search already (its meta.json): give another --out")
     t0 = time.perf_counter()
     mean, scale = observation_statistics(task, cfg)
-    evaluate = Evaluator(task, cfg.spec, mean, scale, workers)
+    evaluate = Evaluator(candidate_tts, workers)
     try:
         return _search(task, cfg, out, command, progress, evaluate, mean, scale, t0)
     finally:
@@ -215,51 +268,34 @@ def search(task: str, cfg: EsConfig, out: str | Path, command: str | None = None
 def _search(task: str, cfg: EsConfig, out: Path, command: str | None, progress, evaluate: Evaluator,
             mean: np.ndarray, scale: np.ndarray, t0: float) -> Path:
     """:func:`search`'s generations, validations and model folder."""
-    import cma
-
     n_ramps, width = shape(task)
     dim = n_ramps * (width + 1)
-    rng = np.random.default_rng(np.random.SeedSequence(cfg.seed, spawn_key=(0xE5,)))
-    opts = {"verbose": -9, "verb_log": 0, "verb_disp": 0, "seed": np.nan, "randn": normals(rng),
-            **({"popsize": cfg.popsize} if cfg.popsize is not None else {})}
-    es = cma.CMAEvolutionStrategy(np.zeros(dim), cfg.sigma0, opts)
+    args = (task, cfg.spec, mean, scale)
     vdays = [d for d in cfg.validation_days for _ in cfg.validation_draws]
     vdraws = [k for _ in cfg.validation_days for k in cfg.validation_draws]
-    history: list[dict[str, Any]] = []
-    validations: list[dict[str, Any]] = []
-    best = (np.inf, 0, np.zeros(dim))
 
-    def validate(generation: int, x: np.ndarray) -> None:
-        nonlocal best
-        tts = float(evaluate(x.reshape(1, n_ramps, width + 1), vdays, vdraws).mean())
-        validations.append({"generation": generation, "tts_vehh": round(tts, 3)})
-        if tts < best[0]:
-            best = (tts, generation, x.copy())
-        progress(f"{task}: generation {generation}: validation TTS {tts:.1f} veh·h (best {best[0]:.1f} at {best[1]}), "
-                 f"sigma {es.sigma:.4f}, {time.perf_counter() - t0:.0f} s")
+    def fitness(x: np.ndarray, generation: int) -> np.ndarray:
+        days = cfg.training_days(generation)
+        return evaluate(args, x.reshape(-1, n_ramps, width + 1), days, [0] * len(days)).mean(axis=1)
 
-    validate(0, np.zeros(dim))
-    for g in range(1, cfg.generations + 1):
-        x = np.array(es.ask())
-        days = cfg.training_days(g)
-        f = evaluate(x.reshape(-1, n_ramps, width + 1), days, [0] * len(days)).mean(axis=1)
-        es.tell(list(x), f.tolist())
-        history.append({"generation": g, "tts_min": round(float(f.min()), 3), "tts_median": round(float(np.median(f)), 3),
-                        "sigma": float(es.sigma)})
-        if g % cfg.validate_every == 0 or g == cfg.generations:
-            validate(g, np.asarray(es.mean, dtype=float))
+    def validate(x: np.ndarray) -> tuple[float, dict[str, Any], str]:
+        tts = float(evaluate(args, x.reshape(1, n_ramps, width + 1), vdays, vdraws).mean())
+        return tts, {"tts_vehh": round(tts, 3)}, f"TTS {tts:.1f} veh·h"
+
+    found = cma_search(cfg, dim, fitness, validate, task, progress, t0)
     wall = time.perf_counter() - t0
-    episodes = int(cfg.stats_days + cfg.generations * cfg.cases * es.popsize + len(validations) * len(vdays))
+    episodes = int(cfg.stats_days + cfg.generations * cfg.cases * found.popsize + len(found.validations) * len(vdays))
     meta = {"scenario": RunSpec.of_task(task).scenario, "task": task, "env_options": dict(ENV_OPTIONS), "algo": "ppo",
             "residual": dataclasses.asdict(cfg.spec), "es": {**dataclasses.asdict(cfg), "dimension": dim,
-                                                             "popsize": int(es.popsize)},
-            "selected": {"model": "best on validation", "generation": best[1], "validation_tts_vehh": round(best[0], 3)},
-            "validations": validations, "validation_cases": {"days": list(cfg.validation_days),
-                                                             "draws": list(cfg.validation_draws)},
+                                                             "popsize": found.popsize},
+            "selected": {"model": "best on validation", "generation": found.generation,
+                         "validation_tts_vehh": round(found.score, 3)},
+            "validations": found.validations, "validation_cases": {"days": list(cfg.validation_days),
+                                                                   "draws": list(cfg.validation_draws)},
             "episodes": episodes, "timesteps": episodes * _env(task).task.horizon,
             "wall_time_s": round(wall, 1), "workers": evaluate.workers, "command": command, "complete": True}
-    write_folder(out, task, cfg.spec, mean, scale, best[2].reshape(n_ramps, width + 1), meta)
-    files.write_json(out / "search.json", history)
+    write_folder(out, task, cfg.spec, mean, scale, found.x.reshape(n_ramps, width + 1), meta)
+    files.write_json(out / "search.json", found.history)
     return out
 
 

@@ -176,6 +176,14 @@ def mismatch(path: str | Path, task: str) -> str | None:
     return None
 
 
+def local_columns(venv, face: dict[str, Any] = FACE) -> np.ndarray:
+    """(ramps, entries): where each agent's view of the PettingZoo face with settings ``face`` lies
+    in the observation of the :class:`RampMeteringVectorEnv` ``venv`` (found by the entries' names)."""
+    view = RampMeteringParallelEnv(dataclasses.asdict(venv.config), **face)
+    index = {name: i for i, name in enumerate(venv.task.observation_layout())}
+    return np.array([[index[n] for n in view.observation_layout(a)] for a in view.possible_agents])
+
+
 class SharedActor:
     """A shared per-ramp model acting at every ramp of a :class:`RampMeteringVectorEnv`: each
     agent's view (the entries of the PettingZoo face with settings ``face``, found by name in the env's observation),
@@ -184,9 +192,7 @@ class SharedActor:
     setpoint = None
 
     def __init__(self, model, normalize: Callable[[np.ndarray], np.ndarray], venv, face: dict[str, Any] = FACE):
-        face = RampMeteringParallelEnv(dataclasses.asdict(venv.config), **face)
-        index = {name: i for i, name in enumerate(venv.task.observation_layout())}
-        self.columns = np.array([[index[n] for n in face.observation_layout(a)] for a in face.possible_agents])
+        self.columns = local_columns(venv, face)
         self.model, self.normalize = model, normalize
         action_type = venv.task.action_type
         self.to_setpoint = action_type.setpoint_pct if isinstance(action_type, OccupancySetpoint) else None
