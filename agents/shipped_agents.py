@@ -2,8 +2,9 @@
 from its shipped model under :data:`MODELS_DIR`: ``ppo`` (one model per task, the references' warm
 start), ``ppo-shared`` (one model at every ramp of any task: :mod:`agents.shared_policy`),
 ``recurrent-ppo`` (per task, an LSTM policy), ``ppo-residual`` (per task, a correction to a
-classical controller: :mod:`agents.residual`) and ``es-residual`` (per task, a linear correction
-searched by CMA-ES: :mod:`agents.es_residual`), in that order in every list of names. The harness imports this module at
+classical controller: :mod:`agents.residual`), ``es-residual`` (per task, a linear correction
+searched by CMA-ES: :mod:`agents.es_residual`) and ``es-shared`` (one linear correction at every
+ramp of any task: :mod:`agents.es_shared`), in that order in every list of names. The harness imports this module at
 its first look-up of a name (:data:`agents.registry.OWN_AGENTS`); the models' code loads only when
 a policy is built."""
 
@@ -22,6 +23,8 @@ MODELS_DIR = Path(__file__).resolve().parent / "models"
 MODEL_FOLDERS = {"nominal-metanet": "metanet-nominal"}
 #: The shared per-ramp model's folder: one for every task.
 SHARED_FOLDER = MODELS_DIR / "shared"
+#: The shared per-ramp linear correction's folder (``head.json``): one for every task.
+SHARED_ES_FOLDER = MODELS_DIR / "shared-es"
 
 
 def scenario_key(scenario: str) -> str:
@@ -86,9 +89,35 @@ def shared_unavailable(scenario: str, task: str | None) -> str | None:
     return None if why is None else f"ppo-shared does not run on {why}"
 
 
+def shared_es_policy(scenario: str, task: str | None) -> Policy:
+    """``es-shared``'s policy (:func:`agents.es_shared.shared_es_policy`); ValueError where none ships."""
+    why = shared_es_unavailable(scenario, task)
+    if why is not None:
+        raise ValueError(why)
+    from agents.es_shared import shared_es_policy as policy
+
+    return policy(SHARED_ES_FOLDER)
+
+
+def shared_es_unavailable(scenario: str, task: str | None) -> str | None:
+    """Why ``es-shared`` does not run on ``task`` (none ships, or :func:`agents.es_shared.mismatch`), or None."""
+    head = SHARED_ES_FOLDER / "head.json"
+    if not head.is_file():
+        return f"no shipped es-shared head (looked for {head})"
+    if task is None:
+        return None
+    import json
+
+    from agents.es_shared import mismatch
+
+    why = mismatch(task, len(json.loads(head.read_text())["mean"]))
+    return None if why is None else f"es-shared does not run on {why}"
+
+
 register(per_task("ppo", "", warm_start=True))
 register(AgentKind("ppo-shared", lambda scenario, task: model_policy(SHARED_FOLDER, "ppo-shared"), shared_unavailable,
                    lambda task: SHARED_FOLDER, shared_actor))
 register(per_task("recurrent-ppo", "-recurrent"))
 register(per_task("ppo-residual", "-residual", model_actor=residual_actor))
 register(per_task("es-residual", "-es", model_actor=residual_actor))
+register(AgentKind("es-shared", shared_es_policy, shared_es_unavailable, lambda task: SHARED_ES_FOLDER))

@@ -19,7 +19,7 @@ EXTRAS = {"stable_baselines3": "rl", "torch": "rl", "tqdm": "rl", "rich": "rl", 
           "pettingzoo": "marl", "supersuit": "marl", "ray": "ray", "matplotlib": "plot", "sb3_contrib": "clients"}
 #: Every command's ``add_<command>``, in the order ``ramp-env --help`` lists them.
 COMMANDS = (evaluation.add_compare, evaluation.add_evaluate, evaluation.add_sweep, evaluation.add_map,
-            training.add_train, training.add_train_shared, training.add_train_es, training.add_tune, figures.add_plot, figures.add_bench,
+            training.add_train, training.add_train_shared, training.add_train_es, training.add_train_es_shared, training.add_tune, figures.add_plot, figures.add_bench,
             figures.add_card, evaluation.add_simulate, protocol.add_tasks, protocol.add_references, protocol.add_score,
             protocol.add_leaderboard, training.add_warmup)
 

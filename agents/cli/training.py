@@ -171,6 +171,41 @@ def cmd_train_es(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_train_es_shared(add_parser: AddParser) -> None:
+    """``train-es-shared``: one linear correction at every ramp of several tasks, searched by CMA-ES (agents/es_shared.py)."""
+    from agents.es_shared import SHARED_TASKS, SharedEsConfig
+
+    d = SharedEsConfig.__dataclass_fields__
+    p = add_parser("train-es-shared", help="search one linear correction to hero-tuned's green for every ramp of "
+                                           "several tasks by CMA-ES on common random numbers (policy es-shared)")
+    p.add_argument("--tasks", default=",".join(SHARED_TASKS),
+                   help=f"comma-separated suite tasks whose ramps' views match (default {','.join(SHARED_TASKS)})")
+    p.add_argument("--generations", type=positive_int, default=d["generations"].default,
+                   help=f"CMA-ES generations (default {d['generations'].default})")
+    p.add_argument("--cases", type=positive_int, default=d["cases"].default,
+                   help=f"fresh training days per generation and task, shared by all its candidates "
+                        f"(default {d['cases'].default})")
+    p.add_argument("--out", required=True, help="the folder to write (head.json, meta.json, search.json)")
+    p.add_argument("--workers", type=positive_int, default=1,
+                   help="processes that run the candidates (default 1; the same result for any number)")
+    _seed_option(p)
+    no_progress_option(p)
+    p.set_defaults(func=cmd_train_es_shared)
+
+
+def cmd_train_es_shared(args: argparse.Namespace) -> int:
+    """Run ``train-es-shared``."""
+    from agents.es_shared import SharedEsConfig, search
+    from ramp_env.suite import task_names
+
+    cfg = SharedEsConfig(tasks=tuple(task_names(args.tasks)), generations=args.generations, cases=args.cases,
+                         seed=args.seed)
+    out = search(cfg, args.out, command=command_line(args),
+                 progress=messages(not args.no_progress) or (lambda msg: None), workers=args.workers)
+    _print_meta(out)
+    return 0
+
+
 def add_tune(add_parser: AddParser) -> None:
     """``tune``: the classical controllers' parameters on validation days."""
     from agents.tuning import DEFAULT_DAYS, DEFAULT_TRIALS
