@@ -176,10 +176,12 @@ def add_train_es_shared(add_parser: AddParser) -> None:
     from agents.es_shared import SHARED_TASKS, SharedEsConfig
 
     d = SharedEsConfig.__dataclass_fields__
-    p = add_parser("train-es-shared", help="search one linear correction to hero-tuned's green for every ramp of "
+    p = add_parser("train-es-shared", help="search one linear correction to a classical controller's green for every ramp of "
                                            "several tasks by CMA-ES on common random numbers (policy es-shared)")
     p.add_argument("--tasks", default=",".join(SHARED_TASKS),
                    help=f"comma-separated suite tasks whose ramps' views match (default {','.join(SHARED_TASKS)})")
+    p.add_argument("--base", default=d["base"].default,
+                   help=f"the base controller at every ramp, its parameters the task's (default {d['base'].default})")
     p.add_argument("--generations", type=positive_int, default=d["generations"].default,
                    help=f"CMA-ES generations (default {d['generations'].default})")
     p.add_argument("--cases", type=positive_int, default=d["cases"].default,
@@ -198,8 +200,8 @@ def cmd_train_es_shared(args: argparse.Namespace) -> int:
     from agents.es_shared import SharedEsConfig, search
     from ramp_env.suite import task_names
 
-    cfg = SharedEsConfig(tasks=tuple(task_names(args.tasks)), generations=args.generations, cases=args.cases,
-                         seed=args.seed)
+    cfg = SharedEsConfig(tasks=tuple(task_names(args.tasks)), base=args.base, generations=args.generations,
+                         cases=args.cases, seed=args.seed)
     out = search(cfg, args.out, command=command_line(args),
                  progress=messages(not args.no_progress) or (lambda msg: None), workers=args.workers)
     _print_meta(out)
