@@ -64,8 +64,9 @@ def test_no_import_circle_in_the_agents_package():
 
 
 #: The modules of our own agents, and their names, which the harness and the protocol look up in the registry.
-OWN_AGENT_MODULES = {"agents.shared_policy", "agents.residual", "agents.shipped_agents"}
-OWN_AGENT_NAMES = ("ppo", "ppo-shared", "recurrent-ppo", "ppo-residual")
+OWN_AGENT_MODULES = {"agents.shared_policy", "agents.residual", "agents.es_residual", "agents.es_shared",
+                     "agents.shipped_agents"}
+OWN_AGENT_NAMES = ("ppo", "ppo-shared", "recurrent-ppo", "ppo-residual", "es-residual", "es-shared")
 
 
 #: The protocol package, and the modules of agents/ besides it that it may import: the package's root and the

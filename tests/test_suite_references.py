@@ -308,7 +308,7 @@ def test_a_task_gets_the_tuned_controllers_and_ppo_shipped_for_it_only():
 
 def test_only_a_shipped_submittable_name_is_submitted_and_before_anything_runs(capsys):
     assert cli.main(["score", "--score-version", "1", "--policy", "alinea", "--tasks", "nominal", "--submit"]) != 0
-    assert "--submit: one shipped policy name of ['ppo-shared', 'recurrent-ppo', 'ppo-residual', 'es-residual']" in capsys.readouterr().err
+    assert "--submit: one shipped policy name of ['ppo-shared', 'recurrent-ppo', 'ppo-residual', 'es-residual', 'es-shared']" in capsys.readouterr().err
 
 
 def test_the_shared_policy_ships_with_its_submission():
