@@ -145,6 +145,9 @@ def test_the_docs_score_2_prose_quotes_its_table():
     assert "**1.70** [1.61, 1.81]" in prose and "| corridor | es-residual | 1.70 [1.61, 1.81] | -0.75 [-0.99, -0.52] * |" in block
     assert "(−0.31 [−0.52, −0.14])" in prose and "| nominal-metanet | es-residual | 0.90 [0.68, 1.01] | -0.31 [-0.52, -0.14] * |" in block
     assert "(+0.20 [−0.05, +0.51])" in prose and "| calendar | es-residual | 0.97 [0.90, 1.04] | +0.20 [-0.05, +0.51] |" in block
+    assert "zero-shot on corridor −0.05 [−0.17, +0.07]" in prose and "| corridor | es-shared | 1.46 [1.38, 1.56] | -0.05 [-0.17, +0.07] |" in block
+    assert "incident +0.25 [−0.10, +0.63]" in prose and "| incident | es-shared | +2.65 % [+2.18, +3.12] (do no harm) | +0.25 [-0.10, +0.63] |" in block
+    assert "its mean difference +0.01 [−0.08, +0.10]" in prose and "| es-shared | 7 | 0.99 (4) | 0 | +0.01 [-0.08, +0.10] |" in page
     assert "**0.78 %** [0.13, 1.43]" in prose and "| roadworks | 40 × 64 | do no harm | 0.96 [0.50, 1.52] | +2.35 % [+0.84, +4.61] gain vs dark | hero-tuned: +0.78 % [+0.13, +1.43] (do no harm) |" in block
 
 
