@@ -20,6 +20,14 @@ def _seed_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=non_negative_int, default=0, help="training seed (policy init and training demand days)")
 
 
+def _search_options(p: argparse.ArgumentParser) -> None:
+    """``--workers``, ``--seed`` and ``--no-progress`` of a CMA-ES search (``train-es``, ``train-es-shared``)."""
+    p.add_argument("--workers", type=positive_int, default=1,
+                   help="processes that run the candidates (default 1; the same result for any number)")
+    _seed_option(p)
+    no_progress_option(p)
+
+
 def _eval_every_option(p: argparse.ArgumentParser, steps: str) -> None:
     """``--eval-every``: validation every this many ``steps``."""
     p.add_argument("--eval-every", type=positive_int, default=250_000, help=f"validation every this many {steps}")
@@ -149,10 +157,7 @@ def add_train_es(add_parser: AddParser) -> None:
     p.add_argument("--cases", type=positive_int, default=d.cases,
                    help=f"fresh training days per generation, shared by all its candidates (default {d.cases})")
     p.add_argument("--out", required=True, help="the model folder to write (model.zip, vecnormalize.pkl, meta.json, search.json)")
-    p.add_argument("--workers", type=positive_int, default=1,
-                   help="processes that run the candidates (default 1; the same result for any number)")
-    _seed_option(p)
-    no_progress_option(p)
+    _search_options(p)
     p.set_defaults(func=cmd_train_es)
 
 
@@ -188,10 +193,7 @@ def add_train_es_shared(add_parser: AddParser) -> None:
                    help=f"fresh training days per generation and task, shared by all its candidates "
                         f"(default {d['cases'].default})")
     p.add_argument("--out", required=True, help="the folder to write (head.json, meta.json, search.json)")
-    p.add_argument("--workers", type=positive_int, default=1,
-                   help="processes that run the candidates (default 1; the same result for any number)")
-    _seed_option(p)
-    no_progress_option(p)
+    _search_options(p)
     p.set_defaults(func=cmd_train_es_shared)
 
 
