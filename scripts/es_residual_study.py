@@ -5,7 +5,7 @@ With ``--shared FOLDER`` (``ramp-env train-es-shared``), the one shared head on 
 (default: its training tasks and ``corridor``, which it never saw) against its base there.
 
     python scripts/es_residual_study.py --runs runs/es --days 140-179 --draws 1-4 --out results/es_study
-    python scripts/es_residual_study.py --shared runs/es-shared/hero-tuned --out results/es_shared_study
+    python scripts/es_residual_study.py --shared agents/models/shared-es --out results/es_shared_study
 
 Writes ``study.json`` and ``study.md`` into ``--out`` (atomically); validation days only.
 """

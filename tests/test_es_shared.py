@@ -105,3 +105,19 @@ def test_tasks_whose_ramps_cannot_share_a_head_are_refused(tasks, message):
 def test_mismatch_names_the_sizes():
     assert mismatch("nominal", view_width("nominal")) is None
     assert "entries here, the head's 3" in mismatch("corridor", 3)
+
+
+@pytest.mark.slow
+def test_the_docs_zero_shot_row_is_what_the_shipped_head_gives_on_its_held_out_cases():
+    from conftest import ROOT, load_script
+
+    study = load_script("es_residual_study")
+    page = (ROOT / "docs" / "agents.md").read_text()
+    block = page.split("<!-- es-shared-study -->")[1].split("<!-- /es-shared-study -->")[0]
+    row = study.shared_study(ROOT / "agents" / "models" / "shared-es", ["corridor"], list(range(140, 180)), [1, 2, 3, 4])[0]
+    assert not row["trained_on"] and row["base"] == "hero-tuned"
+    line = next(r.strip() for r in block.splitlines() if r.strip().startswith("| corridor | no (zero-shot) |"))
+    shown = [float(v) for v in line.split("|")[3].replace("*", "").split("±")]
+    assert row["agent_minus_base_pct_of_dark"] == pytest.approx(shown, abs=0.006)  # 2 decimals; any CPU
+    diff, half = row["agent_minus_base_pct_of_dark"]
+    assert line.endswith("* |") == (abs(diff) > half)  # the page's mark: the CI excludes 0
