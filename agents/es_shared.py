@@ -41,6 +41,9 @@ from agents.shared_policy import FACE, local_columns
 from baselines import ControllerContext
 from ramp_env.envs.vector_env import RampMeteringVectorEnv
 
+#: The face's observation scopes a head may read (:class:`ramp_env.envs.parallel_env.RampMeteringParallelEnv`).
+SCOPES = ("local", "neighbours")
+
 #: The training tasks: those of the shared per-ramp PPO (``ppo-shared``), the paper's motorway on both plants.
 SHARED_TASKS = ("nominal", "heavy", "light", "incident", "lane-drop", "nominal-metanet")
 
@@ -53,17 +56,20 @@ class SharedEsConfig(EsConfig):
     tasks: tuple[str, ...] = SHARED_TASKS
     cases: int = 16
     stats_days: int = 8
+    scope: str = "local"  # the face's observation_scope: "local", or "neighbours" (the nearest ramps' queues and greens too)
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.scope not in SCOPES:
+            raise ValueError(f"scope: unknown value {self.scope!r}; valid: {list(SCOPES)}")
         if not self.tasks or len(set(self.tasks)) != len(self.tasks):
             raise ValueError(f"tasks must be distinct suite tasks, at least one, got {self.tasks!r}")
         widths = {}
         for task in self.tasks:
-            why = mismatch(task, None)
+            why = mismatch(task, None, scope=self.scope)
             if why is not None:
                 raise ValueError(f"tasks: {why}")
-            widths[task] = view_width(task)
+            widths[task] = view_width(task, self.scope)
         if len(set(widths.values())) > 1:
             raise ValueError(f"tasks: their ramps' views differ in size ({widths}): one head cannot act on all")
 
@@ -72,26 +78,26 @@ def _env(task: str, n: int = 1) -> RampMeteringVectorEnv:
     return RampMeteringVectorEnv(n, **RunSpec.of_task(task, **ENV_OPTIONS).options)
 
 
-def ramp_columns(venv: RampMeteringVectorEnv) -> np.ndarray:
+def ramp_columns(venv: RampMeteringVectorEnv, scope: str = "local") -> np.ndarray:
     """(ramps, entries): each ramp's view in the residual agent's observation (the env's, then the
-    proposed greens): the face's local view, then the ramp's own proposed green."""
-    cols = local_columns(venv, FACE)
+    proposed greens): the face's view of ``scope``, then the ramp's own proposed green."""
+    cols = local_columns(venv, {**FACE, "observation_scope": scope})
     width = venv.single_observation_space.shape[0]
     return np.concatenate([cols, width + np.arange(cols.shape[0])[:, None]], axis=1)
 
 
-def view_width(task: str) -> int:
-    """Entries of one ramp's view on suite ``task``."""
-    return ramp_columns(_env(task)).shape[1]
+def view_width(task: str, scope: str = "local") -> int:
+    """Entries of one ramp's view of ``scope`` on suite ``task``."""
+    return ramp_columns(_env(task), scope).shape[1]
 
 
-def mismatch(task: str | None, width: int | None, scenario: str | None = None) -> str | None:
-    """Why a head over ``width`` entries (None: any) cannot act on suite ``task`` (speed limits, or a
-    view of another size), or None."""
+def mismatch(task: str | None, width: int | None, scenario: str | None = None, scope: str = "local") -> str | None:
+    """Why a head over ``width`` entries (None: any) of views of ``scope`` cannot act on suite ``task``
+    (speed limits, or a view of another size), or None."""
     try:
         venv = _env(task) if task is not None else RampMeteringVectorEnv(1, scenario=scenario, **ENV_OPTIONS)
         ResidualCore(ResidualSpec(), ControllerContext.from_env(venv), 1)
-        cols = ramp_columns(venv)
+        cols = ramp_columns(venv, scope)
     except ValueError as err:
         return f"task {task!r}: {err}"
     if width is not None and cols.shape[1] != width:
@@ -106,9 +112,9 @@ class SharedHeads:
     setpoint = None
 
     def __init__(self, venv: RampMeteringVectorEnv, spec: ResidualSpec, mean: np.ndarray, scale: np.ndarray,
-                 w: np.ndarray, b: np.ndarray, block: int, record: bool = False):
+                 w: np.ndarray, b: np.ndarray, block: int, record: bool = False, scope: str = "local"):
         self.core = ResidualCore(spec, ControllerContext.from_env(venv), venv.num_envs)
-        self.columns = ramp_columns(venv)
+        self.columns = ramp_columns(venv, scope)
         if self.columns.shape[1] != mean.shape[0]:
             raise ValueError(f"a ramp's view has {self.columns.shape[1]} entries on this env, the head's {mean.shape[0]}")
         self.mean, self.scale = mean, scale
@@ -127,14 +133,15 @@ class SharedHeads:
 
 
 def run_heads(task: str, spec: ResidualSpec, mean: np.ndarray, scale: np.ndarray, heads: np.ndarray,
-              days: Sequence[int], draws: Sequence[int], record: bool = False) -> tuple[np.ndarray, SharedHeads]:
-    """TTS (veh·h) of each candidate of ``heads`` (candidates, entries + 1: w then b) on every case
-    (days[i], draws[i]) of ``task``: (candidates, cases), in one vector env; and the actor."""
+              days: Sequence[int], draws: Sequence[int], record: bool = False, scope: str = "local"
+              ) -> tuple[np.ndarray, SharedHeads]:
+    """TTS (veh·h) of each candidate of ``heads`` (candidates, entries + 1: w then b, over views of
+    ``scope``) on every case (days[i], draws[i]) of ``task``: (candidates, cases), in one vector env; and the actor."""
     heads = np.asarray(heads, dtype=float)
     actors: list[SharedHeads] = []
 
     def build(venv, seeds):
-        actors.append(SharedHeads(venv, spec, mean, scale, heads[:, :-1], heads[:, -1], len(days), record))
+        actors.append(SharedHeads(venv, spec, mean, scale, heads[:, :-1], heads[:, -1], len(days), record, scope))
         return actors[0]
 
     k = heads.shape[0]
@@ -143,22 +150,23 @@ def run_heads(task: str, spec: ResidualSpec, mean: np.ndarray, scale: np.ndarray
     return np.array([r["tts"] for r in records], dtype=float).reshape(k, len(days)), actors[0]
 
 
-def candidate_tts(task: str, spec: ResidualSpec, mean: np.ndarray, scale: np.ndarray, heads: np.ndarray,
+def candidate_tts(task: str, spec: ResidualSpec, mean: np.ndarray, scale: np.ndarray, scope: str, heads: np.ndarray,
                   days: Sequence[int], draws: Sequence[int]) -> np.ndarray:
     """:func:`run_heads`'s TTS alone (a job for a worker process)."""
-    return run_heads(task, spec, mean, scale, heads, days, draws)[0]
+    return run_heads(task, spec, mean, scale, heads, days, draws, scope=scope)[0]
 
 
 def observation_statistics(cfg: SharedEsConfig) -> tuple[np.ndarray, np.ndarray, dict[str, float]]:
     """Mean and scale (sqrt(var + epsilon); 1 for an entry constant there) of a ramp's view under
     the base on the statistics' training days, pooled over the tasks' ramps and weighted by task
     alike; and each task's mean TTS there (veh·h), the fitness's unit."""
-    width = view_width(cfg.tasks[0])
+    width = view_width(cfg.tasks[0], cfg.scope)
     days = cfg.training_days(0)
     zero = np.zeros((1, width + 1))
     means, second, base_tts = [], [], {}
     for task in cfg.tasks:
-        tts, actor = run_heads(task, cfg.spec, np.zeros(width), np.ones(width), zero, days, [0] * len(days), record=True)
+        tts, actor = run_heads(task, cfg.spec, np.zeros(width), np.ones(width), zero, days, [0] * len(days), record=True,
+                               scope=cfg.scope)
         seen = np.concatenate(actor.seen)
         means.append(seen.mean(axis=0))
         second.append((seen ** 2).mean(axis=0))
@@ -188,11 +196,11 @@ def search(cfg: SharedEsConfig, out: str | Path, command: str | None = None, pro
 
         def fitness(x: np.ndarray, generation: int) -> np.ndarray:
             days = cfg.training_days(generation)
-            return np.mean([100.0 * evaluate((t, cfg.spec, mean, scale), x, days, [0] * len(days)).mean(axis=1)
+            return np.mean([100.0 * evaluate((t, cfg.spec, mean, scale, cfg.scope), x, days, [0] * len(days)).mean(axis=1)
                             / base_tts[t] for t in cfg.tasks], axis=0)
 
         def validate(x: np.ndarray) -> tuple[float, dict[str, Any], str]:
-            tts = {t: float(evaluate((t, cfg.spec, mean, scale), x[None], vdays, vdraws).mean()) for t in cfg.tasks}
+            tts = {t: float(evaluate((t, cfg.spec, mean, scale, cfg.scope), x[None], vdays, vdraws).mean()) for t in cfg.tasks}
             if not base_validation:  # generation 0: the base itself
                 base_validation.update(tts)
             vs = float(np.mean([100.0 * (tts[t] / base_validation[t] - 1.0) for t in cfg.tasks]))
@@ -205,7 +213,7 @@ def search(cfg: SharedEsConfig, out: str | Path, command: str | None = None, pro
     wall = time.perf_counter() - t0
     per_task = cfg.stats_days + cfg.generations * cfg.cases * found.popsize + len(found.validations) * len(vdays)
     episodes = int(per_task * len(cfg.tasks))
-    meta = {"face": "per-ramp", "observation_scope": FACE["observation_scope"], "tasks": list(cfg.tasks),
+    meta = {"face": "per-ramp", "observation_scope": cfg.scope, "tasks": list(cfg.tasks),
             "env_options": dict(ENV_OPTIONS), "residual": dataclasses.asdict(cfg.spec),
             "es": {**dataclasses.asdict(cfg), "dimension": width + 1, "popsize": found.popsize},
             "base_tts_vehh": {t: round(v, 3) for t, v in base_tts.items()},
@@ -215,19 +223,25 @@ def search(cfg: SharedEsConfig, out: str | Path, command: str | None = None, pro
                                                                    "draws": list(cfg.validation_draws)},
             "episodes": episodes, "timesteps": episodes * _env(cfg.tasks[0]).task.horizon,
             "wall_time_s": round(wall, 1), "workers": workers, "command": command, "complete": True}
-    write_folder(out, cfg.spec, mean, scale, found.x, meta)
+    write_folder(out, cfg.spec, mean, scale, found.x, meta, cfg.scope)
     files.write_json(out / "search.json", found.history)
     return out
 
 
 def write_folder(out: Path, spec: ResidualSpec, mean: np.ndarray, scale: np.ndarray, head: np.ndarray,
-                 meta: dict[str, Any]) -> None:
-    """The folder of the shared correction ``head`` (entries + 1: w then b): ``head.json`` and ``meta.json``."""
+                 meta: dict[str, Any], scope: str = "local") -> None:
+    """The folder of the shared correction ``head`` (entries + 1: w then b) over views of ``scope``:
+    ``head.json`` and ``meta.json``."""
     out.mkdir(parents=True, exist_ok=True)
-    files.write_json(out / "head.json", {"residual": dataclasses.asdict(spec), "w": [float(v) for v in head[:-1]],
+    files.write_json(out / "head.json", {"residual": dataclasses.asdict(spec), "observation_scope": scope, "w": [float(v) for v in head[:-1]],
                                          "b": float(head[-1]), "mean": [float(v) for v in mean],
                                          "scale": [float(v) for v in scale]})
     files.write_json(out / "meta.json", meta)
+
+
+def head_scope(head: dict[str, Any]) -> str:
+    """The view scope of a ``head.json``'s head (``local`` for heads from before it was kept)."""
+    return head.get("observation_scope", "local")
 
 
 def shared_es_policy(folder: str | Path, name: str = "es-shared") -> Policy:
@@ -238,10 +252,12 @@ def shared_es_policy(folder: str | Path, name: str = "es-shared") -> Policy:
     spec = ResidualSpec(**head["residual"])
     mean, scale = np.array(head["mean"], dtype=float), np.array(head["scale"], dtype=float)
     w, b = np.array([head["w"]], dtype=float), np.array([head["b"]], dtype=float)
+    scope = head_scope(head)
 
     def check(venv: RampMeteringVectorEnv) -> str | None:
-        width = ramp_columns(venv).shape[1]
+        width = ramp_columns(venv, scope).shape[1]
         return None if width == mean.shape[0] else f"a ramp's view has {width} entries here, the head's {mean.shape[0]}"
 
-    return Policy(name, dict(ENV_OPTIONS), lambda venv, seeds: SharedHeads(venv, spec, mean, scale, w, b, venv.num_envs),
+    return Policy(name, dict(ENV_OPTIONS), lambda venv, seeds: SharedHeads(venv, spec, mean, scale, w, b, venv.num_envs,
+                                                                               scope=scope),
                   check=check)

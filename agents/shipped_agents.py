@@ -108,9 +108,10 @@ def shared_es_unavailable(scenario: str, task: str | None) -> str | None:
         return None
     import json
 
-    from agents.es_shared import mismatch
+    from agents.es_shared import head_scope, mismatch
 
-    why = mismatch(task, len(json.loads(head.read_text())["mean"]))
+    data = json.loads(head.read_text())
+    why = mismatch(task, len(data["mean"]), scope=head_scope(data))
     return None if why is None else f"es-shared does not run on {why}"
 
 

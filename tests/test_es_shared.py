@@ -21,11 +21,11 @@ from ramp_env.envs.vector_env import RampMeteringVectorEnv
 DAYS, DRAWS = [100, 101, 102], [1, 2, 1]
 
 
-@pytest.mark.parametrize("task", ["nominal", "corridor"])
-def test_zero_head_is_the_base_bit_for_bit(task):
-    width = view_width(task)
+@pytest.mark.parametrize("task, scope", [("nominal", "local"), ("corridor", "local"), ("corridor", "neighbours")])
+def test_zero_head_is_the_base_bit_for_bit(task, scope):
+    width = view_width(task, scope)
     tts, _ = run_heads(task, ResidualSpec("hero-tuned"), np.zeros(width), np.ones(width), np.zeros((1, width + 1)),
-                       DAYS, DRAWS)
+                       DAYS, DRAWS, scope=scope)
     base = [r["tts"] for r in run_task("hero-tuned", task, DAYS, draws=DRAWS, env_overrides={"action": "seconds"})[0]]
     assert tts[0].tolist() == base
 
@@ -39,6 +39,11 @@ def test_each_ramp_sees_its_own_merge_and_its_own_proposed_green():
     for r, ramp in enumerate(venv.task.network.ramp_names):
         assert cols[r, -1] == width + r  # the ramp's own proposal, appended after the env's entries
         assert {names[c].split(" ")[1] for c in cols[r, :-1] if names[c].startswith("queue/storage")} == {ramp}
+    wide = ramp_columns(venv, "neighbours")
+    ramps = venv.task.network.ramp_names
+    for r, ramp in enumerate(ramps):  # its own queue and its nearest neighbours' queues
+        seen = {names[c].split(" ")[1] for c in wide[r, :-1] if names[c].startswith("queue/storage")}
+        assert {ramp} < seen <= set(ramps[max(r - 1, 0):r + 2])
 
 
 def test_candidates_run_on_common_cases_whatever_runs_beside_them():
@@ -69,6 +74,18 @@ def test_search_writes_a_folder_that_runs_as_it_validated(tmp_path):
         assert np.mean([r["tts"] for r in records]) == pytest.approx(picked["tts_vehh"][task], abs=0.01)
     with pytest.raises(ValueError, match="holds a search already"):
         search(cfg, out, progress=lambda msg: None)
+
+
+def test_a_neighbours_head_keeps_its_scope(tmp_path):
+    cfg = SharedEsConfig(tasks=("light",), generations=1, cases=1, popsize=2, stats_days=1, validate_every=1,
+                         validation_days=(100,), validation_draws=(1,), scope="neighbours")
+    out = search(cfg, tmp_path / "es", progress=lambda msg: None)
+    assert json.loads((out / "head.json").read_text())["observation_scope"] == "neighbours"
+    assert len(json.loads((out / "head.json").read_text())["mean"]) == view_width("light", "neighbours")
+    records, _ = run_task(shared_es_policy(out), "corridor", [100], draws=[1])  # its scope's columns there too
+    assert records[0]["tts"] > 0
+    with pytest.raises(ValueError, match="scope: unknown value 'global'; valid"):
+        SharedEsConfig(scope="global")
 
 
 @pytest.mark.slow

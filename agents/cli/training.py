@@ -178,7 +178,7 @@ def cmd_train_es(args: argparse.Namespace) -> int:
 
 def add_train_es_shared(add_parser: AddParser) -> None:
     """``train-es-shared``: one linear correction at every ramp of several tasks, searched by CMA-ES (agents/es_shared.py)."""
-    from agents.es_shared import SHARED_TASKS, SharedEsConfig
+    from agents.es_shared import SCOPES, SHARED_TASKS, SharedEsConfig
 
     d = SharedEsConfig.__dataclass_fields__
     p = add_parser("train-es-shared", help="search one linear correction to a classical controller's green for every ramp of "
@@ -192,6 +192,9 @@ def add_train_es_shared(add_parser: AddParser) -> None:
     p.add_argument("--cases", type=positive_int, default=d["cases"].default,
                    help=f"fresh training days per generation and task, shared by all its candidates "
                         f"(default {d['cases'].default})")
+    p.add_argument("--scope", default=d["scope"].default, choices=SCOPES,
+                   help="each ramp's view: the PettingZoo face's local one, or with the nearest ramps' queues and "
+                        f"greens too (default {d['scope'].default})")
     p.add_argument("--out", required=True, help="the folder to write (head.json, meta.json, search.json)")
     _search_options(p)
     p.set_defaults(func=cmd_train_es_shared)
@@ -203,7 +206,7 @@ def cmd_train_es_shared(args: argparse.Namespace) -> int:
     from ramp_env.suite import task_names
 
     cfg = SharedEsConfig(tasks=tuple(task_names(args.tasks)), base=args.base, generations=args.generations,
-                         cases=args.cases, seed=args.seed)
+                         cases=args.cases, seed=args.seed, scope=args.scope)
     out = search(cfg, args.out, command=command_line(args),
                  progress=messages(not args.no_progress) or (lambda msg: None), workers=args.workers)
     _print_meta(out)
