@@ -37,12 +37,9 @@ from agents import files
 from agents.es_residual import CLIP_Z, ENV_OPTIONS, EPSILON, EsConfig, Evaluator, cma_search
 from agents.residual import ResidualCore, ResidualSpec
 from agents.rollout import Policy, RunSpec, run_policy
-from agents.shared_policy import FACE, local_columns
+from agents.shared_policy import FACE, SCOPES, face_of, local_columns
 from baselines import ControllerContext
 from ramp_env.envs.vector_env import RampMeteringVectorEnv
-
-#: The face's observation scopes a head may read (:class:`ramp_env.envs.parallel_env.RampMeteringParallelEnv`).
-SCOPES = ("local", "neighbours")
 
 #: The training tasks: those of the shared per-ramp PPO (``ppo-shared``), the paper's motorway on both plants.
 SHARED_TASKS = ("nominal", "heavy", "light", "incident", "lane-drop", "nominal-metanet")
@@ -239,11 +236,6 @@ def write_folder(out: Path, spec: ResidualSpec, mean: np.ndarray, scale: np.ndar
     files.write_json(out / "meta.json", meta)
 
 
-def head_scope(head: dict[str, Any]) -> str:
-    """The view scope of a ``head.json``'s head (``local`` for heads from before it was kept)."""
-    return head.get("observation_scope", "local")
-
-
 def shared_es_policy(folder: str | Path, name: str = "es-shared") -> Policy:
     """The policy of the folder written by :func:`search`: its head at every ramp of any env whose ramps' views fit."""
     import json
@@ -252,7 +244,7 @@ def shared_es_policy(folder: str | Path, name: str = "es-shared") -> Policy:
     spec = ResidualSpec(**head["residual"])
     mean, scale = np.array(head["mean"], dtype=float), np.array(head["scale"], dtype=float)
     w, b = np.array([head["w"]], dtype=float), np.array([head["b"]], dtype=float)
-    scope = head_scope(head)
+    scope = face_of(head)["observation_scope"]  # local for heads from before it was kept
 
     def check(venv: RampMeteringVectorEnv) -> str | None:
         width = ramp_columns(venv, scope).shape[1]

@@ -15,7 +15,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 from pathlib import Path
-from typing import Any, Callable, Iterator, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Iterator, Sequence
 
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
@@ -25,10 +25,15 @@ from agents.inference import predict_rows
 from agents.model_folder import load_trained
 from agents.training import check_run, evaluation_options, fit, preset_settings
 from ramp_env.task.actions import OccupancySetpoint
-from ramp_env.envs.parallel_env import RampMeteringParallelEnv
 from ramp_env.suite import get_task
 
-#: The face's settings of the shared policy (``observation_scope``: ``local`` or ``neighbours``,
+if TYPE_CHECKING:  # PettingZoo (the marl extra) loads where a face is built, not with this module
+    from ramp_env.envs.parallel_env import RampMeteringParallelEnv
+
+#: The face's views a shared per-ramp policy may read (its ``observation_scope``; ``global`` differs in
+#: size from one motorway to another, so no shared policy reads it).
+SCOPES = ("local", "neighbours")
+#: The face's settings of the shared policy (``observation_scope``: one of :data:`SCOPES`,
 #: kept in ``meta.json``; models from before it was kept are ``local``).
 FACE = {"observation_scope": "local", "reward": "shared"}
 
@@ -115,6 +120,8 @@ def task_envs(tasks: Sequence[str], copies: int, env_options: dict[str, Any],
               days: Callable[[int, int], Callable[[], Iterator[int]]], face: dict[str, Any] = FACE) -> PerRampVecEnv:
     """``copies`` PettingZoo envs per task (the task's options, ``env_options`` on top, ``face``);
     ``days(k, j)``: the day stream of copy j of the k-th task."""
+    from ramp_env.envs.parallel_env import RampMeteringParallelEnv
+
     envs, streams, names = [], [], []
     for k, name in enumerate(tasks):
         options = get_task(name).env_options(**env_options)
@@ -133,8 +140,8 @@ def train_shared(tasks: Sequence[str], timesteps: int, out_dir: str | Path, copi
     the face's ``scope`` (``local`` or ``neighbours``); validation on the first
     ``eval_days_per_task`` validation days of each task; returns the model folder
     (:func:`agents.training.fit`; ``meta.json`` has ``face: per-ramp``, the tasks and the scope)."""
-    if scope not in ("local", "neighbours"):
-        raise ValueError(f"scope: unknown value {scope!r}; valid: ['local', 'neighbours']")
+    if scope not in SCOPES:
+        raise ValueError(f"scope: unknown value {scope!r}; valid: {list(SCOPES)}")
     face = {**FACE, "observation_scope": scope}
     n_envs, ppo_kwargs, options = preset_settings(preset)
     check_run(timesteps, select)
@@ -162,6 +169,8 @@ def mismatch(path: str | Path, task: str) -> str | None:
     task's local view has other entries than the model's), or None."""
     import json
 
+    from ramp_env.envs.parallel_env import RampMeteringParallelEnv
+
     model, _, options = load_trained(path)
     try:
         face = RampMeteringParallelEnv(**get_task(task).env_options(**options),
@@ -179,6 +188,8 @@ def mismatch(path: str | Path, task: str) -> str | None:
 def local_columns(venv, face: dict[str, Any] = FACE) -> np.ndarray:
     """(ramps, entries): where each agent's view of the PettingZoo face with settings ``face`` lies
     in the observation of the :class:`RampMeteringVectorEnv` ``venv`` (found by the entries' names)."""
+    from ramp_env.envs.parallel_env import RampMeteringParallelEnv
+
     view = RampMeteringParallelEnv(dataclasses.asdict(venv.config), **face)
     index = {name: i for i, name in enumerate(venv.task.observation_layout())}
     return np.array([[index[n] for n in view.observation_layout(a)] for a in view.possible_agents])

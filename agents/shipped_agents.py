@@ -108,10 +108,11 @@ def shared_es_unavailable(scenario: str, task: str | None) -> str | None:
         return None
     import json
 
-    from agents.es_shared import head_scope, mismatch
+    from agents.es_shared import mismatch
+    from agents.shared_policy import face_of
 
     data = json.loads(head.read_text())
-    why = mismatch(task, len(data["mean"]), scope=head_scope(data))
+    why = mismatch(task, len(data["mean"]), scope=face_of(data)["observation_scope"])
     return None if why is None else f"es-shared does not run on {why}"
 
 

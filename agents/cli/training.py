@@ -117,6 +117,8 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 def add_train_shared(add_parser: AddParser) -> None:
     """``train-shared``: one PPO policy at every ramp of several tasks."""
+    from agents.shared_policy import SCOPES
+
     p = add_parser("train-shared", help="train one PPO policy for every ramp (PettingZoo face) on several tasks")
     p.add_argument("--tasks", required=True, help="comma-separated suite tasks without speed limits (or 'all')")
     p.add_argument("--timesteps", type=positive_int, default=12_000_000, help="agent steps (one ramp, one 40 s cycle)")
@@ -124,7 +126,7 @@ def add_train_shared(add_parser: AddParser) -> None:
     p.add_argument("--out", default="runs/ppo-shared", help="output folder (model.zip, vecnormalize.pkl, meta.json, logs)")
     _seed_option(p)
     p.add_argument("--eval-days", type=positive_int, default=5, help="validation days per task (default 5)")
-    p.add_argument("--scope", default="local", choices=("local", "neighbours"),
+    p.add_argument("--scope", default="local", choices=SCOPES,
                    help="each agent's view: its ramp and merge (local, default), or also the nearest ramps' queues and greens")
     _eval_every_option(p, "agent steps")
     no_progress_option(p)
@@ -178,7 +180,8 @@ def cmd_train_es(args: argparse.Namespace) -> int:
 
 def add_train_es_shared(add_parser: AddParser) -> None:
     """``train-es-shared``: one linear correction at every ramp of several tasks, searched by CMA-ES (agents/es_shared.py)."""
-    from agents.es_shared import SCOPES, SHARED_TASKS, SharedEsConfig
+    from agents.es_shared import SHARED_TASKS, SharedEsConfig
+    from agents.shared_policy import SCOPES
 
     d = SharedEsConfig.__dataclass_fields__
     p = add_parser("train-es-shared", help="search one linear correction to a classical controller's green for every ramp of "
