@@ -11,7 +11,6 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from agents.inference import predict_rows
 from agents.rollout import Policy, RunSpec, run_policy
 from baselines import MTFC_BASES, ControllerContext, env_options, make_controller
 from baselines.mpc import ModelPredictiveControl, MpcParams
@@ -58,7 +57,9 @@ class PpoActor:
     setpoint = None
 
     def __init__(self, model, normalize: Callable[[np.ndarray], np.ndarray], action_type=None, n_ramps: int | None = None):
-        self.model, self.normalize = model, normalize
+        from agents.inference import predict_rows  # torch loads with a model, not with this module
+
+        self.model, self.normalize, self.predict = model, normalize, predict_rows
         self.to_setpoint = action_type.setpoint_pct if isinstance(action_type, OccupancySetpoint) else None
         self.n_ramps = n_ramps
         self.chosen_setpoint: np.ndarray | None = None
@@ -66,7 +67,7 @@ class PpoActor:
 
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
         # a recurrent model (sb3-contrib) carries its LSTM state; every episode of the batch starts together
-        action, self.state = predict_rows(self.model, self.normalize(obs), self.state, self.starts)
+        action, self.state = self.predict(self.model, self.normalize(obs), self.state, self.starts)
         self.starts = np.zeros(obs.shape[0], dtype=bool)
         if self.to_setpoint is not None:  # the ramps' entries (with vsl the gantries' follow)
             self.chosen_setpoint = self.to_setpoint(action[..., :self.n_ramps])

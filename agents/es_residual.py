@@ -308,7 +308,7 @@ def write_folder(out: Path, task: str, spec: ResidualSpec, mean: np.ndarray, sca
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from agents.residual import ResidualVecEnv
+    from agents.residual_vec_env import ResidualVecEnv
     from ramp_env.envs.sb3_vec_env import RampMeteringVecEnv
 
     venv = ResidualVecEnv(RampMeteringVecEnv(1, step_infos=False, **RunSpec.of_task(task, **ENV_OPTIONS).options), spec)

@@ -9,7 +9,7 @@ without speed limits) computes its greens g_b (s) from the field measurements it
 clip(g_b + a x ``max_correction_s``, g_min, g_max). With a = 0 the agent *is* the base controller,
 bit for bit (tested), so training starts from the best classical practice rather than from scratch.
 
-:class:`ResidualCore` holds that arithmetic once; :class:`ResidualVecEnv` (an SB3 ``VecEnvWrapper``
+:class:`ResidualCore` holds that arithmetic once; :class:`agents.residual_vec_env.ResidualVecEnv` (an SB3 ``VecEnvWrapper``
 over :class:`ramp_env.envs.sb3_vec_env.RampMeteringVecEnv` with ``action="seconds"``) trains on it and
 :class:`ResidualActor` runs a saved model on the harness's vector env with it.
 """
@@ -22,9 +22,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 from gymnasium import spaces
-from stable_baselines3.common.vec_env.base_vec_env import VecEnvWrapper
 
-from agents.inference import predict_rows
 from baselines import CONTROLLERS, ControllerContext, Measurements, make_controller
 
 #: The env action kind under a residual agent: the greens themselves (s).
@@ -92,33 +90,6 @@ class ResidualCore:
         return self.ctx.action_from_green(self.base_s + np.clip(a, -1.0, 1.0) * self.spec.max_correction_s)
 
 
-class ResidualVecEnv(VecEnvWrapper):
-    """A :class:`~ramp_env.envs.sb3_vec_env.RampMeteringVecEnv` (``action="seconds"``, no vsl) whose
-    actions are corrections in [-1, 1] per ramp to ``spec``'s base controller, and whose
-    observations carry that controller's proposed greens (see the module docstring). A
-    ``terminal_observation`` carries the greens proposed for the cycle that ended."""
-
-    def __init__(self, venv, spec: ResidualSpec = ResidualSpec()):
-        self.core = ResidualCore(spec, ControllerContext.from_env(venv), venv.num_envs)
-        super().__init__(venv, observation_space=self.core.observation_space(venv.observation_space),
-                         action_space=spaces.Box(-1.0, 1.0, (self.core.ctx.n_ramps,), np.float32))
-
-    def reset(self) -> np.ndarray:
-        obs = self.venv.reset()
-        self.core.propose(self.venv.task.info_arrays(), np.ones(self.num_envs, dtype=bool))
-        return self.core.observation(obs)
-
-    def step_async(self, actions: np.ndarray) -> None:
-        self.venv.step_async(self.core.actions(actions))
-
-    def step_wait(self):
-        obs, rewards, dones, infos = self.venv.step_wait()
-        for i in np.flatnonzero(dones):
-            infos[i]["terminal_observation"] = self.core.observation(infos[i]["terminal_observation"][None], [i])[0]
-        self.core.propose(self.venv.task.info_arrays(), dones)
-        return self.core.observation(obs), rewards, dones, infos
-
-
 class ResidualActor:
     """A saved residual model on the harness's vector env (``action="seconds"``): the base
     controller reads the step's info, the model its normalised observation with the proposal."""
@@ -126,10 +97,12 @@ class ResidualActor:
     setpoint = None
 
     def __init__(self, model, normalize: Callable[[np.ndarray], np.ndarray], venv, spec: ResidualSpec):
-        self.model, self.normalize = model, normalize
+        from agents.inference import predict_rows  # torch loads with a model, not with this module
+
+        self.model, self.normalize, self.predict = model, normalize, predict_rows
         self.core = ResidualCore(spec, ControllerContext.from_env(venv), venv.num_envs)
 
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
         self.core.propose(info)
-        correction, _ = predict_rows(self.model, self.normalize(self.core.observation(obs)))
+        correction, _ = self.predict(self.model, self.normalize(self.core.observation(obs)))
         return self.core.actions(correction)

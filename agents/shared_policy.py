@@ -2,7 +2,7 @@
 suite tasks at once, and its actor on the harness's vector env.
 
 Each agent of :class:`ramp_env.envs.parallel_env.RampMeteringParallelEnv` (``observation_scope="local"``:
-its ramp, the segments around its merge, the time of day) is one row of :class:`PerRampVecEnv`, an
+its ramp, the segments around its merge, the time of day) is one row of :class:`agents.per_ramp_vec_env.PerRampVecEnv`, an
 SB3 ``VecEnv``; one PPO network acts at every row, on any motorway whose local view has the same
 entries (the paper's, ``corridor``). :func:`train_shared` trains it with the shipped ``setpoint``
 preset on the tasks' training days and selects the checkpoint on their validation days;
@@ -18,17 +18,15 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Iterator, Sequence
 
 import numpy as np
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from agents import seeds as seed_ranges
-from agents.inference import predict_rows
 from agents.model_folder import load_trained
 from agents.training import check_run, evaluation_options, fit, preset_settings
 from ramp_env.task.actions import OccupancySetpoint
 from ramp_env.suite import get_task
 
-if TYPE_CHECKING:  # PettingZoo (the marl extra) loads where a face is built, not with this module
-    from ramp_env.envs.parallel_env import RampMeteringParallelEnv
+if TYPE_CHECKING:  # PettingZoo (the marl extra) and SB3 (the rl extra) load where they are used, not with this module
+    from agents.per_ramp_vec_env import PerRampVecEnv
 
 #: The face's views a shared per-ramp policy may read (its ``observation_scope``; ``global`` differs in
 #: size from one motorway to another, so no shared policy reads it).
@@ -43,83 +41,11 @@ def face_of(meta: dict[str, Any]) -> dict[str, Any]:
     return {**FACE, "observation_scope": meta.get("observation_scope", FACE["observation_scope"])}
 
 
-class PerRampVecEnv(VecEnv):
-    """Every agent of every PettingZoo env in ``envs`` as one row of an SB3 ``VecEnv``, with SB3's
-    same-step autoreset; env i plays the demand days ``days[i]`` yields, one per episode
-    (``reset(seed=day)``, so a day is the one the harness runs for that seed). Rewards are each
-    agent's; infos hold ``terminal_observation`` and ``task``. ValueError if the agents' spaces differ."""
-
-    render_mode = None  # SB3's VecEnv reads it through get_attr
-
-    def __init__(self, envs: Sequence[RampMeteringParallelEnv], days: Sequence[Callable[[], Iterator[int]]],
-                 tasks: Sequence[str]):
-        if not (len(envs) == len(days) == len(tasks)):
-            raise ValueError(f"one day sequence and task name per env: {len(envs)} envs, {len(days)}, {len(tasks)}")
-        self.envs, self.day_streams, self.tasks = list(envs), list(days), list(tasks)
-        first = self.envs[0].possible_agents[0]
-        obs_space, act_space = self.envs[0].observation_space(first), self.envs[0].action_space(first)
-        for env, task in zip(self.envs, self.tasks):
-            for agent in env.possible_agents:
-                if env.observation_space(agent) != obs_space or env.action_space(agent) != act_space:
-                    raise ValueError(f"task {task!r}, agent {agent!r}: spaces {env.observation_space(agent)}, "
-                                     f"{env.action_space(agent)} differ from {obs_space}, {act_space}")
-        self.rows = [(i, a) for i, env in enumerate(self.envs) for a in env.possible_agents]
-        self._days: list[Iterator[int]] = []
-        self._actions: np.ndarray | None = None
-        super().__init__(len(self.rows), obs_space, act_space)
-
-    def _obs(self, per_env: list[dict[str, np.ndarray]]) -> np.ndarray:
-        return np.stack([per_env[i][a] for i, a in self.rows])
-
-    def reset(self) -> np.ndarray:
-        self._days = [stream() for stream in self.day_streams]
-        return self._obs([env.reset(seed=next(d))[0] for env, d in zip(self.envs, self._days)])
-
-    def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions)
-
-    def step_wait(self):
-        obs, rewards, dones, infos = [], np.zeros(self.num_envs, np.float32), np.zeros(self.num_envs, bool), []
-        row = 0
-        for i, env in enumerate(self.envs):
-            agents = env.possible_agents
-            acts = {a: self._actions[row + k] for k, a in enumerate(agents)}
-            o, r, term, trunc, _ = env.step(acts)
-            done = bool(term[agents[0]] or trunc[agents[0]])
-            for k, a in enumerate(agents):
-                rewards[row + k], dones[row + k] = r[a], done
-                infos.append({"task": self.tasks[i], **({"terminal_observation": o[a], "TimeLimit.truncated": False}
-                                                        if done else {})})
-            obs.append(env.reset(seed=next(self._days[i]))[0] if done else o)
-            row += len(agents)
-        return self._obs(obs), rewards, dones, infos
-
-    def close(self) -> None:
-        for env in self.envs:
-            env.close()
-
-    def _rows(self, indices: VecEnvIndices) -> list[int]:
-        return list(range(self.num_envs)) if indices is None else (
-            [indices] if isinstance(indices, int) else list(indices))
-
-    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        return [getattr(self, attr_name, None) if attr_name == "render_mode" else
-                getattr(self.envs[self.rows[i][0]], attr_name) for i in self._rows(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        raise AttributeError(f"PerRampVecEnv: cannot set {attr_name!r} on its envs")
-
-    def env_method(self, method_name: str, *args, indices: VecEnvIndices = None, **kwargs) -> list[Any]:
-        return [getattr(self.envs[self.rows[i][0]], method_name)(*args, **kwargs) for i in self._rows(indices)]
-
-    def env_is_wrapped(self, wrapper_class, indices: VecEnvIndices = None) -> list[bool]:
-        return [False for _ in self._rows(indices)]
-
-
 def task_envs(tasks: Sequence[str], copies: int, env_options: dict[str, Any],
               days: Callable[[int, int], Callable[[], Iterator[int]]], face: dict[str, Any] = FACE) -> PerRampVecEnv:
     """``copies`` PettingZoo envs per task (the task's options, ``env_options`` on top, ``face``);
     ``days(k, j)``: the day stream of copy j of the k-th task."""
+    from agents.per_ramp_vec_env import PerRampVecEnv
     from ramp_env.envs.parallel_env import RampMeteringParallelEnv
 
     envs, streams, names = [], [], []
@@ -203,8 +129,10 @@ class SharedActor:
     setpoint = None
 
     def __init__(self, model, normalize: Callable[[np.ndarray], np.ndarray], venv, face: dict[str, Any] = FACE):
+        from agents.inference import predict_rows  # torch loads with a model, not with this module
+
         self.columns = local_columns(venv, face)
-        self.model, self.normalize = model, normalize
+        self.model, self.normalize, self.predict = model, normalize, predict_rows
         action_type = venv.task.action_type
         self.to_setpoint = action_type.setpoint_pct if isinstance(action_type, OccupancySetpoint) else None
         self.chosen_setpoint: np.ndarray | None = None
@@ -212,7 +140,7 @@ class SharedActor:
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
         n, n_ramps = obs.shape[0], self.columns.shape[0]
         local = obs[:, self.columns].reshape(n * n_ramps, -1)  # rows (episode, ramp)
-        action = predict_rows(self.model, self.normalize(local))[0].reshape(n, n_ramps)
+        action = self.predict(self.model, self.normalize(local))[0].reshape(n, n_ramps)
         if self.to_setpoint is not None:
             self.chosen_setpoint = self.to_setpoint(action)
         return action

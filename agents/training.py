@@ -106,7 +106,7 @@ def train(scenario: str = "nominal", timesteps: int = 2_000_000, preset: str = "
     meta = {"scenario": scenario, "env_options": options, "preset": preset, "seed": seed, "n_envs": n_envs,
             "train_seeds": f"{start}..", "validation_seeds": eval_days, "command": command}
     if residual is not None:
-        from agents.residual import ResidualVecEnv
+        from agents.residual_vec_env import ResidualVecEnv
 
         venv, eval_env = ResidualVecEnv(venv, residual), ResidualVecEnv(eval_env, residual)
         meta["residual"] = dataclasses.asdict(residual)

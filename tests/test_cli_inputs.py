@@ -143,10 +143,11 @@ def test_a_command_that_needs_an_extra_names_it_in_one_line(monkeypatch, capsys)
 
 
 
-def test_building_the_command_line_imports_none_of_the_marl_search_ray_or_plot_extras():
+def test_building_the_command_line_imports_none_of_the_rl_marl_search_ray_or_plot_extras():
     """Every command's parser is built at each call: a command's options must not import another's extra
-    (``train-es-shared``'s defaults once pulled PettingZoo into ``ramp-env evaluate``)."""
-    code = ("import sys, agents.cli as c; c.build_parser(); "
-            "print(sorted(m for m in ('pettingzoo', 'supersuit', 'cma', 'ray', 'matplotlib') if m in sys.modules))")
+    (``train-es-shared``'s defaults once pulled PettingZoo into ``ramp-env evaluate``, ``train-es``' and
+    ``references``' SB3 and torch into every command: 1.5 s of each start)."""
+    code = ("import sys, agents.cli as c; c.build_parser(); print(sorted(m for m in ('torch', 'stable_baselines3', "
+            "'sb3_contrib', 'pettingzoo', 'supersuit', 'cma', 'ray', 'matplotlib') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"

@@ -11,7 +11,8 @@ import pytest
 
 from agents.evaluation import run_task
 from agents.registry import resolve_policy
-from agents.residual import ResidualActor, ResidualCore, ResidualSpec, ResidualVecEnv
+from agents.residual import ResidualActor, ResidualCore, ResidualSpec
+from agents.residual_vec_env import ResidualVecEnv
 from agents.rollout import Policy
 from agents.training import train
 from baselines import ControllerContext

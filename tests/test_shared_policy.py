@@ -13,7 +13,8 @@ import pytest
 from agents.evaluation import run_task
 from agents.registry import resolve_policy
 from agents.rollout import Policy
-from agents.shared_policy import FACE, PerRampVecEnv, SharedActor, task_envs, train_shared
+from agents.per_ramp_vec_env import PerRampVecEnv
+from agents.shared_policy import FACE, SharedActor, task_envs, train_shared
 from agents.training import train
 from ramp_env.envs.parallel_env import RampMeteringParallelEnv
 from ramp_env.suite import get_task
