@@ -110,8 +110,8 @@ def add_score(add_parser: AddParser) -> None:
     p.add_argument("--json", action="store_true", help="print the scores as JSON instead of a markdown table")
     p.add_argument("--out", default=None, help="also write the records (runs.json, runs.csv) and the table here")
     p.add_argument("--submit", action="store_true", help="write the records as a verifiable submission: of a shipped "
-                   "agent into the shipped folder (score 2: agents/protocol/data/submissions_v2/, any agent, the tasks "
-                   "run replacing the file's; score 1: data/submissions/, ppo-shared, recurrent-ppo, ppo-residual, es-residual or es-shared), "
+                   "agent into the shipped folder (score 2: agents/protocol/data/submissions_v2/, any agent or mpc, the "
+                   "tasks run replacing the file's; score 1: data/submissions/, ppo-shared, recurrent-ppo, ppo-residual, es-residual or es-shared), "
                    "or with --name of your own method into --submissions")
     p.add_argument("--name", default=None, help="with --submit: the name your method's submission and rows carry")
     p.add_argument("--references", default=None, help="the references' folder (default: the shipped ones; a task "

@@ -44,7 +44,7 @@ from agents.registry import agent_kinds
 from agents.seeds import format_seeds
 from ramp_env.road.provenance import machine
 
-#: Shipped score-2 submissions of the registered agents.
+#: Shipped score-2 submissions of the registered agents and the causal planners.
 SUBMISSIONS_DIR = DATA_DIR / "submissions_v2"
 #: The score version of these files, and their layout version within it.
 SCORE_VERSION = 2
@@ -72,10 +72,15 @@ def references_digest(data: dict) -> str:
     return hashlib.sha256(json.dumps(cases).encode()).hexdigest()[:16]
 
 
+#: The causal planners score 2's grid references leave out (a plan per scenario, replanned through the
+#: day: about a hundred times a rule's CPU on the grid), shipped as submissions like the agents.
+CAUSAL_PLANNERS = ("mpc",)
+
+
 def submittable() -> list[str]:
-    """The registered agents (:func:`agents.registry.agent_kinds`): score 2's grid references hold
-    the classical controllers only, so every agent ships as a submission."""
-    return list(agent_kinds())
+    """The registered agents (:func:`agents.registry.agent_kinds`) and :data:`CAUSAL_PLANNERS`: score
+    2's grid references hold the classical controllers, so these ship as submissions."""
+    return [*agent_kinds(), *CAUSAL_PLANNERS]
 
 
 def submission(records: Sequence[dict], method: dict, label: str, command: str | None = None,
