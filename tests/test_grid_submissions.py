@@ -119,7 +119,7 @@ def test_submit_then_leaderboard_round_trips_and_writes_only_under_submissions(t
 
 
 @pytest.mark.parametrize("extra, why", [
-    ((), "--submit: one shipped policy name of ['ppo', 'ppo-shared', 'recurrent-ppo', 'ppo-residual', 'es-residual', 'es-shared'], got ['alinea']"),
+    ((), "--submit: one shipped policy name of ['ppo', 'ppo-shared', 'recurrent-ppo', 'ppo-residual', 'es-residual', 'es-shared', 'mpc'], got ['alinea']"),
     (("--name", "hero-tuned"), "--name: 'hero-tuned' is a shipped policy's name"),
     (("--name", "stochastic-plan"), "--name: 'stochastic-plan' is a shipped policy's name"),
     (("--name", "a b"), "--name: 'a b': letters, digits"),
