@@ -14,6 +14,7 @@ import ramp_env  # noqa: F401  (registers the ids)
 from ramp_env.plants.simulator import SimConfig, Simulator
 from ramp_env.road.network import paper_network
 from ramp_env.road.scenarios import load_scenario
+from ramp_env.units import SECONDS_PER_HOUR
 
 ID = "ramp_env/RampMetering-v2"
 
@@ -47,6 +48,19 @@ def godunov_sweep(rho, table, x_fac, len_fac, acc, n_sub):  # pragma: no cover -
                 dem_prev = dem_i
 
 
+def _best_thread_s(call, prepare, repeats: int) -> float:
+    """The fewest thread CPU seconds (a shared machine's other loads count less) of ``call()`` over ``repeats``
+    runs, each after ``prepare()`` (untimed); one more run before them compiles / warms up."""
+    best = np.inf
+    for k in range(repeats + 1):
+        prepare()
+        t0 = time.thread_time()
+        call()
+        if k:
+            best = min(best, time.thread_time() - t0)
+    return best
+
+
 def sweep_bound_cycles_per_s(n: int, n_cells: int, n_sub: int, repeats: int = 15) -> float:
     """Scenario-cycles per second of :func:`godunov_sweep` on one thread (best of ``repeats``), ``n``
     scenarios of ``n_cells`` cells: an upper bound for a kernel doing at least this sweep
@@ -56,14 +70,35 @@ def sweep_bound_cycles_per_s(n: int, n_cells: int, n_sub: int, repeats: int = 15
     rho0 = rng.uniform(10.0, 200.0, (n, n_cells))
     x_fac, len_fac = np.full(n_cells, 5.0), np.full(n_cells, 8.0 / 3600.0 / 0.5)
     acc = np.zeros((n, n_cells))
-    best = np.inf
-    for k in range(repeats + 1):  # the first one compiles / warms up
-        rho = rho0.copy()
-        t0 = time.thread_time()  # the thread's CPU time: a shared machine's other loads count less
-        godunov_sweep(rho, table, x_fac, len_fac, acc, n_sub)
-        if k:
-            best = min(best, time.thread_time() - t0)
-    return n / best
+    rho = rho0.copy()
+    return n / _best_thread_s(lambda: godunov_sweep(rho, table, x_fac, len_fac, acc, n_sub),
+                              lambda: np.copyto(rho, rho0), repeats)
+
+
+def _nominal_at_cycle_120(n: int) -> Simulator:
+    """``n`` nominal days (seeds 0 .. n-1, random greens of 15-29 s) simulated to cycle 120 (the morning peak)."""
+    sim = Simulator(paper_network(), load_scenario("nominal"), SimConfig(), n=n)
+    sim.reset([np.random.default_rng(i) for i in range(n)])
+    rng = np.random.default_rng(1)
+    for _ in range(120):
+        sim.step(rng.uniform(15.0, 29.0, (n, 3)))
+    return sim
+
+
+def plant_table_sweep_cycles_per_s(n: int, repeats: int = 15) -> float:
+    """Scenario-cycles per second of :func:`godunov_sweep` on one thread at the plant's own operating points: the
+    densities (veh/km) of ``n`` nominal days at cycle 120, the first segment's demand/supply table (2000 intervals of
+    0.05 % occupancy, 64 kB, where the bound's is 1001 random rows, 32 kB), each cell's density-to-grid factor for
+    its lanes: whether the bound's synthetic numbers flatter it."""
+    sim = _nominal_at_cycle_120(n)
+    st, consts = sim.plant.static(), sim.kernel_args.items.consts
+    lanes = sim.lanes_schedules[0, 120]
+    x_fac = consts.occ_per_rho / lanes * consts.inv_grid_step
+    len_fac = consts.cycle_s / consts.n_sub / SECONDS_PER_HOUR / st.length
+    table = np.ascontiguousarray(st.table[0])
+    rho0, rho, acc = sim.rho.copy(), sim.rho.copy(), np.zeros_like(sim.rho)
+    return n / _best_thread_s(lambda: godunov_sweep(rho, table, x_fac, len_fac, acc, consts.n_sub),
+                              lambda: np.copyto(rho, rho0), repeats)
 
 
 def simulator_cycles_per_s(n: int, seconds: float) -> float:
@@ -196,23 +231,15 @@ def kernel_cycles_per_s(n: int, repeats: int = 20) -> float:
     """Scenario-cycles per second of the CTM kernel alone on the calling thread: ``ctm_block`` over ``n``
     nominal days at cycle 120 (the state restored before each call, outside the timing; thread CPU time,
     best of ``repeats``, so that a shared machine's other loads count less)."""
-    sim = Simulator(paper_network(), load_scenario("nominal"), SimConfig(), n=n)
-    sim.reset([np.random.default_rng(i) for i in range(n)])
-    rng = np.random.default_rng(1)
-    for _ in range(120):
-        sim.step(rng.uniform(15.0, 29.0, (n, 3)))
+    sim = _nominal_at_cycle_120(n)
     arrays = sim.row_arrays()
     saved = {name: a.copy() for name, a in arrays.items()}
     block = sim.plant.kernels[0]
-    best = np.inf
-    for k in range(repeats + 1):  # the first one warms up
+
+    def restore() -> None:
         for name, a in arrays.items():
             a[...] = saved[name]
-        t0 = time.thread_time()
-        block(sim.kernel_args, 0, n)
-        if k:
-            best = min(best, time.thread_time() - t0)
-    return n / best
+    return n / _best_thread_s(lambda: block(sim.kernel_args, 0, n), restore, repeats)
 
 
 def one_thread_vs_bound(seconds: float, rounds: int = 3) -> dict:

@@ -1,6 +1,6 @@
 """Layout experiment: would a scenario-innermost state layout (SIMD over scenarios) speed the kernel?
 
-    python benchmarks/bench_layout.py [--cells 26] [--substeps 5]
+    python benchmarks/bench_layout.py [--cells 26] [--substeps 5] [--plant]
 
 A synthetic sweep with the access pattern and arithmetic of the Godunov kernel's interface loop
 (density -> occupancy -> interpolated demand/supply from a 1001-point table, min of the two, density
@@ -14,6 +14,13 @@ Prints JSON: ns per scenario-interface for each layout and batch size, their rat
 give the same bits, and the scenario-cycles/s one thread could reach if a cycle were this sweep alone
 (an upper bound for the real kernel, which also merges ramps and keeps the books). On the development machine (2 vCPUs, AVX-512) the inner layout was never
 faster, so the simulator keeps the scenario-outer layout (see docs/benchmarks.md).
+
+``--plant`` adds, per batch size, on the paper network (its 26 cells and 5 internal steps): the
+scenario-outer sweep at the plant's own operating points (the densities of nominal days at cycle 120,
+a segment's real 2000-interval table) and the CTM kernel alone (``ctm_block``, the same days), each
+as scenario-cycles/s on one thread and as a ratio to that batch's bound: whether the bound's
+synthetic numbers flatter it, and whether the kernel's cost per scenario grows with the batch (as it
+would if its ~3 kB of state per scenario-cycle, against the sweep's 0.4 kB, waited on memory).
 """
 
 from __future__ import annotations
@@ -26,6 +33,9 @@ import numpy as np
 from numba import njit
 
 from agents.bench import godunov_sweep as scenario_outer
+from agents.bench import kernel_cycles_per_s, plant_table_sweep_cycles_per_s
+from ramp_env.plants.simulator import SimConfig
+from ramp_env.road.network import paper_network
 
 
 @njit(cache=True, error_model="numpy")
@@ -87,5 +97,17 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--cells", type=int, default=26, help="cells (the paper's motorway has 26 at 0.5 km)")
     ap.add_argument("--substeps", type=int, default=5, help="internal steps per call")
+    ap.add_argument("--plant", action="store_true", help="also the sweep at the plant's operating points and the CTM "
+                    "kernel alone (paper network; needs --cells 26 --substeps 5, the defaults)")
     args = ap.parse_args()
-    print(json.dumps({f"batch_{n}": measure(n, args.cells, args.substeps) for n in (64, 256, 1024)}, indent=2))
+    if args.plant and (args.cells, args.substeps) != (paper_network().n_cells, SimConfig().substeps):
+        ap.error(f"--plant times the paper network: --cells {paper_network().n_cells} --substeps {SimConfig().substeps}")
+    out = {}
+    for n in (64, 256, 1024):
+        out[f"batch_{n}"] = row = measure(n, args.cells, args.substeps)
+        if args.plant:
+            bound = row["bound_scenario_cycles_per_s_per_thread"]
+            for name, rate in (("plant_table_sweep", plant_table_sweep_cycles_per_s(n)), ("ctm_kernel", kernel_cycles_per_s(n))):
+                row[f"{name}_scenario_cycles_per_s_per_thread"] = round(rate)
+                row[f"{name}_ratio_to_bound"] = round(rate / bound, 3)
+    print(json.dumps(out, indent=2))
