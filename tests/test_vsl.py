@@ -15,7 +15,7 @@ from ramp_env.road.diagrams import triangular
 from ramp_env.plants.simulator import SimConfig, Simulator
 from ramp_env.road.network import Gantry, Network, Segment, SpeedLimits, network_from_dict, paper_network
 from ramp_env.units import VEHICLE_LENGTH_KM
-from tests.conftest import constant_scenario
+from conftest import constant_scenario
 
 V_FREE, CRIT, JAM = 100.0, 10.0, 100.0  # km/h, occupancy % (a triangular diagram)
 
@@ -351,7 +351,7 @@ def test_the_hegyi_table_of_the_docs_recomputes(tmp_path):
     """docs/hegyi_vsl.json (docs/vsl.md's table, generated at the build): the rows without a search
     recompute within 1e-9 on any machine; mpc's rows bit for bit on the machine that made the file
     (elsewhere its CMA-ES may take another path: docs/vsl.md; metering within 1 %)."""
-    from tests.conftest import load_script
+    from conftest import load_script
     from ramp_env.road.provenance import machine
 
     shipped = json.loads((Path(__file__).resolve().parents[1] / "docs" / "hegyi_vsl.json").read_text())
@@ -371,7 +371,7 @@ def test_the_hegyi_table_of_the_docs_recomputes(tmp_path):
 def test_the_symmetanet_script_parses_its_bounds():
     """scripts/symmetanet_coordinated_mpc.py: the defaults are the example's problem (r in [0, 1], queue <=
     100 veh; the shipped rows), ramp-env's is asked for explicitly, and bad bounds are refused."""
-    from tests.conftest import load_script
+    from conftest import load_script
 
     script = load_script("symmetanet_coordinated_mpc")
     default = script.parse_args([])
@@ -388,7 +388,7 @@ def test_the_symmetanet_script_parses_its_bounds():
 def test_the_hegyi_study_rows_run_by_name_only(tmp_path):
     """scripts/hegyi_vsl_benchmark.py: issue 34's study rows run when named and never by default (the
     shipped docs/hegyi_vsl.json's command is unchanged); the mpc replanning every 80 s is that planner."""
-    from tests.conftest import load_script
+    from conftest import load_script
 
     script = load_script("hegyi_vsl_benchmark")
     assert not set(script.STUDY_RUNS) & set(script.RUNS)
