@@ -61,14 +61,26 @@ def _best_thread_s(call, prepare, repeats: int) -> float:
     return best
 
 
+def synthetic_sweep_case(n: int, n_cells: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The bare sweep's synthetic road, the same for every run: ``table`` (1001 grid intervals x [D_i, D_(i+1) - D_i,
+    S_i, S_(i+1) - S_i], veh/h/lane: the running maxima of a triangular diagram, 2000 veh/h/lane at grid point 200,
+    0 at 0 and at 1001), densities ``rho0`` (``n`` x ``n_cells``, veh/km, uniform in 10-200), ``x_fac`` (5 grid points
+    per veh/km), ``len_fac`` (h/km: 8 s steps over 0.5 km cells). At the sweep's 3 lanes the free speed is 150 km/h, 0.33 km
+    a step (CFL 0.67), so densities stay in [0, 200.2] veh/km and every lookup inside the table however many steps run
+    (a table that is no flux empties cells below zero and reads outside itself)."""
+    grid = np.arange(1002.0)
+    q = 2000.0 * np.minimum(grid / 200.0, (1001.0 - grid) / 801.0)
+    dem, sup = np.maximum.accumulate(q), np.maximum.accumulate(q[::-1])[::-1]
+    table = np.ascontiguousarray(np.stack([dem[:-1], np.diff(dem), sup[:-1], np.diff(sup)], axis=-1))
+    rho0 = np.random.default_rng(0).uniform(10.0, 200.0, (n, n_cells))
+    return table, rho0, np.full(n_cells, 5.0), np.full(n_cells, 8.0 / SECONDS_PER_HOUR / 0.5)
+
+
 def sweep_bound_cycles_per_s(n: int, n_cells: int, n_sub: int, repeats: int = 15) -> float:
     """Scenario-cycles per second of :func:`godunov_sweep` on one thread (best of ``repeats``), ``n``
     scenarios of ``n_cells`` cells: an upper bound for a kernel doing at least this sweep
     (``benchmarks/bench_layout.py`` prints it as ``bound_scenario_cycles_per_s_per_thread``)."""
-    rng = np.random.default_rng(0)
-    table = np.abs(rng.normal(1000.0, 300.0, (1001, 4)))
-    rho0 = rng.uniform(10.0, 200.0, (n, n_cells))
-    x_fac, len_fac = np.full(n_cells, 5.0), np.full(n_cells, 8.0 / 3600.0 / 0.5)
+    table, rho0, x_fac, len_fac = synthetic_sweep_case(n, n_cells)
     acc = np.zeros((n, n_cells))
     rho = rho0.copy()
     return n / _best_thread_s(lambda: godunov_sweep(rho, table, x_fac, len_fac, acc, n_sub),

@@ -33,7 +33,7 @@ import numpy as np
 from numba import njit
 
 from agents.bench import godunov_sweep as scenario_outer
-from agents.bench import kernel_cycles_per_s, plant_table_sweep_cycles_per_s
+from agents.bench import kernel_cycles_per_s, plant_table_sweep_cycles_per_s, synthetic_sweep_case
 from ramp_env.plants.simulator import SimConfig
 from ramp_env.road.network import paper_network
 
@@ -69,10 +69,7 @@ def scenario_inner(rho, table, x_fac, len_fac, acc, n_sub, dem_prev, in_prev):  
 
 
 def measure(n: int, nc: int, n_sub: int, repeats: int = 15) -> dict:
-    rng = np.random.default_rng(0)
-    table = np.abs(rng.normal(1000.0, 300.0, (1001, 4)))
-    rho0 = rng.uniform(10.0, 200.0, (n, nc))
-    x_fac, len_fac = np.full(nc, 5.0), np.full(nc, 8.0 / 3600.0 / 0.5)
+    table, rho0, x_fac, len_fac = synthetic_sweep_case(n, nc)
     outer = (rho0.copy(), table, x_fac, len_fac, np.zeros((n, nc)), n_sub)
     inner = (np.ascontiguousarray(rho0.T), table, x_fac, len_fac, np.zeros((nc, n)), n_sub, np.zeros(n), np.zeros(n))
     scenario_outer(*outer)

@@ -27,9 +27,9 @@ from ramp_env.road.network import Network, OnRamp, Segment
 from ramp_env.road.scenarios import DemandProfile, DemandVariation, Scenario
 
 
-def load_script(name: str):
-    """The module of ``scripts/<name>.py`` (the scripts are not a package)."""
-    spec = importlib.util.spec_from_file_location(name, Path(__file__).resolve().parents[1] / "scripts" / f"{name}.py")
+def load_script(name: str, folder: str = "scripts"):
+    """The module of ``<folder>/<name>.py`` (``scripts/`` and ``benchmarks/`` are not packages)."""
+    spec = importlib.util.spec_from_file_location(name, Path(__file__).resolve().parents[1] / folder / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module  # a script's dataclasses look their module up while it runs
     spec.loader.exec_module(module)
