@@ -232,10 +232,11 @@ WORK_PER_STEP = {
     "kernel_scenario_cycle": "the kernel's part of that step alone (ctm_block over 1024 scenarios, the state of cycle 120 "
                              "restored before each call, thread CPU time)",
     "bare_sweep_scenario_cycle": "the same 5 internal steps over the same 26 cells and 27 interfaces of the bare sweep "
-                                 "(agents.bench.godunov_sweep): density -> demand/supply interpolated in one 1001-point "
-                                 "table -> min -> density update, one accumulator; no ramps, queues, breakdowns, "
+                                 "(agents.bench.godunov_sweep): density -> demand/supply interpolated in one 1001-interval "
+                                 "triangular table (synthetic_sweep_case) -> min -> density update, one accumulator; no ramps, queues, breakdowns, "
                                  "detectors, books or env; its 1024 x 26 state stays in L2 from repeat to repeat (best of "
-                                 "15), where the kernel reads and writes ~3 kB per scenario-cycle",
+                                 "15), where the kernel reads and writes ~3 kB per scenario-cycle (which does not slow "
+                                 "it: bench_layout.py --plant)",
 }
 
 

@@ -3,7 +3,7 @@
     python benchmarks/bench_layout.py [--cells 26] [--substeps 5] [--plant]
 
 A synthetic sweep with the access pattern and arithmetic of the Godunov kernel's interface loop
-(density -> occupancy -> interpolated demand/supply from a 1001-point table, min of the two, density
+(density -> occupancy -> interpolated demand/supply from a 1001-interval triangular table, min of the two, density
 update), without ramps or bookkeeping, in two layouts over the same numbers:
 
 * ``scenario_outer``: state (scenarios, cells), one scenario at a time (the simulator's layout);
