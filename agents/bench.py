@@ -48,7 +48,7 @@ def godunov_sweep(rho, table, x_fac, len_fac, acc, n_sub):  # pragma: no cover -
                 dem_prev = dem_i
 
 
-def _best_thread_s(call, prepare, repeats: int) -> float:
+def best_thread_s(call, prepare, repeats: int) -> float:
     """The fewest thread CPU seconds (a shared machine's other loads count less) of ``call()`` over ``repeats``
     runs, each after ``prepare()`` (untimed); one more run before them compiles / warms up."""
     best = np.inf
@@ -83,7 +83,7 @@ def sweep_bound_cycles_per_s(n: int, n_cells: int, n_sub: int, repeats: int = 15
     table, rho0, x_fac, len_fac = synthetic_sweep_case(n, n_cells)
     acc = np.zeros((n, n_cells))
     rho = rho0.copy()
-    return n / _best_thread_s(lambda: godunov_sweep(rho, table, x_fac, len_fac, acc, n_sub),
+    return n / best_thread_s(lambda: godunov_sweep(rho, table, x_fac, len_fac, acc, n_sub),
                               lambda: np.copyto(rho, rho0), repeats)
 
 
@@ -100,7 +100,7 @@ def _nominal_at_cycle_120(n: int) -> Simulator:
 def plant_table_sweep_cycles_per_s(n: int, repeats: int = 15) -> float:
     """Scenario-cycles per second of :func:`godunov_sweep` on one thread at the plant's own operating points: the
     densities (veh/km) of ``n`` nominal days at cycle 120, the first segment's demand/supply table (2000 intervals of
-    0.05 % occupancy, 64 kB, where the bound's is 1001 random rows, 32 kB), each cell's density-to-grid factor for
+    0.05 % occupancy, 64 kB, where the bound's is 1001 synthetic rows, 32 kB), each cell's density-to-grid factor for
     its lanes: whether the bound's synthetic numbers flatter it."""
     sim = _nominal_at_cycle_120(n)
     st, consts = sim.plant.static(), sim.kernel_args.items.consts
@@ -109,7 +109,7 @@ def plant_table_sweep_cycles_per_s(n: int, repeats: int = 15) -> float:
     len_fac = consts.cycle_s / consts.n_sub / SECONDS_PER_HOUR / st.length
     table = np.ascontiguousarray(st.table[0])
     rho0, rho, acc = sim.rho.copy(), sim.rho.copy(), np.zeros_like(sim.rho)
-    return n / _best_thread_s(lambda: godunov_sweep(rho, table, x_fac, len_fac, acc, consts.n_sub),
+    return n / best_thread_s(lambda: godunov_sweep(rho, table, x_fac, len_fac, acc, consts.n_sub),
                               lambda: np.copyto(rho, rho0), repeats)
 
 
@@ -252,7 +252,7 @@ def kernel_cycles_per_s(n: int, repeats: int = 20) -> float:
     def restore() -> None:
         for name, a in arrays.items():
             a[...] = saved[name]
-    return n / _best_thread_s(lambda: block(sim.kernel_args, 0, n), restore, repeats)
+    return n / best_thread_s(lambda: block(sim.kernel_args, 0, n), restore, repeats)
 
 
 def one_thread_vs_bound(seconds: float, rounds: int = 3) -> dict:

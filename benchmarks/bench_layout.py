@@ -10,7 +10,7 @@ update), without ramps or bookkeeping, in two layouts over the same numbers:
 * ``scenario_inner``: state (cells, scenarios), the innermost loop over scenarios, which LLVM
   vectorises (the table lookups become gathers).
 
-Prints JSON: ns per scenario-interface for each layout and batch size, their ratio, whether the two
+Prints JSON: ns per scenario-interface (thread CPU time, best of 15) for each layout and batch size, their ratio, whether the two
 give the same bits, and the scenario-cycles/s one thread could reach if a cycle were this sweep alone
 (an upper bound for the real kernel, which also merges ramps and keeps the books). On the development machine (2 vCPUs, AVX-512) the inner layout was never
 faster, so the simulator keeps the scenario-outer layout (see docs/benchmarks.md).
@@ -27,13 +27,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 
 import numpy as np
 from numba import njit
 
 from agents.bench import godunov_sweep as scenario_outer
-from agents.bench import kernel_cycles_per_s, plant_table_sweep_cycles_per_s, synthetic_sweep_case
+from agents.bench import best_thread_s, kernel_cycles_per_s, plant_table_sweep_cycles_per_s, synthetic_sweep_case
 from ramp_env.plants.simulator import SimConfig
 from ramp_env.road.network import paper_network
 
@@ -77,11 +76,8 @@ def measure(n: int, nc: int, n_sub: int, repeats: int = 15) -> dict:
     same = bool(np.array_equal(outer[0], inner[0].T) and np.array_equal(outer[4], inner[4].T))
     ns = {}
     for name, fn, args in (("scenario_outer", scenario_outer, outer), ("scenario_inner", scenario_inner, inner)):
-        best = np.inf
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            fn(*args)
-            best = min(best, time.perf_counter() - t0)
+        # the sweep stays valid however long it runs: no state to restore between repeats
+        best = best_thread_s(lambda: fn(*args), lambda: None, repeats)
         ns[name] = best / (n * n_sub * (nc + 1)) * 1e9
     best_ns = min(ns.values())
     return {"scenario_outer_ns": round(ns["scenario_outer"], 2), "scenario_inner_ns": round(ns["scenario_inner"], 2),
