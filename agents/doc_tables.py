@@ -322,12 +322,19 @@ def agents_table() -> str:
 AGENT_V2_LIMIT_PCT = 0.5
 
 
+#: Each task's agent for issue 36's bar, chosen on validation cases no agent's selection used
+#: (``python scripts/agent_selection.py --write``).
+AGENT_SELECTION_FILE = Path(__file__).resolve().parents[1] / "docs" / "agent_selection.json"
+
+
 def agents_table_v2() -> str:
-    """Per task of score 2's grid: the best shipped agent (the lowest paired difference against the
-    task's best classical controller of the frozen protocol; the shipped submissions, no runs), that
-    difference with its 95 % CI, and whether it is not significantly worse (upper end below
-    +:data:`AGENT_V2_LIMIT_PCT` %; do no harm: and at least -0.5 % against dark) and significantly
-    ahead (upper end below 0)."""
+    """Per task of score 2's grid: the agent chosen on validation days (the lowest paired difference
+    against the task's best classical controller of the frozen protocol on
+    :data:`AGENT_SELECTION_FILE`'s cases, as the protocol chose that controller on validation days),
+    its difference there, its difference on the test grid with its 95 % CI (the shipped submissions,
+    no runs), whether it is not significantly worse (upper end below +:data:`AGENT_V2_LIMIT_PCT` %; do
+    no harm: and at least -0.5 % against dark) and significantly ahead (upper end below 0), and the
+    agent that would look best on the test grid where it is another (a pick on test days, not fair)."""
     import json
 
     import numpy as np
@@ -338,6 +345,7 @@ def agents_table_v2() -> str:
     from agents.registry import agent_kinds
 
     proto = protocol()
+    chosen = json.loads(AGENT_SELECTION_FILE.read_text())["tasks"]
     subs = [json.loads(p.read_text()) for p in sorted(SUBMISSIONS_DIR.glob("*.json"))]
     subs = [s for s in subs if s["policy"] in agent_kinds()]
     rows = []
@@ -345,20 +353,24 @@ def agents_table_v2() -> str:
         if not stochastic_plan.paths(name, stochastic_plan.GRID_DIR)[0].is_file():
             continue
         data = stochastic_plan.load(name, stochastic_plan.GRID_DIR)[0]
-        scored = [score_task(name, s["policy"], np.asarray(s["records"][name], dtype=float), data, proto)
-                  for s in subs if name in s["records"]]
-        if not scored:
-            rows.append((f"`{name}`", "—", proto["tasks"][name]["comparison"], "", "no agent", ""))
+        scored = {s["policy"]: score_task(name, s["policy"], np.asarray(s["records"][name], dtype=float), data, proto)
+                  for s in subs if name in s["records"]}
+        pick = chosen.get(name, {}).get("selected")
+        if pick not in scored:
+            rows.append((f"`{name}`", "—", "", proto["tasks"][name]["comparison"], "", "no agent chosen", "", ""))
             continue
-        best = min(scored, key=lambda r: r["diff_vs_comparison_pct"])
-        lo, hi = best["diff_vs_comparison_pct_ci95"]
-        level = hi < AGENT_V2_LIMIT_PCT and (not best["do_no_harm"] or best["delta_tts_pct"] >= -AGENT_V2_LIMIT_PCT)
-        rows.append((f"`{name}`", f"`{best['policy']}`", f"`{best['comparison']}`",
-                     f"{best['diff_vs_comparison_pct']:+.2f} [{lo:+.2f}, {hi:+.2f}]", "yes" if level else "no",
-                     "yes" if hi < 0 else "no"))
-    return table(("task", "best agent (score 2)", "best classical (frozen protocol)",
-                  "agent − classical, % of dark TTS [95 % CI]", f"not significantly worse (upper end < +{AGENT_V2_LIMIT_PCT:g})",
-                  "significantly ahead"), rows)
+        r, val = scored[pick], chosen[name]["diff_vs_comparison"][pick]
+        lo, hi = r["diff_vs_comparison_pct_ci95"]
+        level = hi < AGENT_V2_LIMIT_PCT and (not r["do_no_harm"] or r["delta_tts_pct"] >= -AGENT_V2_LIMIT_PCT)
+        on_test = min(scored.values(), key=lambda q: q["diff_vs_comparison_pct"])
+        rows.append((f"`{name}`", f"`{pick}`", f"{val['diff_pct']:+.2f} [{val['diff_pct_ci95'][0]:+.2f}, {val['diff_pct_ci95'][1]:+.2f}]",
+                     f"`{r['comparison']}`", f"{r['diff_vs_comparison_pct']:+.2f} [{lo:+.2f}, {hi:+.2f}]",
+                     "yes" if level else "no", "yes" if hi < 0 else "no",
+                     "same" if on_test["policy"] == pick else f"`{on_test['policy']}` {on_test['diff_vs_comparison_pct']:+.2f}"))
+    return table(("task", "agent (chosen on validation days)", "on those days: agent − classical, % of dark TTS [95 % CI]",
+                  "best classical (frozen protocol)", "test grid: agent − classical, % of dark TTS [95 % CI]",
+                  f"not significantly worse (upper end < +{AGENT_V2_LIMIT_PCT:g})", "significantly ahead",
+                  "best agent on the test grid (not a fair pick)"), rows)
 
 
 #: Every generated snippet: name (``docs/_generated/<name>.md``) -> its generator.

@@ -152,14 +152,15 @@ def test_the_docs_score_2_prose_quotes_its_table():
 
 
 @pytest.mark.slow
-def test_the_agents_score_2_table_is_the_leaderboards_best_learner():
-    from agents.doc_tables import agents_table_v2
-    from agents.protocol.grid_leaderboard import leaderboard_rows
-    from agents.registry import agent_kinds
+def test_the_agents_score_2_table_scores_the_validation_pick_on_the_leaderboard():
+    import json
 
-    line = next(row for row in agents_table_v2().splitlines() if row.startswith("| `corridor` |"))
-    rows = [r for r in leaderboard_rows(["corridor"], replay=0)[0] if r["policy"] in agent_kinds()]
-    best = min(rows, key=lambda r: r["diff_vs_comparison_pct"])
-    lo, hi = best["diff_vs_comparison_pct_ci95"]
-    assert f"| `{best['policy']}` | `hero-tuned` | {best['diff_vs_comparison_pct']:+.2f} [{lo:+.2f}, {hi:+.2f}] |" in line
-    assert line.endswith(f"| {'yes' if hi < 0.5 else 'no'} | {'yes' if hi < 0 else 'no'} |")
+    from agents.doc_tables import AGENT_SELECTION_FILE, agents_table_v2
+    from agents.protocol.grid_leaderboard import leaderboard_rows
+
+    pick = json.loads(AGENT_SELECTION_FILE.read_text())["tasks"]["nominal"]["selected"]
+    line = next(row for row in agents_table_v2().splitlines() if row.startswith("| `nominal` |"))
+    row = next(r for r in leaderboard_rows(["nominal"], replay=0)[0] if r["policy"] == pick)
+    lo, hi = row["diff_vs_comparison_pct_ci95"]
+    assert line.startswith(f"| `nominal` | `{pick}` |")
+    assert f"| `hero-tuned` | {row['diff_vs_comparison_pct']:+.2f} [{lo:+.2f}, {hi:+.2f}] | {'yes' if hi < 0.5 else 'no'} | {'yes' if hi < 0 else 'no'} |" in line
