@@ -122,27 +122,15 @@ def end_cycle(s, a, kc, exited, excess_s, tts_origin, acc_r, acc_rho, acc_q, occ
         dens[g] = 0.0
         occupancy[s, g] = 0.0
         flow[s, g] = 0.0
-    # a segment's cells summed in registers, added to its entry when the next segment starts: the same
-    # additions in the same order as adding each cell to the entry (0 + x = x), without a store per cell
-    g_run, occ_run, flow_run, dens_run = cell_seg[0], 0.0, 0.0, 0.0
     for j in range(n_cells):
         tts_main += dt_h * length[j] * acc_rho[j]
         ttd_s += 0.5 * dt_h * length[j] * acc_q[j]
         mean_rho = acc_rho[j] / n_sub
-        occ_j = mean_rho * occ_fac[j]
-        cell_occ[s, j] = occ_j
+        cell_occ[s, j] = mean_rho * occ_fac[j]
         g = cell_seg[j]
-        if g != g_run:
-            occupancy[s, g_run] += occ_run
-            flow[s, g_run] += flow_run
-            dens[g_run] += dens_run
-            g_run, occ_run, flow_run, dens_run = g, 0.0, 0.0, 0.0
-        occ_run += det_w[j] * occ_j
-        flow_run += det_w[j] * 0.5 * acc_q[j] / n_sub
-        dens_run += det_w[j] * mean_rho
-    occupancy[s, g_run] += occ_run
-    flow[s, g_run] += flow_run
-    dens[g_run] += dens_run
+        occupancy[s, g] += det_w[j] * cell_occ[s, j]
+        flow[s, g] += det_w[j] * 0.5 * acc_q[j] / n_sub
+        dens[g] += det_w[j] * mean_rho
     tts[s, 0] = tts_main
     tts[s, 1] = tts_origin
     o.ttd_vehkm[s] = ttd_s
