@@ -340,25 +340,26 @@ def agents_table_v2() -> str:
     import numpy as np
 
     from agents.protocol import stochastic_plan
-    from agents.protocol.grid_leaderboard import SUBMISSIONS_DIR
+    from agents.protocol.grid_leaderboard import agent_submissions
     from agents.protocol.grid_score import protocol, score_task
-    from agents.registry import agent_kinds
 
     proto = protocol()
     chosen = json.loads(AGENT_SELECTION_FILE.read_text())["tasks"]
-    subs = [json.loads(p.read_text()) for p in sorted(SUBMISSIONS_DIR.glob("*.json"))]
-    subs = [s for s in subs if s["policy"] in agent_kinds()]
+    subs = agent_submissions()
     rows = []
     for name in proto["tasks"]:
         if not stochastic_plan.paths(name, stochastic_plan.GRID_DIR)[0].is_file():
             continue
         data = stochastic_plan.load(name, stochastic_plan.GRID_DIR)[0]
-        scored = {s["policy"]: score_task(name, s["policy"], np.asarray(s["records"][name], dtype=float), data, proto)
-                  for s in subs if name in s["records"]}
+        scored = {p: score_task(name, p, np.asarray(s["records"][name], dtype=float), data, proto)
+                  for p, s in subs.items() if name in s["records"]}
         pick = chosen.get(name, {}).get("selected")
-        if pick not in scored:
+        if pick is None:
             rows.append((f"`{name}`", "—", "", proto["tasks"][name]["comparison"], "", "no agent chosen", "", ""))
             continue
+        if pick not in scored:
+            raise ValueError(f"{AGENT_SELECTION_FILE.name}: {name}'s pick {pick!r} has no score-2 submission there "
+                             f"(submitted: {sorted(scored)}); rerun scripts/agent_selection.py --tasks {name} --write")
         r, val = scored[pick], chosen[name]["diff_vs_comparison"][pick]
         lo, hi = r["diff_vs_comparison_pct_ci95"]
         level = hi < AGENT_V2_LIMIT_PCT and (not r["do_no_harm"] or r["delta_tts_pct"] >= -AGENT_V2_LIMIT_PCT)
@@ -371,6 +372,45 @@ def agents_table_v2() -> str:
                   "best classical (frozen protocol)", "test grid: agent − classical, % of dark TTS [95 % CI]",
                   f"not significantly worse (upper end < +{AGENT_V2_LIMIT_PCT:g})", "significantly ahead",
                   "best agent on the test grid (not a fair pick)"), rows)
+
+
+#: The frozen protocol's study on validation days (``python scripts/protocol_study.py``): each task's causal room.
+PROTOCOL_STUDY_FILE = Path(__file__).resolve().parents[1] / "docs" / "protocol_study.json"
+
+
+def agents_room_v2() -> str:
+    """Per task: the causal room (the stochastic plan's gain over the best classical controller, % of dark
+    signals' TTS) on the protocol study's validation days with its 95 % CI, the same on score 2's test
+    grid, the validation-chosen agent's gain over that controller there, and the share of the room it
+    takes where the validation room is significant (issue 36's second bar: at least half)."""
+    import json
+
+    import numpy as np
+
+    from agents.protocol import stochastic_plan
+    from agents.protocol.grid_leaderboard import agent_submissions
+    from agents.protocol.grid_score import grid, protocol, score_task
+
+    proto = protocol()
+    study = json.loads(PROTOCOL_STUDY_FILE.read_text())["tasks"]
+    chosen = json.loads(AGENT_SELECTION_FILE.read_text())["tasks"]
+    subs = agent_submissions()
+    rows = []
+    for name in proto["tasks"]:
+        pick = chosen.get(name, {}).get("selected")
+        if pick not in subs or name not in subs[pick]["records"] or name not in study:
+            continue
+        data = stochastic_plan.load(name, stochastic_plan.GRID_DIR)[0]
+        plan = grid(data["records"], stochastic_plan.STOCHASTIC_PLAN, data["days"], data["draws"])
+        room = -score_task(name, stochastic_plan.STOCHASTIC_PLAN, plan, data, proto)["diff_vs_comparison_pct"]
+        gain = -score_task(name, pick, np.asarray(subs[pick]["records"][name], dtype=float), data, proto)["diff_vs_comparison_pct"]
+        val, (lo, hi) = study[name]["causal_room_pct"], study[name]["causal_room_pct_ci95"]
+        significant = lo > 0.0
+        share = f"{gain / room:.2f}" if significant and room > 0.0 else "—"
+        rows.append((f"`{name}`", f"{val:+.2f} [{lo:+.2f}, {hi:+.2f}]{' *' if significant else ''}", f"{room:+.2f}",
+                     f"`{pick}` {gain:+.2f}", share))
+    return table(("task", "causal room, validation days (protocol study) [95 % CI]", "causal room, test grid",
+                  "chosen agent's gain over the best classical, test grid", "share of the room taken (where * )"), rows)
 
 
 #: Every generated snippet: name (``docs/_generated/<name>.md``) -> its generator.
@@ -394,6 +434,7 @@ GENERATED: dict[str, Callable[[], str]] = {
     "task-file": task_file_table,
     "agents": agents_table,
     "agents-v2": agents_table_v2,
+    "agents-room-v2": agents_room_v2,
 }
 
 

@@ -77,6 +77,16 @@ def references_digest(data: dict) -> str:
 CAUSAL_PLANNERS = ("mpc",)
 
 
+def agent_submissions(directory: Path = SUBMISSIONS_DIR) -> dict[str, dict]:
+    """The score-2 submissions in ``directory`` whose method is a registered agent
+    (:func:`agents.registry.agent_kinds`), by policy name (files read in name order; no check: see
+    :func:`check_submission`)."""
+    from agents.registry import agent_kinds
+
+    subs = (json.loads(p.read_text()) for p in sorted(Path(directory).glob("*.json")))
+    return {s["policy"]: s for s in subs if s["policy"] in agent_kinds()}
+
+
 def submittable() -> list[str]:
     """The registered agents (:func:`agents.registry.agent_kinds`) and :data:`CAUSAL_PLANNERS`: score
     2's grid references hold the classical controllers, so these ship as submissions."""
