@@ -87,7 +87,7 @@ def sweep_bound_cycles_per_s(n: int, n_cells: int, n_sub: int, repeats: int = 15
                               lambda: np.copyto(rho, rho0), repeats)
 
 
-def _nominal_at_cycle_120(n: int) -> Simulator:
+def nominal_at_cycle_120(n: int) -> Simulator:
     """``n`` nominal days (seeds 0 .. n-1, random greens of 15-29 s) simulated to cycle 120 (the morning peak)."""
     sim = Simulator(paper_network(), load_scenario("nominal"), SimConfig(), n=n)
     sim.reset([np.random.default_rng(i) for i in range(n)])
@@ -102,7 +102,7 @@ def plant_table_sweep_cycles_per_s(n: int, repeats: int = 15) -> float:
     densities (veh/km) of ``n`` nominal days at cycle 120, the first segment's demand/supply table (2000 intervals of
     0.05 % occupancy, 64 kB, where the bound's is 1001 synthetic rows, 32 kB), each cell's density-to-grid factor for
     its lanes: whether the bound's synthetic numbers flatter it."""
-    sim = _nominal_at_cycle_120(n)
+    sim = nominal_at_cycle_120(n)
     st, consts = sim.plant.static(), sim.kernel_args.items.consts
     lanes = sim.lanes_schedules[0, 120]
     x_fac = consts.occ_per_rho / lanes * consts.inv_grid_step
@@ -244,7 +244,7 @@ def kernel_cycles_per_s(n: int, repeats: int = 20) -> float:
     """Scenario-cycles per second of the CTM kernel alone on the calling thread: ``ctm_block`` over ``n``
     nominal days at cycle 120 (the state restored before each call, outside the timing; thread CPU time,
     best of ``repeats``, so that a shared machine's other loads count less)."""
-    sim = _nominal_at_cycle_120(n)
+    sim = nominal_at_cycle_120(n)
     arrays = sim.row_arrays()
     saved = {name: a.copy() for name, a in arrays.items()}
     block = sim.plant.kernels[0]

@@ -1,11 +1,13 @@
 """The benchmarks' bare sweep (the bound `bench_env` and `bench_layout` set the kernel against) is a valid
 Godunov scheme on its synthetic road: densities stay inside the table's range however long it runs, so every
 lookup reads the table (a random table that is no flux emptied cells below zero, read outside itself and
-crashed the benchmark now and then); its two layouts give the same bits."""
+crashed the benchmark now and then); its two layouts give the same bits; the in-process kernel A/B compiles
+a revision's kernel and the tree's to the same state."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from agents.bench import godunov_sweep, synthetic_sweep_case
 from conftest import load_script
@@ -34,3 +36,12 @@ def test_bench_layout_times_the_same_bits_in_both_layouts():
     row = load_script("bench_layout", "benchmarks").measure(64, 26, 5, repeats=2)
     assert row["same_bits"] is True
     assert row["bound_scenario_cycles_per_s_per_thread"] > 0
+
+
+@pytest.mark.slow
+def test_the_kernel_ab_compiles_a_revision_and_the_tree_to_the_same_state():
+    ab = load_script("bench_kernel_ab", "benchmarks")
+    out = ab.compare("HEAD", n=4, rounds=2)
+    assert out["same_state"] and out["working_tree_over_rev_best"] > 0.0
+    with pytest.raises(ValueError, match="git show no-such-rev"):
+        ab.revision_file("no-such-rev", ab.CTM)
