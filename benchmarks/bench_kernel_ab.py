@@ -11,7 +11,8 @@ cycle 120 (``agents.bench``), restored before each call. Reports per variant the
 thread CPU time per scenario-cycle (µs), their ratios (working tree / REV: below 1 is faster), and
 whether one call of each leaves the same state, bit for bit. Three runs of this tree against its own
 HEAD (80 rounds) gave best ratios of 1.027, 1.018 and 0.992 on the 2-vCPU development VM (medians
-0.95-1.14): read the best ratio, to about 3 %.
+0.95-1.14), and five runs of one variant 0.96-1.06: read the best ratio, and a change under about 5 %
+as none (``bench_compare.py``'s rounds drift by 30 %).
 """
 
 from __future__ import annotations
