@@ -18,7 +18,7 @@ import json
 import os
 import tempfile
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Callable, Iterable, Iterator
 
 import numpy as np
 
@@ -92,3 +92,17 @@ def sole_run(directory: Path, what: str) -> Iterator[None]:
     finally:
         fcntl.flock(fh, fcntl.LOCK_UN)
         fh.close()
+
+
+def resumed_by_name(names: Iterable[str], folder: Path, compute: Callable[[str], Any],
+                    missing: bool = True) -> Iterator[tuple[str, Any]]:
+    """A study that resumes by name: for each of ``names``, ``folder/<name>.json`` if it is there, else
+    ``compute(name)`` written there atomically first (with ``missing`` False, a name without its file
+    is skipped: nothing computed); yields (name, its data) in order, each as it is ready."""
+    for name in names:
+        path = Path(folder) / f"{name}.json"
+        if not path.is_file():
+            if not missing:
+                continue
+            write_json(path, compute(name))
+        yield name, json.loads(path.read_text())

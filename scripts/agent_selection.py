@@ -108,17 +108,12 @@ def main(argv: list[str] | None = None) -> int:
     if any(d not in VALIDATION for d in days):
         raise SystemExit(f"--days: validation days only ({VALIDATION.start}-{VALIDATION.stop - 1})")
     done, subs = [], agent_submissions()
-    for name in names:
-        path = args.out / f"{name}.json"
-        if not path.is_file():
-            if args.table:
-                continue
-            files.write_json(path, run(name, days, draws))
-        done.append(json.loads(path.read_text()))
-        made = (done[-1]["days"], done[-1]["draws"], done[-1]["agents"])
+    for name, data in files.resumed_by_name(names, args.out, lambda t: run(t, days, draws), missing=not args.table):
+        done.append(data)
+        made = (data["days"], data["draws"], data["agents"])
         if made != (format_seeds(days), format_seeds(draws), candidates(name, subs)):
-            raise SystemExit(f"{path}: made for days {made[0]}, draws {made[1]} and agents {made[2]}, not this run's; "
-                             f"remove it or choose another --out")
+            raise SystemExit(f"{args.out / name}.json: made for days {made[0]}, draws {made[1]} and agents {made[2]}, "
+                             f"not this run's; remove it or choose another --out")
         if not args.table:
             print(json.dumps({"task": name, **summary(done[-1])}), flush=True)
     print(table(done))

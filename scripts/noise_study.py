@@ -120,13 +120,8 @@ def main(argv: list[str] | None = None) -> int:
     if any(d not in range(100, 200) for d in days) or 0 in draws:
         raise SystemExit("--days: validation days (100-199) only; --draws: luck draws >= 1 (draw 0 is the day's own noise)")
     done = []
-    for name in names:
-        path = args.out / f"{name}.json"
-        if not path.is_file():
-            if args.table:
-                continue
-            files.write_json(path, study_task(name, days, draws))
-        done.append(json.loads(path.read_text()))
+    for name, data in files.resumed_by_name(names, args.out, lambda t: study_task(t, days, draws), missing=not args.table):
+        done.append(data)
         if not args.table:
             print(json.dumps({"task": name, **summary(done[-1])}), flush=True)
     print(table(done))
