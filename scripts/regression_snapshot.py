@@ -40,8 +40,11 @@ RTOL = 1e-9
 #: Relative tolerances on another machine where a run may move more than :data:`RTOL`: a float32
 #: network's actions (measured up to 9.2e-4 of TTS, docs/references_and_score.md) and a search's
 #: path (mpc's and the oracle's CMA-ES draw through LAPACK's eigenvectors, whose kernel OpenBLAS
-#: picks by CPU: docs/vsl.md).
-LOOSE = {"ppo": 1e-2, "mpc": 1e-2, "oracle": 1e-2}
+#: picks by CPU: docs/vsl.md). Per policy: the tolerance and the fields compared. A search that took
+#: another path ends at another near-optimal plan: its objective (TTS) and TTD stay within the
+#: tolerance, but not a plan's largest queue (mpc, nominal day 2, on a Zen 5 against the machine that
+#: stored the snapshot: TTS -1.1e-4, largest queue +10 %) nor its breakdown count.
+LOOSE = {"ppo": (1e-2, ("tts", "ttd", "max_queue")), "mpc": (1e-2, ("tts", "ttd")), "oracle": (1e-2, ("tts", "ttd"))}
 
 
 def compute() -> dict[str, dict[str, float]]:
@@ -61,12 +64,12 @@ def compute() -> dict[str, dict[str, float]]:
 
 def differences(now: dict, stored: dict, same_machine: bool = True) -> list[str]:
     """One line per run or field that is missing or differs by more than :data:`RTOL` (relative;
-    :data:`LOOSE` for its policy when not ``same_machine``). The breakdown count of a loose run may differ."""
+    :data:`LOOSE` for its policy, on its fields only, when not ``same_machine``)."""
     lines = [f"{key}: missing now" for key in sorted(set(stored) - set(now))]
     lines += [f"{key}: not in the snapshot" for key in sorted(set(now) - set(stored))]
     for key in sorted(set(now) & set(stored)):
-        rtol = RTOL if same_machine else LOOSE.get(key.split("/")[2], RTOL)
-        for f in FIELDS if rtol == RTOL else FIELDS[:-1]:
+        rtol, fields = (RTOL, FIELDS) if same_machine else LOOSE.get(key.split("/")[2], (RTOL, FIELDS))
+        for f in fields:
             a, b = now[key][f], stored[key].get(f, math.nan)
             if not math.isclose(a, b, rel_tol=rtol, abs_tol=RTOL):
                 lines.append(f"{key} {f}: {a!r} now, {b!r} stored")

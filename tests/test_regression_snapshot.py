@@ -46,3 +46,8 @@ def test_regression_snapshot_reports_every_change():
     assert snap.differences(ppo, {"x/y/ppo/0": stored["a"]}, same_machine=False) == []
     assert snap.differences(ppo, {"x/y/ppo/0": stored["a"]}, same_machine=True) != []
     assert snap.differences({"x/y/alinea/0": ppo["x/y/ppo/0"]}, {"x/y/alinea/0": stored["a"]}, same_machine=False) != []
+    # a search's other path may end at a plan with another largest queue, not another TTS
+    mpc = {"x/y/mpc/0": {**stored["a"], "max_queue": 1.1}}
+    assert snap.differences(mpc, {"x/y/mpc/0": stored["a"]}, same_machine=False) == []
+    assert snap.differences({"x/y/ppo/0": mpc["x/y/mpc/0"]}, {"x/y/ppo/0": stored["a"]}, same_machine=False) != []
+    assert snap.differences({"x/y/mpc/0": {**stored["a"], "tts": 1.02}}, {"x/y/mpc/0": stored["a"]}, same_machine=False) != []
