@@ -90,7 +90,9 @@ def main() -> int:
     args = ap.parse_args()
     now = compute()
     if args.write:
-        STORED.write_text(json.dumps({"machine": machine(), "runs": now}, indent=1, sort_keys=True) + "\n")
+        from agents.files import write_text  # sys.path holds ROOT since compute()
+
+        write_text(STORED, json.dumps({"machine": machine(), "runs": now}, indent=1, sort_keys=True) + "\n")
         print(f"wrote {len(now)} runs to {STORED}")
         return 0
     stored = json.loads(STORED.read_text())

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from agents.files import write_text
 from ramp_env.plants.simulator import SimConfig, Simulator
 from ramp_env.plants import CtmParams
 from ramp_env.road.provenance import machine
@@ -78,7 +79,7 @@ if __name__ == "__main__":
         digests[label], checksums[label] = digest(scenario, config, n)
         print(f"{label:72s} {digests[label]} {checksums[label]!r}")
     if write:
-        STORED.write_text(json.dumps({"note": "bit-for-bit regression: SHA-256 of every simulator row array, cycle by cycle "
-                                      "(scripts/trajectory_digest.py); valid on this machine only; the checksums on any "
-                                      f"machine within {CHECKSUM_RTOL:g}", "machine": machine(), "digests": digests,
-                                      "checksums": checksums}, indent=2) + "\n")
+        write_text(STORED, json.dumps({"note": "bit-for-bit regression: SHA-256 of every simulator row array, cycle by cycle "
+                                       "(scripts/trajectory_digest.py); valid on this machine only; the checksums on any "
+                                       f"machine within {CHECKSUM_RTOL:g}", "machine": machine(), "digests": digests,
+                                       "checksums": checksums}, indent=2) + "\n")
